@@ -1,0 +1,36 @@
+"""Abstract base of every torque controller the simulator drives."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+
+class Controller(ABC):
+    """A torque law τ(t, q, v) ∈ R^n [N·m].
+
+    ``sampled = True``: the simulator calls :meth:`compute` once per control period ``dt`` and
+    holds the torque (zero-order hold); laws with memory (ZDA-VDDO's u_{k−1}) must be sampled.
+    ``sampled = False``: evaluated at every RK4 stage (a continuous-time law).
+
+    A law that divides by zero at a state raises :class:`vddo.IncomputableError`; it never
+    returns a non-finite torque. After each call :meth:`log` returns what the law knows at that
+    state (scalars or small arrays), which the simulator stores per tick.
+    """
+
+    sampled: bool = True
+
+    def reset(self) -> None:  # noqa: B027 - optional hook, stateless laws need nothing
+        """Forget any memory (called by the simulator before a run)."""
+
+    @abstractmethod
+    def compute(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Torque τ ∈ R^n [N·m] at time t [s] and state (q ∈ R^nq, v ∈ R^nv)."""
+
+    def log(self) -> dict[str, float | np.ndarray]:
+        """Quantities at the last :meth:`compute` call (names → values)."""
+        return {}
+
+    def commit(self) -> None:  # noqa: B027
+        """Called once per control tick after the tick's torque is accepted (memory update)."""

@@ -1,0 +1,151 @@
+"""The VDDO family on a scalar phase coordinate (θ, ω) (Masuya's letter, M2–M8, M13).
+
+With the orbit ξ(θ̄, ω̄) and gain K(θ, ω) the virtual dynamics ξ̇ = −Kξ (M2) read a·u + b = 0
+with a = ξ_ω [s/rad] and b = ξ_θ ω + Kξ [1/s] (M3). The laws return the desired acceleration
+u = ω̇ [rad/s²]:
+
+- :class:`VDDO`     u = −b/a (M4). If the orbit is even in ω̄, the gain is K = K_ω(α_ω ω)² (M13)
+  and ω_c = 0, the common factor ω̄ of a and b cancels analytically (M12 → M14); where the
+  remaining divisor is zero the state is *incomputable* (``ok = False``).
+- :class:`VDDOIR`   u = −a b/(w_u + a²) (M6), always computable.
+- :class:`ZDAVDDO`  u_k = (w_F u_{k−1} − a b)/(w_F + a²) (M8, the ZDA smoother M24 on
+  a·u = −b), always computable; u_{−1} = u_0.
+
+All laws work elementwise on numpy arrays (a batch of trials) and on floats.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from vddo.exceptions import ConfigError
+from vddo.orbits import Orbit
+from vddo.smoother import zda_step
+
+
+@dataclass(frozen=True)
+class Gain:
+    """K(θ, ω) ≥ 0 [1/s]: ``"omega_squared"``: K = K_ω(α_ω ω)² (M13); ``"constant"``: K = K_ω."""
+
+    K_omega: float
+    kind: str = "omega_squared"
+
+    def __post_init__(self):
+        if self.kind not in ("omega_squared", "constant"):
+            raise ConfigError(
+                f"gain kind {self.kind!r} unknown; choices: 'omega_squared', 'constant'"
+            )
+        if not (np.isfinite(self.K_omega) and self.K_omega > 0):
+            raise ConfigError(f"gain K_omega must be > 0 [1/s], got {self.K_omega!r}")
+
+    def __call__(self, omega, alpha_omega: float):
+        if self.kind == "constant":
+            return self.K_omega + 0.0 * np.asarray(omega)
+        return self.K_omega * (alpha_omega * np.asarray(omega)) ** 2
+
+
+def vddo_terms(orbit: Orbit, gain: Gain, theta, omega):
+    """(ξ, a, b) with a = ξ_ω, b = ξ_θ ω + K ξ (M3)."""
+    xi, xt, xw = orbit.partials(theta, omega)
+    K = gain(omega, orbit.norm.alpha_omega)
+    return xi, xw, xt * omega + K * xi
+
+
+def cancelled_terms(orbit: Orbit, gain: Gain, theta, omega):
+    """(Â, B̂) with a = ω̄ Â, b = ω̄ B̂ — only for orbits even in ω̄, K = K_ω(α_ω ω)², ω_c = 0."""
+    n = orbit.norm
+    tb, wb = n.theta_bar(theta), n.omega_bar(omega)
+    xi = orbit.xi_bar(tb, wb)
+    gt, _ = orbit.grad_bar(tb, wb)
+    A = 2.0 * n.alpha_omega * orbit.dxi_domega_sq(tb, wb)
+    B = n.alpha_theta * gt / n.alpha_omega + gain.K_omega * wb * xi
+    return A, B
+
+
+class PhaseLaw(ABC):
+    """A VDDO-family law: u from (θ, ω) and, for laws with memory, u_{k−1}."""
+
+    name = "law"
+    has_memory = False
+
+    def __init__(self, orbit: Orbit, gain: Gain):
+        self.orbit, self.gain = orbit, gain
+
+    @abstractmethod
+    def u(self, theta, omega, u_prev=None):
+        """(u [rad/s²], ok): ok is False where the law is incomputable (u is then 0)."""
+
+    def initial_input(self):
+        return 0.0
+
+
+class VDDO(PhaseLaw):
+    """u = −b/a (M4), in the cancelled form where it applies (see module docstring)."""
+
+    name = "VDDO"
+
+    def __init__(self, orbit: Orbit, gain: Gain, cancel: bool = True):
+        super().__init__(orbit, gain)
+        self.cancelled = bool(
+            cancel
+            and orbit.even_in_omega
+            and gain.kind == "omega_squared"
+            and orbit.norm.omega_c == 0.0
+        )
+
+    def u(self, theta, omega, u_prev=None):
+        if self.cancelled:
+            a, b = cancelled_terms(self.orbit, self.gain, theta, omega)
+        else:
+            _, a, b = vddo_terms(self.orbit, self.gain, theta, omega)
+        ok = a != 0
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            u = np.where(ok, -b / np.where(ok, a, 1.0), 0.0)
+        ok = ok & np.isfinite(u)
+        return np.where(ok, u, 0.0), ok
+
+
+class VDDOIR(PhaseLaw):
+    """u = −a b/(w_u + a²) (M6), w_u > 0 [s²/rad²·...]."""
+
+    name = "VDDO-IR"
+
+    def __init__(self, orbit: Orbit, gain: Gain, w_u: float = 0.01):
+        super().__init__(orbit, gain)
+        if not (np.isfinite(w_u) and w_u > 0):
+            raise ConfigError(f"VDDO-IR weight w_u must be > 0, got {w_u!r}")
+        self.w_u = float(w_u)
+
+    def u(self, theta, omega, u_prev=None):
+        _, a, b = vddo_terms(self.orbit, self.gain, theta, omega)
+        u = -a * b / (self.w_u + a * a)
+        return u, np.isfinite(u)
+
+
+class ZDAVDDO(PhaseLaw):
+    """u_k = (w_F u_{k−1} − a b)/(w_F + a²) (M8); u_{−1} = u_0 [rad/s²]."""
+
+    name = "ZDA-VDDO"
+    has_memory = True
+
+    def __init__(self, orbit: Orbit, gain: Gain, w_F: float = 0.01, u0: float = 50.0):
+        super().__init__(orbit, gain)
+        if not (np.isfinite(w_F) and w_F > 0):
+            raise ConfigError(f"ZDA-VDDO weight w_F must be > 0, got {w_F!r}")
+        if not np.isfinite(u0):
+            raise ConfigError(f"ZDA-VDDO initial input u0 must be finite, got {u0!r}")
+        self.w_F, self.u0 = float(w_F), float(u0)
+
+    def initial_input(self):
+        return self.u0
+
+    def u(self, theta, omega, u_prev=None):
+        _, a, b = vddo_terms(self.orbit, self.gain, theta, omega)
+        u = zda_step(self.u0 if u_prev is None else u_prev, a, -b, self.w_F)
+        return u, np.isfinite(u)
+
+
+LAWS = {"vddo": VDDO, "vddo_ir": VDDOIR, "zda": ZDAVDDO}

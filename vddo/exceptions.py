@@ -1,0 +1,50 @@
+"""The vddo exception hierarchy.
+
+Every error vddo raises on purpose derives from :class:`VddoError`, so a caller (and the CLI) can
+catch one class. Messages name the bad value and, where there is a finite set, the valid choices.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+
+class VddoError(Exception):
+    """Base class of every vddo error."""
+
+
+class RobotError(VddoError):
+    """A robot could not be loaded or a joint/frame name is unknown."""
+
+
+class ConfigError(VddoError, ValueError):
+    """A parameter, gain, shape or scenario entry is invalid."""
+
+
+class ScenarioError(ConfigError):
+    """A TOML scenario file is malformed (names the file and the key path)."""
+
+
+class SingularityError(VddoError):
+    """The constraint Jacobian lost rank (a singular configuration)."""
+
+
+class IncomputableError(VddoError):
+    """A control law divides by zero at this state (e.g. VDDO where ξ_ω = 0)."""
+
+
+class DivergenceError(VddoError):
+    """A simulation produced a non-finite state or torque."""
+
+
+class NotSupportedError(VddoError):
+    """A valid request the current version does not implement."""
+
+
+def choices(names: Iterable[str], limit: int = 40) -> str:
+    """Format a list of valid names for an error message."""
+    names = list(names)
+    shown = ", ".join(repr(n) for n in names[:limit])
+    if len(names) > limit:
+        shown += f", ... ({len(names) - limit} more)"
+    return shown

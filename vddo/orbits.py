@@ -1,0 +1,433 @@
+"""Phase-space orbits ξ(θ̄, ω̄) = 0 in a normalised phase plane (Masuya's letter, Sec. IV).
+
+θ̄ = α_θ(θ − θ_c), ω̄ = α_ω(ω − ω_c) (M9). ξ is dimensionless. Each orbit gives ξ and its
+partial derivatives with respect to the *physical* θ [rad] and ω [rad/s]:
+ξ_θ = α_θ ∂ξ/∂θ̄ [1/rad], ξ_ω = α_ω ∂ξ/∂ω̄ [s/rad]. All methods take numpy arrays (batches).
+
+Orbits whose ξ depends on ω̄ only through ω̄² (``even_in_omega``) also give
+∂ξ/∂(ω̄²) without dividing, so the VDDO law's common factor ω̄ cancels analytically (M12 → M14).
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from vddo.exceptions import ConfigError
+
+
+@dataclass(frozen=True)
+class Normalisation:
+    """θ̄ = α_θ(θ − θ_c), ω̄ = α_ω(ω − ω_c); α_θ [1/rad], α_ω [s/rad] > 0."""
+
+    alpha_theta: float = 1.0
+    alpha_omega: float = 0.2
+    theta_c: float = 0.0
+    omega_c: float = 0.0
+
+    def __post_init__(self):
+        for name in ("alpha_theta", "alpha_omega"):
+            val = getattr(self, name)
+            if not (np.isfinite(val) and val > 0):
+                raise ConfigError(f"{name} must be a positive number, got {val!r}")
+
+    def theta_bar(self, theta):
+        return self.alpha_theta * (np.asarray(theta) - self.theta_c)
+
+    def omega_bar(self, omega):
+        return self.alpha_omega * (np.asarray(omega) - self.omega_c)
+
+    def theta(self, theta_bar):
+        return np.asarray(theta_bar) / self.alpha_theta + self.theta_c
+
+    def omega(self, omega_bar):
+        return np.asarray(omega_bar) / self.alpha_omega + self.omega_c
+
+
+class Orbit(ABC):
+    """A closed curve ξ(θ̄, ω̄) = 0 in the normalised phase plane."""
+
+    even_in_omega: bool = False
+    name: str = "orbit"
+
+    def __init__(self, norm: Normalisation | None = None):
+        self.norm = norm or Normalisation()
+
+    # -- in normalised coordinates
+    @abstractmethod
+    def xi_bar(self, tb, wb):
+        """ξ(θ̄, ω̄) (dimensionless)."""
+
+    @abstractmethod
+    def grad_bar(self, tb, wb):
+        """(∂ξ/∂θ̄, ∂ξ/∂ω̄)."""
+
+    def dxi_domega_sq(self, tb, wb):
+        """∂ξ/∂(ω̄²) for orbits even in ω̄ (so ∂ξ/∂ω̄ = 2ω̄ · this)."""
+        raise NotImplementedError(f"{self.name} is not even in ω̄")
+
+    # -- in physical coordinates
+    def xi(self, theta, omega):
+        n = self.norm
+        return self.xi_bar(n.theta_bar(theta), n.omega_bar(omega))
+
+    def partials(self, theta, omega):
+        """(ξ, ξ_θ [1/rad], ξ_ω [s/rad]) at physical (θ, ω)."""
+        n = self.norm
+        tb, wb = n.theta_bar(theta), n.omega_bar(omega)
+        gt, gw = self.grad_bar(tb, wb)
+        return self.xi_bar(tb, wb), n.alpha_theta * gt, n.alpha_omega * gw
+
+    def curve_bar(self, samples: int = 400) -> list[np.ndarray]:
+        """Points (θ̄, ω̄) on ξ = 0 as a list of polylines (K×2 arrays), for plotting."""
+        return _contour_polylines(self, samples)
+
+    def curve(self, samples: int = 400) -> list[np.ndarray]:
+        n = self.norm
+        return [np.c_[n.theta(c[:, 0]), n.omega(c[:, 1])] for c in self.curve_bar(samples)]
+
+    def extent_bar(self) -> float:
+        return 2.0
+
+
+class Ellipse(Orbit):
+    """ξ = (θ̄/a)² + (ω̄/b)² − 1; a = b = 1 is the letter's unit circle (M11)."""
+
+    even_in_omega = True
+    name = "circle"
+
+    def __init__(self, a: float = 1.0, b: float = 1.0, norm: Normalisation | None = None):
+        super().__init__(norm)
+        if not (a > 0 and b > 0):
+            raise ConfigError(f"ellipse semi-axes must be > 0, got a={a!r}, b={b!r}")
+        self.a, self.b = float(a), float(b)
+
+    def xi_bar(self, tb, wb):
+        return (tb / self.a) ** 2 + (wb / self.b) ** 2 - 1.0
+
+    def grad_bar(self, tb, wb):
+        return 2.0 * tb / self.a**2, 2.0 * wb / self.b**2
+
+    def dxi_domega_sq(self, tb, wb):
+        return np.full_like(np.asarray(wb, float), 1.0 / self.b**2)
+
+    def curve_bar(self, samples: int = 400):
+        s = np.linspace(0, 2 * np.pi, samples)
+        return [np.c_[self.a * np.cos(s), self.b * np.sin(s)]]
+
+    def extent_bar(self):
+        return max(self.a, self.b)
+
+
+class SuperEllipse(Orbit):
+    """ξ = |θ̄|ⁿ + |ω̄|ⁿ − 1 (M15), n > 1 (the letter: n = 4)."""
+
+    even_in_omega = True
+    name = "superellipse"
+
+    def __init__(self, n: float = 4.0, norm: Normalisation | None = None):
+        super().__init__(norm)
+        if not n > 1:
+            raise ConfigError(f"super-ellipse exponent n must be > 1, got {n!r}")
+        self.n = float(n)
+
+    def xi_bar(self, tb, wb):
+        return np.abs(tb) ** self.n + np.abs(wb) ** self.n - 1.0
+
+    def grad_bar(self, tb, wb):
+        n = self.n
+        return (n * np.abs(tb) ** (n - 1) * np.sign(tb), n * np.abs(wb) ** (n - 1) * np.sign(wb))
+
+    def dxi_domega_sq(self, tb, wb):
+        # |ω̄|ⁿ = (ω̄²)^{n/2}
+        return 0.5 * self.n * np.abs(wb) ** (self.n - 2.0)
+
+    def curve_bar(self, samples: int = 400):
+        s = np.linspace(0, 2 * np.pi, samples)
+        c, si = np.cos(s), np.sin(s)
+        e = 2.0 / self.n
+        return [np.c_[np.sign(c) * np.abs(c) ** e, np.sign(si) * np.abs(si) ** e]]
+
+
+class SpiricSection(Orbit):
+    """ξ = (θ̄² + ω̄²)² − 2C₁θ̄² − 2C₂ω̄² + C₃ (M17); the letter: C₁ = 1.21, C₂ = C₃ = 1."""
+
+    even_in_omega = True
+    name = "spiric"
+
+    def __init__(self, C1=1.21, C2=1.0, C3=1.0, norm: Normalisation | None = None):
+        super().__init__(norm)
+        self.C1, self.C2, self.C3 = float(C1), float(C2), float(C3)
+
+    def xi_bar(self, tb, wb):
+        r2 = tb * tb + wb * wb
+        return r2 * r2 - 2 * self.C1 * tb * tb - 2 * self.C2 * wb * wb + self.C3
+
+    def grad_bar(self, tb, wb):
+        r2 = tb * tb + wb * wb
+        return 4 * tb * (r2 - self.C1), 4 * wb * (r2 - self.C2)
+
+    def dxi_domega_sq(self, tb, wb):
+        return 2.0 * (tb * tb + wb * wb - self.C2)
+
+    def extent_bar(self):
+        return float(np.sqrt(2 * max(self.C1, self.C2))) * 1.05
+
+
+class FormulaOrbit(Orbit):
+    """A user orbit from a formula string in ``theta_bar`` and ``omega_bar`` (aliases ``tb``,
+    ``wb``, ``θ̄`` is not accepted). Derivatives are derived symbolically from the parsed tree;
+    only numbers, the two variables, + − * / **, and the functions of :data:`FUNCTIONS` are
+    accepted — nothing is ever evaluated as Python code.
+    """
+
+    name = "formula"
+
+    def __init__(self, formula: str, norm: Normalisation | None = None, extent: float = 2.0):
+        super().__init__(norm)
+        self.formula = formula
+        self.expr = parse_formula(formula)
+        self.d_t = simplify(derivative(self.expr, "tb"))
+        self.d_w = simplify(derivative(self.expr, "wb"))
+        self._extent = extent
+
+    def xi_bar(self, tb, wb):
+        return evaluate(self.expr, tb, wb)
+
+    def grad_bar(self, tb, wb):
+        return evaluate(self.d_t, tb, wb), evaluate(self.d_w, tb, wb)
+
+    def extent_bar(self):
+        return self._extent
+
+
+ORBITS = {
+    "circle": Ellipse,
+    "ellipse": Ellipse,
+    "superellipse": SuperEllipse,
+    "spiric": SpiricSection,
+    "formula": FormulaOrbit,
+}
+
+
+# ---------------------------------------------------------------- formula parsing (safe)
+FUNCTIONS = (
+    "sin",
+    "cos",
+    "tan",
+    "exp",
+    "log",
+    "sqrt",
+    "abs",
+    "sign",
+    "tanh",
+    "sinh",
+    "cosh",
+    "arctan",
+    "atan",
+)
+_VARS = {"theta_bar": "tb", "tb": "tb", "omega_bar": "wb", "wb": "wb"}
+_CONSTS = {"pi": math.pi, "e": math.e}
+
+# expression tree: ("num", c) | ("var", "tb"/"wb") | (op, a, b) op in + - * / ** | ("neg", a)
+# | ("fn", name, a)
+
+
+def parse_formula(text: str):
+    """Parse a formula into an expression tree; raise ConfigError on anything not allowed."""
+    if not isinstance(text, str) or not text.strip():
+        raise ConfigError("orbit formula must be a non-empty string")
+    if len(text) > 2000:
+        raise ConfigError("orbit formula is longer than 2000 characters")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as e:
+        raise ConfigError(f"orbit formula {text!r} is not valid syntax: {e.msg}") from None
+    return _convert(tree.body, text)
+
+
+def _convert(node, text):
+    ops = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
+    if (
+        isinstance(node, ast.Constant)
+        and isinstance(node.value, int | float)
+        and not isinstance(node.value, bool)
+    ):
+        return ("num", float(node.value))
+    if isinstance(node, ast.Name):
+        if node.id in _VARS:
+            return ("var", _VARS[node.id])
+        if node.id in _CONSTS:
+            return ("num", _CONSTS[node.id])
+        raise ConfigError(
+            f"orbit formula {text!r}: unknown name {node.id!r}; allowed variables: theta_bar, "
+            f"omega_bar (tb, wb), constants: pi, e, functions: {', '.join(FUNCTIONS)}"
+        )
+    if isinstance(node, ast.BinOp) and type(node.op) in ops:
+        return (ops[type(node.op)], _convert(node.left, text), _convert(node.right, text))
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
+        a = _convert(node.operand, text)
+        return ("neg", a) if isinstance(node.op, ast.USub) else a
+    if isinstance(node, ast.Call):
+        if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
+            what = ast.unparse(node.func)
+            raise ConfigError(
+                f"orbit formula {text!r}: call of {what!r} is not allowed; functions: "
+                f"{', '.join(FUNCTIONS)}"
+            )
+        if len(node.args) != 1 or node.keywords:
+            raise ConfigError(f"orbit formula {text!r}: {node.func.id} takes exactly one argument")
+        name = "arctan" if node.func.id == "atan" else node.func.id
+        return ("fn", name, _convert(node.args[0], text))
+    raise ConfigError(
+        f"orbit formula {text!r}: {type(node).__name__} ({ast.unparse(node)!r}) is not allowed; "
+        "only numbers, theta_bar/omega_bar, + - * / ** and elementary functions"
+    )
+
+
+def derivative(e, x):
+    """Symbolic ∂e/∂x of an expression tree."""
+    k = e[0]
+    if k == "num":
+        return ("num", 0.0)
+    if k == "var":
+        return ("num", 1.0 if e[1] == x else 0.0)
+    if k == "neg":
+        return ("neg", derivative(e[1], x))
+    if k in ("+", "-"):
+        return (k, derivative(e[1], x), derivative(e[2], x))
+    if k == "*":
+        return ("+", ("*", derivative(e[1], x), e[2]), ("*", e[1], derivative(e[2], x)))
+    if k == "/":
+        a, b = e[1], e[2]
+        return (
+            "/",
+            ("-", ("*", derivative(a, x), b), ("*", a, derivative(b, x))),
+            ("**", b, ("num", 2.0)),
+        )
+    if k == "**":
+        a, b = e[1], e[2]
+        if b[0] == "num":  # d(a^c) = c a^(c-1) a'
+            return ("*", ("*", ("num", b[1]), ("**", a, ("num", b[1] - 1.0))), derivative(a, x))
+        # general: a^b (b' log a + b a'/a)
+        return (
+            "*",
+            e,
+            ("+", ("*", derivative(b, x), ("fn", "log", a)), ("/", ("*", b, derivative(a, x)), a)),
+        )
+    if k == "fn":
+        f, a = e[1], e[2]
+        da = derivative(a, x)
+        outer = {
+            "sin": ("fn", "cos", a),
+            "cos": ("neg", ("fn", "sin", a)),
+            "tan": ("+", ("num", 1.0), ("**", ("fn", "tan", a), ("num", 2.0))),
+            "exp": ("fn", "exp", a),
+            "log": ("/", ("num", 1.0), a),
+            "sqrt": ("/", ("num", 0.5), ("fn", "sqrt", a)),
+            "abs": ("fn", "sign", a),
+            "sign": ("num", 0.0),
+            "tanh": ("-", ("num", 1.0), ("**", ("fn", "tanh", a), ("num", 2.0))),
+            "sinh": ("fn", "cosh", a),
+            "cosh": ("fn", "sinh", a),
+            "arctan": ("/", ("num", 1.0), ("+", ("num", 1.0), ("**", a, ("num", 2.0)))),
+        }[f]
+        return ("*", outer, da)
+    raise AssertionError(k)
+
+
+def simplify(e):
+    """Fold constants and drop ×0, ×1, +0 so derived formulas stay small."""
+    k = e[0]
+    if k in ("num", "var"):
+        return e
+    if k == "neg":
+        a = simplify(e[1])
+        return ("num", -a[1]) if a[0] == "num" else ("neg", a)
+    if k == "fn":
+        a = simplify(e[2])
+        if a[0] == "num":
+            return ("num", float(evaluate(("fn", e[1], a), 0.0, 0.0)))
+        return ("fn", e[1], a)
+    a, b = simplify(e[1]), simplify(e[2])
+    if a[0] == "num" and b[0] == "num":
+        return ("num", float(evaluate((k, a, b), 0.0, 0.0)))
+    zero = ("num", 0.0)
+    one = ("num", 1.0)
+    if k == "*":
+        if a == zero or b == zero:
+            return zero
+        if a == one:
+            return b
+        if b == one:
+            return a
+    if k == "+":
+        if a == zero:
+            return b
+        if b == zero:
+            return a
+    if k == "-" and b == zero:
+        return a
+    if k == "**" and b == one:
+        return a
+    if k == "/" and b == one:
+        return a
+    return (k, a, b)
+
+
+_NP = {
+    "sin": np.sin,
+    "cos": np.cos,
+    "tan": np.tan,
+    "exp": np.exp,
+    "log": np.log,
+    "sqrt": np.sqrt,
+    "abs": np.abs,
+    "sign": np.sign,
+    "tanh": np.tanh,
+    "sinh": np.sinh,
+    "cosh": np.cosh,
+    "arctan": np.arctan,
+}
+
+
+def evaluate(e, tb, wb):
+    """Evaluate an expression tree with numpy at (θ̄, ω̄) (arrays broadcast)."""
+    k = e[0]
+    if k == "num":
+        return np.full(np.broadcast(np.asarray(tb), np.asarray(wb)).shape, e[1])
+    if k == "var":
+        return np.asarray(tb if e[1] == "tb" else wb, float) + 0.0 * np.asarray(
+            wb if e[1] == "tb" else tb, float
+        )
+    if k == "neg":
+        return -evaluate(e[1], tb, wb)
+    if k == "fn":
+        return _NP[e[1]](evaluate(e[2], tb, wb))
+    a, b = evaluate(e[1], tb, wb), evaluate(e[2], tb, wb)
+    with np.errstate(all="ignore"):
+        if k == "+":
+            return a + b
+        if k == "-":
+            return a - b
+        if k == "*":
+            return a * b
+        if k == "/":
+            return a / b
+        return np.power(a, b)
+
+
+def _contour_polylines(orbit: Orbit, samples: int) -> list[np.ndarray]:
+    """ξ = 0 traced with matplotlib's contour generator on a grid (handles several loops)."""
+    import contourpy
+
+    L = orbit.extent_bar() * 1.3
+    g = np.linspace(-L, L, samples)
+    T, W = np.meshgrid(g, g)
+    Z = orbit.xi_bar(T, W)
+    gen = contourpy.contour_generator(T, W, Z)
+    return [np.asarray(p) for p in gen.lines(0.0) if len(p) > 2]

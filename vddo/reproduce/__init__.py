@@ -1,0 +1,1 @@
+"""Paper reproductions: ``zda_letter`` (Masuya) and ``garofalo`` (semidefinite Lyapunov)."""

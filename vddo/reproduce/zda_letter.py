@@ -1,0 +1,170 @@
+"""Masuya's letter, Section IV: five controllers × three orbits × 25 initial states.
+
+Setup exactly as the letter: ideal plant M1 (``vertical_1dof`` with τ = Î·u, Î = I, no friction),
+ΔT = 2 ms with zero-order hold, t_f = 5 s, α_θ = 1 rad⁻¹, α_ω = 0.2 s/rad, θ_c = ω_c = 0,
+θ̄₀, ω̄₀ ∈ {−2, −1, 0, 1, 2}; gains K = K_ω(α_ω ω)² with K_ω = 10 (circle, super-ellipse n = 4)
+and 100 s⁻¹ (spiric C₁ = 1.21, C₂ = C₃ = 1); Table I's controllers.
+
+RMSE (M10): per trial the mean of ξ² over the last 2 s; averaged over a set; square root.
+A_W: computable trials (moving or still); A_WO: computable trials that move. A trial that becomes
+incomputable is counted apart and is in neither set.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from vddo.controllers.vddo import VDDO, VDDOIR, ZDAVDDO, Gain, PhaseLaw
+from vddo.metrics import orbit_rmse_batch
+from vddo.model import Robot
+from vddo.orbits import Ellipse, Normalisation, Orbit, SpiricSection, SuperEllipse
+from vddo.sim import PhaseBatch, simulate_phase_batch
+
+DT = 0.002
+T_FINAL = 5.0
+NORM = Normalisation(alpha_theta=1.0, alpha_omega=0.2, theta_c=0.0, omega_c=0.0)
+GRID = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
+CONTROLLERS = ("P-SW", "P-LW", "P-WO", "VDDO", "VDDO-IR")
+ORBIT_NAMES = ("circle", "superellipse", "spiric")
+
+
+def orbits() -> dict[str, tuple[Orbit, Gain]]:
+    """The letter's three orbits with their gains."""
+    return {
+        "circle": (Ellipse(1.0, 1.0, norm=NORM), Gain(10.0)),
+        "superellipse": (SuperEllipse(4.0, norm=NORM), Gain(10.0)),
+        "spiric": (SpiricSection(1.21, 1.0, 1.0, norm=NORM), Gain(100.0)),
+    }
+
+
+def make_law(name: str, orbit: Orbit, gain: Gain) -> PhaseLaw:
+    """Table I."""
+    return {
+        "P-SW": lambda: ZDAVDDO(orbit, gain, w_F=0.01, u0=50.0),
+        "P-LW": lambda: ZDAVDDO(orbit, gain, w_F=1.0, u0=50.0),
+        "P-WO": lambda: ZDAVDDO(orbit, gain, w_F=0.01, u0=0.0),
+        "VDDO": lambda: VDDO(orbit, gain),
+        "VDDO-IR": lambda: VDDOIR(orbit, gain, w_u=0.01),
+    }[name]()
+
+
+def initial_states() -> tuple[np.ndarray, np.ndarray]:
+    """(θ₀, ω₀) physical, 25 trials, θ̄₀ major."""
+    TB, WB = np.meshgrid(GRID, GRID, indexing="ij")
+    return NORM.theta(TB.ravel()), NORM.omega(WB.ravel())
+
+
+@dataclass
+class Cell:
+    orbit: str
+    controller: str
+    batch: PhaseBatch
+    xi: np.ndarray  # ξ at the states, (K+1)×B, NaN after incomputable
+    e_W: float
+    e_WO: float
+    incomputable: int
+    incomputable_from_start: int
+    still: int
+
+    def as_json(self) -> dict:
+        return {
+            "e_W": _num(self.e_W),
+            "e_WO": _num(self.e_WO),
+            "incomputable": self.incomputable,
+            "still": self.still,
+        }
+
+
+def _num(x):
+    return None if not np.isfinite(x) else float(x)
+
+
+def run(robot: Robot | None = None) -> dict[str, dict[str, Cell]]:
+    """All 375 trials as 15 vectorised batches."""
+    robot = robot or Robot.load("vertical_1dof")
+    th0, om0 = initial_states()
+    out: dict[str, dict[str, Cell]] = {}
+    for oname, (orbit, gain) in orbits().items():
+        out[oname] = {}
+        for cname in CONTROLLERS:
+            law = make_law(cname, orbit, gain)
+            b = simulate_phase_batch(law, th0, om0, robot, dt=DT, t_final=T_FINAL)
+            xi = orbit.xi(b.theta, b.omega)
+            still = b.still
+            comp = b.computable
+            e_W = orbit_rmse_batch(b.t, xi, comp, window=2.0)
+            e_WO = orbit_rmse_batch(b.t, xi, comp & ~still, window=2.0)
+            out[oname][cname] = Cell(
+                oname,
+                cname,
+                b,
+                xi,
+                e_W,
+                e_WO,
+                incomputable=int((~comp).sum()),
+                incomputable_from_start=int((b.incomputable_at == 0).sum()),
+                still=int(still.sum()),
+            )
+    return out
+
+
+def table(results) -> str:
+    """Table II layout: rows controllers, columns e_W, e_WO per orbit, plus counts."""
+    head = f"{'':8s}" + "".join(f"{o:>30s}" for o in ORBIT_NAMES)
+    sub = f"{'':8s}" + "".join(
+        f"{'e_W':>9s}{'e_WO':>9s}{'inc':>6s}{'still':>6s}" for _ in ORBIT_NAMES
+    )
+    lines = [head, sub]
+    for c in CONTROLLERS:
+        row = f"{c:8s}"
+        for o in ORBIT_NAMES:
+            cell = results[o][c]
+            row += f"{_fmt(cell.e_W):>9s}{_fmt(cell.e_WO):>9s}{cell.incomputable:6d}{cell.still:6d}"
+        lines.append(row)
+    return "\n".join(lines)
+
+
+def _fmt(x):
+    return "   -" if not np.isfinite(x) else f"{x:.4f}"
+
+
+def as_json(results) -> dict:
+    return {o: {c: results[o][c].as_json() for c in CONTROLLERS} for o in ORBIT_NAMES}
+
+
+def timed_run() -> tuple[dict, float]:
+    t0 = time.perf_counter()
+    res = run()
+    return res, time.perf_counter() - t0
+
+
+def loop_reference_seconds(orbit_name: str = "spiric", controller: str = "P-SW") -> float:
+    """Wall time of one set (25 trials) as a plain per-trial Python loop of the same arithmetic
+    (floats, no arrays) — the baseline of ``zda_letter_batch_speedup``."""
+    robot = Robot.load("vertical_1dof")
+    from vddo.sim import one_dof_inertia
+
+    I = one_dof_inertia(robot)
+    orbit, gain = orbits()[orbit_name]
+    law = make_law(controller, orbit, gain)
+    th0, om0 = initial_states()
+    K = int(round(T_FINAL / DT))
+    t0 = time.perf_counter()
+    for i in range(th0.size):
+        th, om = float(th0[i]), float(om0[i])
+        u_prev = law.initial_input() if law.has_memory else None
+        for _ in range(K):
+            u, ok = law.u(th, om, u_prev)
+            if not ok:
+                break
+            u = float(u)
+            tau = I * u
+            a = tau / I
+            th = th + DT * om + 0.5 * DT * DT * a
+            om = om + DT * a
+            if u_prev is not None:
+                u_prev = u
+    return time.perf_counter() - t0

@@ -1,0 +1,542 @@
+"""Closed-loop simulator: zero-order-hold (or continuous) control, RK4 plant on the manifold.
+
+The plant is ``pin.aba`` of a (possibly different) :class:`~vddo.model.Robot`, integrated with
+RK4 sub-steps; positions advance with ``pin.integrate`` so nq ≠ nv robots work. The plant adds
+smooth viscous + Coulomb friction, torque saturation at the URDF effort limits, scheduled external
+torques and *holds* — intervals in which a person grabs chosen joints (a stiff, critically damped
+spring-damper anchored where the joints were at the grab).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from vddo.controllers.base import Controller
+from vddo.exceptions import ConfigError, DivergenceError, IncomputableError
+from vddo.model import Robot
+
+
+@dataclass
+class Friction:
+    """Smooth friction torque τ_f = −(b_v ⊙ v + b_c ⊙ tanh(v / ε)) [N·m].
+
+    Args:
+        viscous: b_v ∈ R^n [N·m·s/rad] (scalar broadcasts).
+        coulomb: b_c ∈ R^n [N·m].
+        eps: smoothing velocity ε [rad/s].
+    """
+
+    viscous: float | Sequence[float] = 0.0
+    coulomb: float | Sequence[float] = 0.0
+    eps: float = 0.01
+
+    def torque(self, v: np.ndarray, out: np.ndarray) -> np.ndarray:
+        np.multiply(self._bv, v, out=out)
+        out += self._bc * np.tanh(v / self.eps)
+        np.negative(out, out=out)
+        return out
+
+    def bind(self, n: int) -> Friction:
+        self._bv = np.broadcast_to(np.asarray(self.viscous, float), (n,)).copy()
+        self._bc = np.broadcast_to(np.asarray(self.coulomb, float), (n,)).copy()
+        if np.any(self._bv < 0) or np.any(self._bc < 0) or not self.eps > 0:
+            raise ConfigError(
+                f"friction needs viscous ≥ 0, coulomb ≥ 0, eps > 0; got {self.viscous}, "
+                f"{self.coulomb}, {self.eps}"
+            )
+        return self
+
+    @property
+    def active(self) -> bool:
+        return bool(np.any(self._bv) or np.any(self._bc))
+
+
+@dataclass
+class ExternalTorque:
+    """A constant joint torque τ_ext ∈ R^n [N·m] applied during [t_start, t_end)."""
+
+    t_start: float
+    t_end: float
+    tau: Sequence[float]
+
+
+@dataclass
+class Hold:
+    """A person stops the robot during [t_start, t_end): chosen joints (all if ``joints`` is
+    None) are grabbed by a critically damped spring-damper anchored where they were at t_start.
+
+    Gains per joint j: k = Λ_j ω², d = 2 Λ_j ω, with Λ_j = 1/(M⁻¹)_jj the effective inertia at the
+    grab and ω = ``omega`` [rad/s] — stiff enough to stop the robot against the controller,
+    within RK4's stability region for sub-steps up to ~2/ω.
+    """
+
+    t_start: float
+    t_end: float
+    joints: Sequence[str] | None = None
+    omega: float = 100.0
+
+
+@dataclass
+class Trajectory:
+    """A simulated run. K ticks of period dt.
+
+    t ∈ R^{K+1} [s]; q ∈ R^{(K+1)×nq}; v ∈ R^{(K+1)×nv}; tau ∈ R^{K×n} (torque the controller
+    commanded at tick k, before saturation); logs: name → array with K rows (controller
+    quantities at t[k]). ``incomputable_ticks`` counts ticks the law could not compute;
+    ``stopped_incomputable_at`` is the time the run stopped because of one (None if it did not).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
+    logs: dict[str, np.ndarray] = field(default_factory=dict)
+    meta: dict = field(default_factory=dict)
+    incomputable_ticks: int = 0
+    stopped_incomputable_at: float | None = None
+    wall_seconds: float = 0.0
+
+    @property
+    def t_ticks(self) -> np.ndarray:
+        return self.t[: len(self.tau)]
+
+    def save(self, path: str | Path) -> Path:
+        """Write to ``.npz`` atomically (a temporary file renamed in place)."""
+        path = Path(path)
+        tmp = path.with_suffix(".tmp.npz")
+        meta = dict(
+            self.meta,
+            incomputable_ticks=self.incomputable_ticks,
+            stopped_incomputable_at=self.stopped_incomputable_at,
+            wall_seconds=self.wall_seconds,
+        )
+        arrays = {f"log__{k}": v for k, v in self.logs.items()}
+        np.savez_compressed(
+            tmp, t=self.t, q=self.q, v=self.v, tau=self.tau, meta=json.dumps(meta), **arrays
+        )
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Trajectory:
+        with np.load(path, allow_pickle=False) as f:
+            meta = json.loads(str(f["meta"]))
+            logs = {k[5:]: f[k] for k in f.files if k.startswith("log__")}
+            return cls(
+                t=f["t"],
+                q=f["q"],
+                v=f["v"],
+                tau=f["tau"],
+                logs=logs,
+                meta=meta,
+                incomputable_ticks=int(meta.pop("incomputable_ticks", 0)),
+                stopped_incomputable_at=meta.pop("stopped_incomputable_at", None),
+                wall_seconds=float(meta.pop("wall_seconds", 0.0)),
+            )
+
+
+class Plant:
+    """The simulated robot: forward dynamics with friction, saturation, external torques, holds.
+
+    Args:
+        robot: the plant's model (may differ from the controller's, see :meth:`Robot.scaled`).
+        friction: plant friction (none by default).
+        saturate: clip the commanded torque at the URDF effort limits.
+        external: scheduled external torques.
+        holds: human-interaction holds.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        friction: Friction | None = None,
+        saturate: bool = True,
+        external: Sequence[ExternalTorque] = (),
+        holds: Sequence[Hold] = (),
+    ):
+        self.robot = robot
+        self.model = robot.model
+        self.data = self.model.createData()
+        n = self.model.nv
+        self.friction = (friction or Friction()).bind(n)
+        self.saturate = saturate
+        self.limit = robot.effort_limit
+        self.external = list(external)
+        for e in self.external:
+            e.tau = np.asarray(e.tau, float)
+            if e.tau.shape != (n,):
+                raise ConfigError(
+                    f"external torque has {e.tau.size} entries, the robot has nv = {n}"
+                )
+        self.holds = sorted(holds, key=lambda h: h.t_start)
+        self._hold_sel = []
+        for h in self.holds:
+            if not h.t_end > h.t_start:
+                raise ConfigError(f"hold interval [{h.t_start}, {h.t_end}) is empty")
+            if h.joints is None:
+                sel = np.arange(n)
+            else:
+                sel = np.array([robot.joint_v_index(j) for j in h.joints], int)
+            self._hold_sel.append(sel)
+        self._tau = np.zeros(n)
+        self._tf = np.zeros(n)
+        self.reset()
+
+    def reset(self) -> None:
+        self._anchor: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def saturated(self, tau: np.ndarray) -> np.ndarray:
+        return np.clip(tau, -self.limit, self.limit) if self.saturate else tau
+
+    def hold_active(self, t: float) -> bool:
+        return any(h.t_start <= t < h.t_end for h in self.holds)
+
+    def begin_tick(self, t: float, q: np.ndarray) -> None:
+        """Anchor holds that start in this tick (called at each tick start)."""
+        for i, h in enumerate(self.holds):
+            if h.t_start <= t < h.t_end and i not in self._anchor:
+                sel = self._hold_sel[i]
+                Minv = pin.computeMinverse(self.model, self.data, q)
+                lam = 1.0 / np.diag(Minv)[sel]
+                self._anchor[i] = (q.copy(), lam * h.omega**2, 2.0 * lam * h.omega)
+
+    def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """q̈ ∈ R^n of the plant under commanded torque ``tau`` (saturated here)."""
+        tt = self._tau
+        np.copyto(tt, self.saturated(tau))
+        if self.friction.active:
+            tt += self.friction.torque(v, self._tf)
+        for e in self.external:
+            if e.t_start <= t < e.t_end:
+                tt += e.tau
+        for i, h in enumerate(self.holds):
+            if h.t_start <= t < h.t_end and i in self._anchor:
+                q_a, k, d = self._anchor[i]
+                sel = self._hold_sel[i]
+                dq = pin.difference(self.model, q_a, q)[sel]
+                tt[sel] -= k * dq + d * v[sel]
+        return pin.aba(self.model, self.data, q, v, tt)
+
+
+class Simulator:
+    """Closed loop of a :class:`Controller` and a :class:`Plant`.
+
+    Args:
+        plant: the simulated robot.
+        controller: the torque law; sampled ones run once per ``dt`` with zero-order hold,
+            continuous ones at each RK4 stage.
+        dt: control period ΔT [s] (> 0).
+        substeps: RK4 steps per control period (≥ 1).
+        noise_std: standard deviation of the velocity-measurement noise [rad/s] the controller
+            sees (drawn once per tick, seeded).
+        seed: seed of the noise generator.
+        incomputable: ``"stop"`` ends the run at the first incomputable tick (recorded in the
+            trajectory), ``"hold"`` keeps the previous torque and counts the tick.
+    """
+
+    def __init__(
+        self,
+        plant: Plant,
+        controller: Controller,
+        dt: float = 0.002,
+        substeps: int = 1,
+        noise_std: float = 0.0,
+        seed: int = 0,
+        incomputable: str = "stop",
+    ):
+        if not (isinstance(dt, int | float) and np.isfinite(dt) and dt > 0):
+            raise ConfigError(f"dt must be a positive number of seconds, got {dt!r}")
+        if not (isinstance(substeps, int) and substeps >= 1):
+            raise ConfigError(f"substeps must be an integer ≥ 1, got {substeps!r}")
+        if not noise_std >= 0:
+            raise ConfigError(f"noise_std must be ≥ 0, got {noise_std!r}")
+        if incomputable not in ("stop", "hold"):
+            raise ConfigError(f"incomputable must be 'stop' or 'hold', got {incomputable!r}")
+        self.plant = plant
+        self.controller = controller
+        self.dt = float(dt)
+        self.substeps = substeps
+        self.noise_std = float(noise_std)
+        self.seed = seed
+        self.incomputable = incomputable
+        m = plant.model
+        self._vector_space = m.nq == m.nv and all(
+            j.shortname()
+            in (
+                "JointModelRX",
+                "JointModelRY",
+                "JointModelRZ",
+                "JointModelPX",
+                "JointModelPY",
+                "JointModelPZ",
+                "JointModelRevoluteUnaligned",
+                "JointModelPrismaticUnaligned",
+            )
+            for j in m.joints[1:]
+        )
+
+    def _integrate(self, q, dq):
+        if self._vector_space:
+            return q + dq
+        return pin.integrate(self.plant.model, q, dq)
+
+    def run(
+        self,
+        q0: np.ndarray,
+        v0: np.ndarray | None,
+        t_final: float,
+        progress: bool = False,
+    ) -> Trajectory:
+        """Simulate from (q0, v0) for ``t_final`` seconds.
+
+        Raises:
+            DivergenceError: the state or torque became non-finite (names time and state).
+        """
+        robot = self.plant.robot
+        q = robot.check_q(q0, "q0").copy()
+        v = np.zeros(robot.nv) if v0 is None else robot.check_v(v0, "v0").copy()
+        if not (np.isfinite(t_final) and t_final > 0):
+            raise ConfigError(f"t_final must be > 0 s, got {t_final!r}")
+        K = int(round(t_final / self.dt))
+        n, nq = robot.nv, robot.nq
+        T = np.arange(K + 1) * self.dt
+        Q = np.empty((K + 1, nq))
+        V = np.empty((K + 1, n))
+        TAU = np.empty((K, n))
+        logs: dict[str, np.ndarray] = {}
+        ctrl, plant = self.controller, self.plant
+        ctrl.reset()
+        plant.reset()
+        rng = np.random.default_rng(self.seed)
+        h = self.dt / self.substeps
+        noise = self.noise_std > 0
+        tau = np.zeros(n)
+        n_incomp, stopped = 0, None
+        Q[0], V[0] = q, v
+        bar = None
+        start = time.perf_counter()
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=K, unit="tick", leave=False, mininterval=0.5)
+        k = 0
+        for k in range(K):
+            t = T[k]
+            plant.begin_tick(t, q)
+            dv = rng.normal(0.0, self.noise_std, n) if noise else None
+
+            def control(ts, qs, vs, dv=dv):
+                return ctrl.compute(ts, qs, vs + dv if dv is not None else vs)
+
+            try:
+                tau_k = control(t, q, v)
+            except IncomputableError:
+                n_incomp += 1
+                if self.incomputable == "stop":
+                    stopped = float(t)
+                    break
+                tau_k = tau  # previous torque, held
+            else:
+                ctrl.commit()
+            tau = np.array(tau_k, float)
+            TAU[k] = tau
+            for name, val in ctrl.log().items():
+                arr = logs.get(name)
+                if arr is None:
+                    val = np.asarray(val, float)
+                    arr = logs[name] = np.full((K, *val.shape), np.nan)
+                arr[k] = val
+            if not np.all(np.isfinite(tau)):
+                raise DivergenceError(f"non-finite torque {tau} at t = {t:.4f} s, q = {q}, v = {v}")
+            held = _constant(tau) if ctrl.sampled else control
+            for s in range(self.substeps):
+                q, v = rk4_step(
+                    plant, t + s * h, q, v, h, held, self._integrate, tau1=tau if s == 0 else None
+                )
+            if not (np.all(np.isfinite(v)) and np.all(np.isfinite(q))):
+                raise DivergenceError(
+                    f"simulation diverged at t = {T[k + 1]:.4f} s: q = {q}, v = {v} "
+                    f"(last torque {tau})"
+                )
+            Q[k + 1], V[k + 1] = q, v
+            if bar is not None:
+                bar.update(1)
+        else:
+            k = K
+        if bar is not None:
+            bar.close()
+        if stopped is not None:
+            T, Q, V, TAU = T[: k + 1], Q[: k + 1], V[: k + 1], TAU[:k]
+            logs = {name: arr[:k] for name, arr in logs.items()}
+        return Trajectory(
+            t=T,
+            q=Q,
+            v=V,
+            tau=TAU,
+            logs=logs,
+            meta={
+                "robot": robot.name,
+                "dt": self.dt,
+                "substeps": self.substeps,
+                "sampled": ctrl.sampled,
+            },
+            incomputable_ticks=n_incomp,
+            stopped_incomputable_at=stopped,
+            wall_seconds=time.perf_counter() - start,
+        )
+
+
+def rk4_step(plant: Plant, t, q, v, h, torque, integrate, tau1=None):
+    """One RK4 step of length h [s] on the configuration manifold.
+
+    ``torque(t, q, v)`` gives the commanded torque at each stage (a held value for a sampled
+    controller); ``tau1``, when given, is the first stage's torque already computed.
+    Returns (q, v) at t + h.
+    """
+    acc = plant.acceleration
+    a1 = acc(t, q, v, torque(t, q, v) if tau1 is None else tau1)
+    q2, v2 = integrate(q, 0.5 * h * v), v + 0.5 * h * a1
+    a2 = acc(t + 0.5 * h, q2, v2, torque(t + 0.5 * h, q2, v2))
+    q3, v3 = integrate(q, 0.5 * h * v2), v + 0.5 * h * a2
+    a3 = acc(t + 0.5 * h, q3, v3, torque(t + 0.5 * h, q3, v3))
+    q4, v4 = integrate(q, h * v3), v + h * a3
+    a4 = acc(t + h, q4, v4, torque(t + h, q4, v4))
+    return (
+        integrate(q, (h / 6.0) * (v + 2.0 * (v2 + v3) + v4)),
+        v + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4),
+    )
+
+
+def _constant(tau: np.ndarray):
+    def held(*_):
+        return tau
+
+    return held
+
+
+@dataclass
+class PhaseBatch:
+    """Result of :func:`simulate_phase_batch`: B trials, K ticks.
+
+    theta, omega ∈ R^{(K+1)×B} (states at t_k; a trial frozen after it became incomputable keeps
+    its last state and is NaN afterwards); u ∈ R^{K×B}; incomputable_at ∈ R^B (tick index or −1).
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    omega: np.ndarray
+    u: np.ndarray
+    incomputable_at: np.ndarray
+
+    @property
+    def computable(self) -> np.ndarray:
+        return self.incomputable_at < 0
+
+    @property
+    def still(self) -> np.ndarray:
+        """Computable trials that never moved from their initial state."""
+        moved = (np.abs(self.theta - self.theta[0]) > 1e-12) | (
+            np.abs(self.omega - self.omega[0]) > 1e-12
+        )
+        return self.computable & ~np.any(moved, axis=0)
+
+
+def one_dof_inertia(robot: Robot, samples: int = 8) -> float:
+    """Joint inertia I [kg·m²] of a 1-DOF robot whose M is constant and whose gravity torque is
+    zero (e.g. ``vertical_1dof``) — the case where a batch of trials vectorises exactly.
+
+    Raises:
+        ConfigError: the robot is not 1-DOF, or M varies, or gravity acts on it.
+    """
+    if robot.nv != 1:
+        raise ConfigError(
+            f"batch phase simulation needs a 1-DOF robot; {robot.name!r} has nv = {robot.nv}"
+        )
+    rng = np.random.default_rng(0)
+    Is, gs = [], []
+    for _ in range(samples):
+        q, v = robot.random_state(rng)
+        s = robot.update(q, v, with_dJ=False)
+        Is.append(s.M[0, 0])
+        gs.append(abs(s.g[0]) + abs(s.C[0, 0]))
+    if np.ptp(Is) > 1e-12 * Is[0] or max(gs) > 1e-12:
+        raise ConfigError(
+            f"robot {robot.name!r}: inertia varies or gravity acts; the batch "
+            "simulator needs a constant-inertia, gravity-free joint"
+        )
+    return float(Is[0])
+
+
+def simulate_phase_batch(
+    law,
+    theta0,
+    omega0,
+    robot: Robot,
+    dt: float = 0.002,
+    t_final: float = 5.0,
+    I_hat: float | None = None,
+    friction: Friction | None = None,
+    b_hat=None,
+) -> PhaseBatch:
+    """Vectorised closed loop of a VDDO-family ``law`` on a 1-DOF robot, one column per trial.
+
+    Zero-order hold at ``dt``; the controller applies τ = Î·u + b̂(ω) (M20); the plant is
+    I θ̈ = τ + τ_f(ω) with I from Pinocchio (:func:`one_dof_inertia`), integrated by one RK4 step
+    per tick (exact for the frictionless double integrator). With Î = I and no friction this is
+    the letter's ideal plant M1. A trial whose law becomes incomputable is frozen from that tick.
+    """
+    I = one_dof_inertia(robot)
+    I_hat = I if I_hat is None else float(I_hat)
+    th = np.array(theta0, float).ravel()
+    om = np.array(omega0, float).ravel()
+    B = th.size
+    K = int(round(t_final / dt))
+    TH = np.full((K + 1, B), np.nan)
+    OM = np.full((K + 1, B), np.nan)
+    U = np.full((K, B), np.nan)
+    inc = np.full(B, -1, int)
+    alive = np.ones(B, bool)
+    TH[0], OM[0] = th, om
+    u_prev = np.full(B, law.initial_input()) if law.has_memory else None
+    fr = friction.bind(1) if friction is not None else None
+
+    def acc(w, tau):
+        if fr is None or not fr.active:
+            return tau / I
+        return (tau - fr._bv[0] * w - fr._bc[0] * np.tanh(w / fr.eps)) / I
+
+    err = np.errstate(over="ignore", invalid="ignore")
+    err.__enter__()
+    for k in range(K):
+        u, ok = law.u(th, om, u_prev)
+        newly = alive & ~ok
+        if newly.any():
+            inc[newly] = k
+            alive &= ok
+        u = np.where(alive, u, 0.0)
+        tau = I_hat * u + (b_hat(om) if b_hat is not None else 0.0)
+        # RK4 with a held torque
+        a1 = acc(om, tau)
+        w2 = om + 0.5 * dt * a1
+        a2 = acc(w2, tau)
+        w3 = om + 0.5 * dt * a2
+        a3 = acc(w3, tau)
+        w4 = om + dt * a3
+        a4 = acc(w4, tau)
+        th = th + (dt / 6.0) * (om + 2.0 * (w2 + w3) + w4)
+        om = om + (dt / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+        th = np.where(alive, th, TH[k])
+        om = np.where(alive, om, OM[k])
+        if u_prev is not None:
+            u_prev = u
+        U[k] = np.where(alive, u, np.nan)
+        TH[k + 1], OM[k + 1] = np.where(alive, th, np.nan), np.where(alive, om, np.nan)
+    err.__exit__(None, None, None)
+    return PhaseBatch(np.arange(K + 1) * dt, TH, OM, U, inc)

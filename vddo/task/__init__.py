@@ -1,0 +1,22 @@
+"""Task layer: constraint primitives, the constraint map x(q) and the null-space snapshot."""
+
+from vddo.task.state import ConstraintMap, TaskState
+from vddo.task.terms import (
+    ConstraintTerm,
+    FramePlanarAngle,
+    FramePosition,
+    JointOffset,
+    UserTerm,
+    check_user_term,
+)
+
+__all__ = [
+    "ConstraintMap",
+    "ConstraintTerm",
+    "FramePlanarAngle",
+    "FramePosition",
+    "JointOffset",
+    "TaskState",
+    "UserTerm",
+    "check_user_term",
+]

@@ -1,0 +1,161 @@
+"""The constraint map and the task-state snapshot in extended coordinates (G5–G14).
+
+With n = nv and m = n − 1 constraints (a 1-D submanifold):
+
+- Z ∈ R^{1×n}: generalised cross product of J's rows (signed maximal minors), |Z| = 1, so
+  J Zᵀ = 0 and Z is smooth while J has full rank (|z|² = det(J Jᵀ) by Cauchy–Binet).
+  Żᵀ = −J⁺ J̇ Zᵀ, J⁺ = Jᵀ(J Jᵀ)⁻¹ (from J̇Zᵀ + JŻᵀ = 0 and ZŻᵀ = 0).
+- Λ_x = (J M⁻¹ Jᵀ)⁻¹ ∈ R^{m×m} [kg or kg·m²], J^{+M} = M⁻¹JᵀΛ_x ∈ R^{n×m},
+  Λ_n = Z M Zᵀ (scalar), N = Λ_n⁻¹ Z M ∈ R^{1×n}, J_N = [J; N], J_N⁻¹ = [J^{+M}, Zᵀ].
+- ẋ = J v, ν = N v.
+- Γ_x = Λ_x(JM⁻¹C − J̇)J^{+M}, Γ_xn = Λ_x(JM⁻¹C − J̇)Zᵀ, Γ_n = Z(CZᵀ + MŻᵀ), Γ_nx = −Γ_xnᵀ.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from vddo.exceptions import ConfigError, NotSupportedError, SingularityError
+from vddo.model import Robot, RobotState
+from vddo.task.terms import ConstraintTerm
+
+
+class ConstraintMap:
+    """x(q) ∈ R^m stacked from constraint terms; m = n − 1 is required for the null-space
+    quantities (a larger null space raises :class:`NotSupportedError`).
+
+    Args:
+        robot: the controller's robot model.
+        terms: the constraint primitives.
+        cond_max: largest condition number of J accepted before :class:`SingularityError`.
+    """
+
+    def __init__(self, robot: Robot, terms: Sequence[ConstraintTerm], cond_max: float = 1e6):
+        self.robot = robot
+        self.terms = list(terms)
+        self.m = sum(t.dim for t in self.terms)
+        n = robot.nv
+        if self.m == 0:
+            raise ConfigError("a constraint map needs at least one term")
+        if self.m >= n:
+            raise ConfigError(
+                f"{self.m} constraints on a robot with n = {n} DOF leave no "
+                "null space; use at most n − 1"
+            )
+        if self.m != n - 1:
+            raise NotSupportedError(
+                f"{self.m} constraints on n = {n} DOF leave a {n - self.m}-D null space; only "
+                "m = n − 1 (a 1-D submanifold) is supported yet"
+            )
+        self.cond_max = float(cond_max)
+        self.slices = []
+        i = 0
+        for t in self.terms:
+            self.slices.append(slice(i, i + t.dim))
+            i += t.dim
+        # columns kept for each maximal minor of J (column i removed), and the minors' signs
+        self._minor_cols = np.array([[c for c in range(n) if c != i] for i in range(n)])
+        self._minor_sign = np.array([(-1.0) ** i for i in range(n)])
+
+    def names(self) -> list[str]:
+        return [t.name for t in self.terms]
+
+
+class TaskState:
+    """All task-layer quantities at one state, computed once per control tick.
+
+    ``update(q, v)`` refreshes the robot snapshot (M, C, g, frames, J̇) and then x, ẋ, J, J̇, Z,
+    Ż, Λ_x, J^{+M}, Λ_n, N, ν, Γ_x, Γ_xn, Γ_n (see the module docstring), with one
+    ``pin.computeMinverse`` on top of :meth:`RobotState.update`.
+
+    Raises:
+        SingularityError: cond(J) > ``cond_max`` (rank loss).
+    """
+
+    def __init__(self, cmap: ConstraintMap, robot_state: RobotState | None = None):
+        self.cmap = cmap
+        self.robot = cmap.robot
+        self.rs = robot_state or RobotState(self.robot)
+        n, m = self.robot.nv, cmap.m
+        self.n, self.m = n, m
+        self.x = np.zeros(m)
+        self.J = np.zeros((m, n))
+        self.Jd = np.zeros((m, n))
+        self.Minv = np.zeros((n, n))
+
+    def update(self, q: np.ndarray, v: np.ndarray) -> TaskState:
+        rs = self.rs.update(q, v, with_dJ=True)
+        m_, d = self.robot.model, rs.data
+        x, J, Jd = self.x, self.J, self.Jd
+        for t, sl in zip(self.cmap.terms, self.cmap.slices, strict=True):
+            t.fill(rs, x[sl], J[sl], Jd[sl])
+        self.Minv[:] = pin.computeMinverse(m_, d, rs.q)
+        self._null_space()
+        return self
+
+    def _null_space(self) -> None:
+        rs, J, Jd, Minv = self.rs, self.J, self.Jd, self.Minv
+        M, C, v = rs.M, rs.C, rs.v
+        cm = self.cmap
+        # signed maximal minors: z_i = (−1)^i det(J without column i)
+        z = cm._minor_sign * np.linalg.det(J[:, cm._minor_cols].transpose(1, 0, 2))
+        JJt = J @ J.T
+        sv = np.linalg.svd(J, compute_uv=False)
+        if not sv[-1] > sv[0] / cm.cond_max:
+            raise SingularityError(
+                f"constraint Jacobian lost rank at q = {np.round(rs.q, 6)}: cond(J) = "
+                f"{sv[0] / max(sv[-1], 1e-300):.3g} > {cm.cond_max:g} (singular configuration "
+                f"for constraints {cm.names()})"
+            )
+        Z = z / np.linalg.norm(z)
+        self.Z = Z
+        Jpinv_T = np.linalg.solve(JJt, J)  # (J⁺)ᵀ = (JJᵀ)⁻¹J
+        self.Zd = -(Jpinv_T.T @ (Jd @ Z))
+        MinvJt = Minv @ J.T
+        self.Lambda_x = np.linalg.inv(J @ MinvJt)
+        self.Lambda_x = 0.5 * (self.Lambda_x + self.Lambda_x.T)
+        self.J_pinv_M = MinvJt @ self.Lambda_x
+        MZ = M @ Z
+        self.Lambda_n = float(Z @ MZ)
+        self.N = MZ / self.Lambda_n
+        self.xd = J @ v
+        self.nu = float(self.N @ v)
+        A = J @ (Minv @ C) - Jd  # JM⁻¹C − J̇
+        self.Gamma_x = self.Lambda_x @ (A @ self.J_pinv_M)
+        self.Gamma_xn = self.Lambda_x @ (A @ Z)  # ∈ R^m (one column)
+        self.Gamma_n = float(Z @ (C @ Z + M @ self.Zd))
+
+    # ------------------------------------------------------------ derived views
+    @property
+    def Gamma_nx(self) -> np.ndarray:
+        """Γ_nx = −Γ_xnᵀ ∈ R^{1×m}."""
+        return -self.Gamma_xn
+
+    @property
+    def J_N(self) -> np.ndarray:
+        return np.vstack([self.J, self.N])
+
+    @property
+    def J_N_inv(self) -> np.ndarray:
+        return np.column_stack([self.J_pinv_M, self.Z])
+
+    @property
+    def g(self) -> np.ndarray:
+        return self.rs.g
+
+    def extended_accelerations(self, tau: np.ndarray) -> tuple[np.ndarray, float]:
+        """(ẍ, ν̇) from G13–G14 under joint torque τ (for checks against ``pin.aba``)."""
+        g = self.rs.g
+        tau_x = self.J_pinv_M.T @ tau
+        tau_n = float(self.Z @ tau)
+        xdd = np.linalg.solve(
+            self.Lambda_x,
+            -self.Gamma_x @ self.xd - self.Gamma_xn * self.nu - self.J_pinv_M.T @ g + tau_x,
+        )
+        nud = (
+            float(self.Gamma_xn @ self.xd) - self.Gamma_n * self.nu - float(self.Z @ g) + tau_n
+        ) / self.Lambda_n
+        return xdd, nud

@@ -1,0 +1,229 @@
+"""Constraint primitives that stack into the constraint map x(q) ∈ R^m (G5).
+
+Each term fills its rows of x, J = ∂x/∂q ∈ R^{m×n} (w.r.t. the tangent space, n = nv) and
+J̇ ∈ R^{m×n} from a current :class:`~vddo.model.RobotState` (J̇ v is the classical
+time-derivative term of ẍ = J q̈ + J̇ v).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from vddo.exceptions import ConfigError, RobotError
+from vddo.model import Robot, RobotState
+
+AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def _cross(a, b) -> np.ndarray:
+    """a × b of 3-vectors (np.cross costs ~30 µs of axis handling per call)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+def axis_index(axis) -> int:
+    if isinstance(axis, str) and axis in AXES:
+        return AXES[axis]
+    if axis in (0, 1, 2) and not isinstance(axis, bool):
+        return int(axis)
+    raise ConfigError(f"unknown axis {axis!r}; choices: 'x', 'y', 'z'")
+
+
+class ConstraintTerm(ABC):
+    """A block of rows of x(q)."""
+
+    dim: int = 1
+    name: str = "term"
+
+    @abstractmethod
+    def fill(self, s: RobotState, x: np.ndarray, J: np.ndarray, Jd: np.ndarray) -> None:
+        """Write x ∈ R^dim, J ∈ R^{dim×n}, J̇ ∈ R^{dim×n} at the state of ``s``."""
+
+
+class JointOffset(ConstraintTerm):
+    """x = q_i ⊖ q_d [rad] of a 1-DOF joint (revolute, prismatic or continuous; for a
+    continuous joint the difference is wrapped to (−π, π])."""
+
+    def __init__(self, robot: Robot, joint: str, target: float = 0.0):
+        j = robot.joint_id(joint)
+        if robot.model.nvs[j] != 1:
+            raise RobotError(f"joint offset needs a 1-DOF joint; {joint!r} has nv > 1")
+        self.iv = robot.model.idx_vs[j]
+        self.iq = robot.model.idx_qs[j]
+        self.continuous = robot.model.nqs[j] == 2
+        self.target = float(target)
+        self.name = f"joint {joint} - {target:g}"
+        self._c, self._s = np.cos(self.target), np.sin(self.target)
+
+    def fill(self, s, x, J, Jd):
+        q = s.q
+        if self.continuous:
+            c, sn = q[self.iq], q[self.iq + 1]
+            x[0] = np.arctan2(sn * self._c - c * self._s, c * self._c + sn * self._s)
+        else:
+            x[0] = q[self.iq] - self.target
+        J[0].fill(0.0)
+        J[0, self.iv] = 1.0
+        Jd[0].fill(0.0)
+
+
+class FramePosition(ConstraintTerm):
+    """x = p_axis(q) − target [m]: one world-axis component of a frame's origin."""
+
+    def __init__(self, robot: Robot, frame: str, axis, target: float = 0.0):
+        self.fid = robot.frame_id(frame)
+        self.k = axis_index(axis)
+        self.target = float(target)
+        self.name = f"{frame}.{'xyz'[self.k]} - {target:g}"
+
+    def fill(self, s, x, J, Jd):
+        x[0] = s.frame_position(self.fid)[self.k] - self.target
+        J[0] = s.frame_jacobian(self.fid)[self.k]
+        Jd[0] = s.frame_jacobian_dot(self.fid)[self.k]
+
+
+class FramePlanarAngle(ConstraintTerm):
+    """x = φ(q) − target [rad]: planar angle of a frame axis about a world axis.
+
+    φ = atan2(((r × d)·a), d·r) with d = R(q)·b the frame's ``frame_axis`` b in world, r the world
+    ``zero`` axis and a the world rotation ``axis``: φ is measured from r, positive by the right
+    hand about a. On ``planar_3dof`` (defaults a = +y, r = +z, b = +z) φ = q₁ + q₂ + q₃: 0 is
+    the tool pointing up, π/2 along +x. The value is continuous across ±π only if the target is
+    near it; keep targets within (−π, π).
+    """
+
+    def __init__(
+        self, robot: Robot, frame: str, target: float = 0.0, axis="y", zero="z", frame_axis="z"
+    ):
+        self.fid = robot.frame_id(frame)
+        self.a = np.eye(3)[axis_index(axis)]
+        self.r = np.eye(3)[axis_index(zero)]
+        if axis_index(axis) == axis_index(zero):
+            raise ConfigError("planar angle: 'axis' and 'zero' must be different world axes")
+        self.b = np.eye(3)[axis_index(frame_axis)]
+        self.ar = _cross(self.a, self.r)
+        self.target = float(target)
+        self.name = f"{robot.frame_names[self.fid]}.angle - {target:g}"
+
+    def fill(self, s, x, J, Jd):
+        R = s.frame_rotation(self.fid)
+        d = R @ self.b
+        sn = float(_cross(self.r, d) @ self.a)
+        c = float(d @ self.r)
+        rho = sn * sn + c * c
+        P = _cross(d, self.ar)
+        Qv = _cross(d, self.r)
+        w = (c * P - sn * Qv) / rho
+        Ja = s.frame_jacobian(self.fid)[3:]
+        Jda = s.frame_jacobian_dot(self.fid)[3:]
+        om = Ja @ s.v
+        dd = _cross(om, d)
+        sd, cd = float(om @ P), float(om @ Qv)
+        wd = (cd * P + c * _cross(dd, self.ar) - sd * Qv - sn * _cross(dd, self.r)) / rho
+        wd -= w * (2.0 * (sn * sd + c * cd) / rho)
+        x[0] = np.arctan2(sn, c) - self.target
+        x[0] = (x[0] + np.pi) % (2 * np.pi) - np.pi
+        J[0] = w @ Ja
+        Jd[0] = wd @ Ja + w @ Jda
+
+
+class UserTerm(ConstraintTerm):
+    """User-defined rows: callables x(q) ∈ R^dim, J(q) ∈ R^{dim×n} and either J̇(q, v) ∈
+    R^{dim×n} or J̇v(q, v) ∈ R^dim. With only J̇v, the stored J̇ is the rank-one matrix
+    (J̇v) vᵀ/|v|² — exact wherever it multiplies v, which is all the controllers need.
+    Check the callables with :func:`check_user_term`.
+    """
+
+    def __init__(
+        self,
+        dim: int,
+        x: Callable,
+        J: Callable,
+        Jdot: Callable | None = None,
+        Jdot_v: Callable | None = None,
+        name: str = "user",
+    ):
+        if (Jdot is None) == (Jdot_v is None):
+            raise ConfigError("UserTerm needs exactly one of Jdot or Jdot_v")
+        self.dim, self.x_fn, self.J_fn = int(dim), x, J
+        self.Jdot_fn, self.Jdot_v_fn, self.name = Jdot, Jdot_v, name
+
+    def fill(self, s, x, J, Jd):
+        x[:] = np.asarray(self.x_fn(s.q), float).reshape(self.dim)
+        J[:] = np.asarray(self.J_fn(s.q), float).reshape(J.shape)
+        if self.Jdot_fn is not None:
+            Jd[:] = np.asarray(self.Jdot_fn(s.q, s.v), float).reshape(Jd.shape)
+        else:
+            jv = np.asarray(self.Jdot_v_fn(s.q, s.v), float).reshape(self.dim)
+            vv = float(s.v @ s.v)
+            Jd[:] = np.outer(jv, s.v) / vv if vv > 0 else 0.0
+
+
+def check_user_term(
+    robot: Robot, term: ConstraintTerm, samples: int = 5, seed: int = 0, eps: float = 1e-6
+) -> float:
+    """Largest relative error of J and J̇v against central finite differences at random states
+    (x along ``pin.integrate``, J̇v as d(J v)/dt along q̇ = v). Raise ConfigError if > 1e-4."""
+    rng = np.random.default_rng(seed)
+    n, m = robot.nv, term.dim
+    worst = 0.0
+    st = robot.model.createData()
+
+    def rows(q, v):
+        s = _Scratch(robot, q, v, st)
+        x, J, Jd = np.zeros(m), np.zeros((m, n)), np.zeros((m, n))
+        term.fill(s, x, J, Jd)
+        return x, J, Jd
+
+    for _ in range(samples):
+        q, v = robot.random_state(rng)
+        _, J, Jd = rows(q, v)
+        Jfd = np.zeros((m, n))
+        for i in range(n):
+            e = np.zeros(n)
+            e[i] = eps
+            xp = rows(pin.integrate(robot.model, q, e), v)[0]
+            xm = rows(pin.integrate(robot.model, q, -e), v)[0]
+            Jfd[:, i] = (xp - xm) / (2 * eps)
+        Jv_p = rows(pin.integrate(robot.model, q, eps * v), v)[1] @ v
+        Jv_m = rows(pin.integrate(robot.model, q, -eps * v), v)[1] @ v
+        jdv_fd = (Jv_p - Jv_m) / (2 * eps)
+        scale = 1.0 + np.abs(J).max()
+        worst = max(
+            worst,
+            np.abs(J - Jfd).max() / scale,
+            np.abs(Jd @ v - jdv_fd).max() / (1.0 + np.abs(jdv_fd).max()),
+        )
+    if worst > 1e-4:
+        raise ConfigError(
+            f"constraint term {term.name!r}: J or J̇v disagrees with finite "
+            f"differences (relative error {worst:.2e})"
+        )
+    return worst
+
+
+class _Scratch:
+    """A minimal RobotState-like view at (q, v) (finite-difference checks only)."""
+
+    def __init__(self, robot, q, v, data):
+        m = robot.model
+        self.model, self.data, self.q, self.v = m, data, q, v
+        pin.computeJointJacobiansTimeVariation(m, data, q, v)
+        pin.updateFramePlacements(m, data)
+
+    def frame_position(self, f):
+        return self.data.oMf[f].translation
+
+    def frame_rotation(self, f):
+        return self.data.oMf[f].rotation
+
+    def frame_jacobian(self, f, ref=pin.LOCAL_WORLD_ALIGNED):
+        return pin.getFrameJacobian(self.model, self.data, f, ref)
+
+    def frame_jacobian_dot(self, f, ref=pin.LOCAL_WORLD_ALIGNED):
+        return pin.getFrameJacobianTimeVariation(self.model, self.data, f, ref)
