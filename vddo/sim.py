@@ -474,6 +474,7 @@ def one_dof_inertia(robot: Robot, samples: int = 8) -> float:
     return float(Is[0])
 
 
+@np.errstate(over="ignore", invalid="ignore")  # diverging VDDO trials overflow by design
 def simulate_phase_batch(
     law,
     theta0,
@@ -512,8 +513,6 @@ def simulate_phase_batch(
             return tau / I
         return (tau - fr._bv[0] * w - fr._bc[0] * np.tanh(w / fr.eps)) / I
 
-    err = np.errstate(over="ignore", invalid="ignore")
-    err.__enter__()
     for k in range(K):
         u, ok = law.u(th, om, u_prev)
         newly = alive & ~ok
@@ -538,5 +537,4 @@ def simulate_phase_batch(
             u_prev = u
         U[k] = np.where(alive, u, np.nan)
         TH[k + 1], OM[k + 1] = np.where(alive, th, np.nan), np.where(alive, om, np.nan)
-    err.__exit__(None, None, None)
     return PhaseBatch(np.arange(K + 1) * dt, TH, OM, U, inc)

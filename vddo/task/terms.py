@@ -26,12 +26,20 @@ def _cross(a, b) -> np.ndarray:
     )
 
 
+def axis_vector(axis) -> np.ndarray:
+    """Unit world axis from 'x', 'y', 'z', '-x', '-y', '-z' (or 0, 1, 2)."""
+    if isinstance(axis, str) and axis.startswith("-"):
+        return -np.eye(3)[axis_index(axis[1:])]
+    return np.eye(3)[axis_index(axis)]
+
+
 def axis_index(axis) -> int:
     if isinstance(axis, str) and axis in AXES:
         return AXES[axis]
     if axis in (0, 1, 2) and not isinstance(axis, bool):
         return int(axis)
-    raise ConfigError(f"unknown axis {axis!r}; choices: 'x', 'y', 'z'")
+    raise ConfigError(f"unknown axis {axis!r}; choices: 'x', 'y', 'z' (and '-x', '-y', '-z' "
+                      "for an angle's zero or frame axis)")
 
 
 class ConstraintTerm(ABC):
@@ -92,7 +100,7 @@ class FramePlanarAngle(ConstraintTerm):
 
     φ = atan2(((r × d)·a), d·r) with d = R(q)·b the frame's ``frame_axis`` b in world, r the world
     ``zero`` axis and a the world rotation ``axis``: φ is measured from r, positive by the right
-    hand about a. On ``planar_3dof`` (defaults a = +y, r = +z, b = +z) φ = q₁ + q₂ + q₃: 0 is
+    hand about a (``zero`` and ``frame_axis`` may be negated, e.g. '-z'). On ``planar_3dof`` (defaults a = +y, r = +z, b = +z) φ = q₁ + q₂ + q₃: 0 is
     the tool pointing up, π/2 along +x. The value is continuous across ±π only if the target is
     near it; keep targets within (−π, π).
     """
@@ -102,10 +110,10 @@ class FramePlanarAngle(ConstraintTerm):
     ):
         self.fid = robot.frame_id(frame)
         self.a = np.eye(3)[axis_index(axis)]
-        self.r = np.eye(3)[axis_index(zero)]
-        if axis_index(axis) == axis_index(zero):
+        self.r = axis_vector(zero)
+        if abs(self.a @ self.r) > 0.5:
             raise ConfigError("planar angle: 'axis' and 'zero' must be different world axes")
-        self.b = np.eye(3)[axis_index(frame_axis)]
+        self.b = axis_vector(frame_axis)
         self.ar = _cross(self.a, self.r)
         self.target = float(target)
         self.name = f"{robot.frame_names[self.fid]}.angle - {target:g}"

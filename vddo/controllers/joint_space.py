@@ -1,0 +1,85 @@
+"""Per-joint phase orbits resolved by computed torque (the multibody form of M20).
+
+τ = M̂ a_des + Ĉ v + ĝ + b̂(v), a_des,i = u_i from the VDDO-family law on joint i's phase plane
+(θ = q_i, ω = v_i); joints without an orbit are held by a_des,j = −k_p(q_j − q_0j) − k_d v_j.
+For a 1-DOF gravity-free robot this is exactly τ = Î·u + b̂(ω) (M20).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from vddo.controllers.base import Controller
+from vddo.controllers.vddo import PhaseLaw
+from vddo.exceptions import ConfigError, IncomputableError
+from vddo.model import Robot
+from vddo.sim import Friction
+
+
+class JointPhaseController(Controller):
+    """Computed torque with one VDDO-family law per chosen joint.
+
+    Args:
+        robot: the controller's model (M̂, Ĉ, ĝ; may differ from the plant).
+        laws: joint name → law (its orbit is on that joint's (q_i, v_i) plane).
+        friction_compensation: b̂(v), the controller's friction model (added as −τ_f).
+        hold_gains: (k_p [1/s²], k_d [1/s]) for joints without a law.
+    """
+
+    sampled = True
+
+    def __init__(self, robot: Robot, laws: dict[str, PhaseLaw],
+                 friction_compensation: Friction | None = None,
+                 hold_gains: tuple[float, float] = (100.0, 20.0), q_hold=None):
+        self.robot = robot
+        self.names = list(laws)
+        self.laws = [laws[n] for n in self.names]
+        self.iv = np.array([robot.joint_v_index(n) for n in self.names], int)
+        self.iq = np.array([robot.joint_q_index(n) for n in self.names], int)
+        if any(robot.model.nqs[robot.joint_id(n)] != 1 for n in self.names):
+            raise ConfigError("phase orbits need joints with nq = 1 (not continuous joints)")
+        self.free = np.setdiff1d(np.arange(robot.nv), self.iv)
+        self.fc = friction_compensation.bind(robot.nv) if friction_compensation else None
+        self.kp, self.kd = hold_gains
+        self.q_hold = robot.q_default.copy() if q_hold is None else robot.check_q(q_hold)
+        self._tf = np.zeros(robot.nv)
+        self.reset()
+
+    def reset(self):
+        self.u_prev = [law.initial_input() if law.has_memory else None for law in self.laws]
+        self._u = list(self.u_prev)
+
+    def commit(self):
+        for i, law in enumerate(self.laws):
+            if law.has_memory:
+                self.u_prev[i] = self._u[i]
+
+    def compute(self, t, q, v):
+        s = self.robot.update(q, v, with_dJ=False)
+        a = np.zeros(self.robot.nv)
+        if self.free.size:
+            dq = pin.difference(self.robot.model, self.q_hold, q)
+            a[self.free] = -self.kp * dq[self.free] - self.kd * v[self.free]
+        xi = np.zeros(len(self.laws))
+        for i, law in enumerate(self.laws):
+            th, om = q[self.iq[i]], v[self.iv[i]]
+            u, ok = law.u(th, om, self.u_prev[i])
+            if not ok:
+                raise IncomputableError(
+                    f"{law.name} on joint {self.names[i]!r} is incomputable at θ = {th:.6g}, "
+                    f"ω = {om:.6g}"
+                )
+            self._u[i] = float(u)
+            a[self.iv[i]] = u
+            xi[i] = law.orbit.xi(th, om)
+        self._xi = xi
+        tau = s.M @ a + s.h
+        if self.fc is not None and self.fc.active:
+            tau -= self.fc.torque(v, self._tf)
+        return tau
+
+    def log(self):
+        return {"xi": self._xi.copy(), "u": np.array(self._u, float),
+                "s": np.array([self.robot.state.q[i] for i in self.iq]),
+                "s_dot": self.robot.state.v[self.iv].copy()}
