@@ -132,6 +132,11 @@ class Robot:
         source.locked = locked
         full = _build_model(source)
         model = _lock(full, locked) if locked else full
+        if q_default is not None and locked and len(q_default) == full.nq != model.nq:
+            keep = np.ones(full.nq, bool)
+            for j in locked:
+                keep[full.idx_qs[full.getJointId(j)]] = False
+            q_default = np.asarray(q_default, float)[keep]
         if q_default is not None and len(q_default) != model.nq:
             raise RobotError(
                 f"robot {name!r}: q_default has {len(q_default)} entries, the model has nq = "

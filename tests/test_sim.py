@@ -1,0 +1,112 @@
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from vddo import ConfigError, DivergenceError, Hold, Plant, Robot, Simulator, Trajectory
+from vddo.controllers.base import Controller
+from vddo.controllers.simple import ConstantTorque, ZeroTorque
+
+
+def _energy(r, q, v):
+    d = r.model.createData()
+    return pin.computeKineticEnergy(r.model, d, q, v) + pin.computePotentialEnergy(r.model, d, q)
+
+
+def test_rk4_fourth_order():
+    """Halving the step cuts the final-state error by ≈ 16 (fourth order). The energy drift of
+    RK4 on an oscillator falls faster still (|R(iωh)| = 1 − (ωh)⁶/144 per step: ≈ 32)."""
+    r = Robot.load("double_pendulum", locked_joints={"joint2": 0.0})  # a simple pendulum
+
+    def run(dt):
+        return Simulator(Plant(r), ZeroTorque(r), dt=dt).run(np.array([2.0]), np.zeros(1), 5.0)
+
+    ref = run(0.000625)
+    err, drift = [], []
+    for dt in (0.01, 0.005):
+        tr = run(dt)
+        err.append(abs(tr.q[-1, 0] - ref.q[-1, 0]) + abs(tr.v[-1, 0] - ref.v[-1, 0]))
+        E = np.array([_energy(r, q, v) for q, v in zip(tr.q, tr.v, strict=True)])
+        drift.append(np.abs(E - E[0]).max())
+    assert 13 < err[0] / err[1] < 19, err[0] / err[1]
+    assert drift[0] / drift[1] > 16, drift
+    assert drift[1] < 1e-6
+
+
+def test_continuous_joint_robot_runs_and_conserves_energy(robots):
+    r = robots["double_pendulum_continuous"]
+    q0 = pin.integrate(r.model, pin.neutral(r.model), np.array([1.0, 0.5]))
+    tr = Simulator(Plant(r), ZeroTorque(r), dt=0.001).run(q0, np.zeros(2), 1.0)
+    E = np.array([_energy(r, q, v) for q, v in zip(tr.q, tr.v, strict=True)])
+    assert np.abs(E - E[0]).max() < 1e-6
+    np.testing.assert_allclose(np.linalg.norm(tr.q[-1].reshape(2, 2), axis=1), 1.0, atol=1e-12)
+
+
+class Counting(Controller):
+    def __init__(self, n, sampled):
+        self.sampled, self.calls, self.n = sampled, 0, n
+
+    def compute(self, t, q, v):
+        self.calls += 1
+        return np.zeros(self.n)
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_zoh_call_counts(robots, substeps):
+    r = robots["planar_3dof"]
+    c = Counting(3, sampled=True)
+    Simulator(Plant(r), c, dt=0.002, substeps=substeps).run(r.q_default, None, 0.2)
+    assert c.calls == 100
+    c = Counting(3, sampled=False)
+    Simulator(Plant(r), c, dt=0.002, substeps=substeps).run(r.q_default, None, 0.2)
+    assert c.calls == 100 * 4 * substeps
+
+
+def test_vertical_1dof_double_integrator(robots):
+    r = robots["vertical_1dof"]
+    inertia = r.update(np.zeros(1), np.zeros(1)).M[0, 0]
+    u = 3.0
+    tr = Simulator(Plant(r, saturate=False), ConstantTorque([inertia * u]), dt=0.002).run(
+        np.array([0.1]), np.array([-0.5]), 2.0)
+    np.testing.assert_allclose(tr.q[:, 0], 0.1 - 0.5 * tr.t + 0.5 * u * tr.t**2, atol=1e-12)
+    np.testing.assert_allclose(tr.v[:, 0], -0.5 + u * tr.t, atol=1e-12)
+
+
+def test_saturation_clips_at_effort_limit(robots):
+    r = robots["vertical_1dof"]
+    inertia = r.update(np.zeros(1), np.zeros(1)).M[0, 0]
+    tr = Simulator(Plant(r), ConstantTorque([50.0]), dt=0.01).run(np.zeros(1), None, 1.0)
+    np.testing.assert_allclose(tr.v[-1, 0], 5.0 / inertia * 1.0, rtol=1e-9)
+
+
+def test_hold_stops_the_robot(robots):
+    r = robots["vertical_1dof"]
+    plant = Plant(r, holds=[Hold(0.5, 1.5)])
+    tr = Simulator(plant, ConstantTorque([0.2]), dt=0.002).run(np.zeros(1), None, 2.0)
+    k = (tr.t > 0.7) & (tr.t < 1.5)
+    assert np.abs(tr.v[k]).max() < 0.05
+    assert tr.v[-1, 0] > 5.0  # released: accelerates again
+
+
+def test_divergence_is_an_error(robots):
+    r = robots["vertical_1dof"]
+    with pytest.raises(DivergenceError, match="t = "):
+        Simulator(Plant(r, saturate=False), ConstantTorque([np.inf])).run(np.zeros(1), None, 0.1)
+
+
+def test_bad_sim_inputs(robots):
+    r = robots["planar_3dof"]
+    with pytest.raises(ConfigError, match="dt must be a positive"):
+        Simulator(Plant(r), ZeroTorque(r), dt=0.0)
+    with pytest.raises(ConfigError, match="nq = 3"):
+        Simulator(Plant(r), ZeroTorque(r)).run(np.zeros(2), None, 1.0)
+
+
+def test_trajectory_npz_round_trip(tmp_path, robots):
+    r = robots["planar_3dof"]
+    tr = Simulator(Plant(r), ZeroTorque(r)).run(np.array([0.1, 0.2, 0.3]), None, 0.1)
+    tr.logs["xi"] = np.arange(len(tr.tau), dtype=float)
+    p = tr.save(tmp_path / "run.npz")
+    back = Trajectory.load(p)
+    np.testing.assert_array_equal(back.q, tr.q)
+    np.testing.assert_array_equal(back.logs["xi"], tr.logs["xi"])
+    assert back.meta["robot"] == "planar_3dof"

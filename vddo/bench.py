@@ -1,0 +1,67 @@
+"""``vddo bench``: speed figures, each with a ratio against a bare Pinocchio call measured in
+the same run (absolute times vary between machines, ratios much less)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pinocchio as pin
+
+
+def _per_call(fn, reps: int) -> float:
+    fn()
+    best = np.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / reps)
+    return best
+
+
+def run_bench(quick: bool = False) -> dict:
+    from vddo.controllers.simple import ZeroTorque
+    from vddo.model import Robot
+    from vddo.reproduce import zda_letter
+    from vddo.sim import Plant, Simulator, rk4_step
+    from vddo.task.state import ConstraintMap, TaskState
+    from vddo.task.terms import FramePlanarAngle, FramePosition, JointOffset
+
+    reps = 300 if quick else 3000
+    figs: dict[str, dict] = {}
+    rng = np.random.default_rng(0)
+    for name in ("planar_3dof", "panda"):
+        r = Robot.load(name)
+        plant = Plant(r, saturate=False)
+        sim = Simulator(plant, ZeroTorque(r))
+        q, v = r.random_state(rng)
+        tau = np.zeros(r.nv)
+        d = r.model.createData()
+        t_aba = _per_call(lambda: pin.aba(r.model, d, q, v, tau), reps)
+        t_rk4 = _per_call(lambda: rk4_step(plant, 0.0, q, v, 1e-3, lambda *_: tau,
+                                           sim._integrate), reps)
+        figs[f"rk4_steps_per_second_{name}"] = {"value": 1.0 / t_rk4, "unit": "1/s"}
+        figs[f"rk4_step_over_4_aba_{name}"] = {"value": t_rk4 / (4 * t_aba), "unit": "ratio"}
+        if name == "panda":
+            figs["rk4_step_over_4_aba"] = {"value": t_rk4 / (4 * t_aba), "unit": "ratio"}
+            f = r.ee_frame
+            cm = ConstraintMap(r, [
+                FramePosition(r, f, "x", 0.45), FramePosition(r, f, "y", 0.0),
+                FramePlanarAngle(r, f, 0.0, "x", "-z", "z"),
+                FramePlanarAngle(r, f, 0.0, "y", "-z", "z"),
+                FramePlanarAngle(r, f, 0.0, "z", "x", "x"), JointOffset(r, "panda_joint3", 0.0)])
+            ts = TaskState(cm)
+            q, v = r.q_default.copy(), 0.3 * rng.standard_normal(r.nv)
+            t_task = _per_call(lambda: ts.update(q, v), reps)
+            t_all = _per_call(lambda: pin.computeAllTerms(r.model, d, q, v), reps)
+            figs["task_update_panda_us"] = {"value": t_task * 1e6, "unit": "us"}
+            figs["task_update_over_computeAllTerms"] = {"value": t_task / t_all, "unit": "ratio"}
+    t0 = time.perf_counter()
+    zda_letter.run()
+    t_batch = time.perf_counter() - t0
+    t_loop_one = zda_letter.loop_reference_seconds()
+    figs["zda_letter_seconds"] = {"value": t_batch, "unit": "s"}
+    # the loop baseline runs one set of 25 trials; the reproduction has 15 such sets
+    figs["zda_letter_batch_speedup"] = {"value": 15 * t_loop_one / t_batch, "unit": "ratio"}
+    return figs

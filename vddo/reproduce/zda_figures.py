@@ -1,0 +1,67 @@
+"""Figures like the letter's Figs. 3–8: per orbit, a phase portrait per controller and |ξ|(t).
+
+Colours as the letter: red computable over the whole run, blue incomputable from the initial
+state (a point), green became incomputable during the run; the desired orbit in black.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from vddo.reproduce.zda_letter import CONTROLLERS, NORM, ORBIT_NAMES, orbits  # noqa: E402
+
+
+def _colour(inc_at):
+    return "tab:red" if inc_at < 0 else ("tab:blue" if inc_at == 0 else "tab:green")
+
+
+def letter_figures(results, out: Path) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    orb = orbits()
+    for oname in ORBIT_NAMES:
+        orbit = orb[oname][0]
+        fig, axes = plt.subplots(2, 5, figsize=(20, 7.6))
+        for j, cname in enumerate(CONTROLLERS):
+            cell = results[oname][cname]
+            b = cell.batch
+            ax, ax2 = axes[0, j], axes[1, j]
+            tb, wb = NORM.theta_bar(b.theta), NORM.omega_bar(b.omega)
+            for i in range(tb.shape[1]):
+                col = _colour(b.incomputable_at[i])
+                ok = np.isfinite(tb[:, i])
+                if b.incomputable_at[i] == 0:
+                    ax.plot(tb[0, i], wb[0, i], "o", color=col, ms=5)
+                else:
+                    ax.plot(tb[ok, i], wb[ok, i], color=col, lw=0.7)
+                ax2.semilogy(b.t[ok], np.maximum(np.abs(cell.xi[ok, i]), 1e-12), color=col,
+                             lw=0.6)
+            for c in orbit.curve_bar():
+                ax.plot(c[:, 0], c[:, 1], "k", lw=1.5)
+            ax.set_xlim(-3, 3)
+            ax.set_ylim(-3, 3)
+            ax.set_aspect("equal")
+            ax.set_title(f"({'abcde'[j]}) {cname}")
+            ax.set_xlabel(r"$\bar\theta$")
+            ax.set_ylabel(r"$\bar\omega$")
+            ax.grid(alpha=0.3)
+            ax2.set_xlabel("t [s]")
+            ax2.set_ylabel(r"$|\xi|$")
+            ax2.set_ylim(1e-8, 1e3)
+            ax2.grid(alpha=0.3)
+            ax2.set_title(f"e_W={cell.e_W:.3g}, e_WO={cell.e_WO:.3g}, inc={cell.incomputable}",
+                          fontsize=9)
+        fig.suptitle(f"Masuya letter Sec. IV — {oname} (red: computable, blue: incomputable "
+                     "from the start, green: became incomputable, black: desired orbit)")
+        fig.tight_layout()
+        p = out / f"zda_letter_{oname}.png"
+        fig.savefig(p, dpi=90)
+        plt.close(fig)
+        paths.append(p)
+    return paths

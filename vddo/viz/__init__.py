@@ -1,0 +1,1 @@
+"""Visualisation: matplotlib figures and meshcat (live and recorded HTML)."""

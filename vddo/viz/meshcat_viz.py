@@ -1,0 +1,154 @@
+"""meshcat: a run streamed live, or recorded to a self-contained HTML page.
+
+The page is meshcat's static HTML (scene + animation) with the robot's visual geometry sent once
+and one transform per link per frame; overlays: the end-effector trace and the constraint set
+where it is geometric (a line or a point).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from vddo.model import Robot
+from vddo.sim import Trajectory
+from vddo.task.state import ConstraintMap
+from vddo.task.terms import FramePosition
+
+
+def _viewer(robot: Robot, vis):
+    from pinocchio.visualize import MeshcatVisualizer
+
+    geom = robot.visual_model()
+    viz = MeshcatVisualizer(robot.model, geom, geom)
+    viz.initViewer(viewer=vis, open=False)
+    viz.loadViewerModel(rootNodeName=robot.name)
+    return viz, geom
+
+
+def _transforms(robot, viz, geom, q):
+    pin.forwardKinematics(robot.model, viz.data, q)
+    pin.updateGeometryPlacements(robot.model, viz.data, geom, viz.visual_data)
+    from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
+
+    for i, obj in enumerate(geom.geometryObjects):
+        T = applyScalingOnHomegeneousTransform(viz.visual_data.oMg[i].homogeneous, obj.meshScale)
+        yield viz.getViewerNodeName(obj, pin.GeometryType.VISUAL), T
+
+
+def geometric_set(cmap: ConstraintMap | None, frame: str | None):
+    """("line", p, d) or ("point", p) if the constraint fixes world coordinates of ``frame``."""
+    if cmap is None or frame is None:
+        return None
+    fid = cmap.robot.frame_id(frame)
+    fixed = {t.k: t.target for t in cmap.terms if isinstance(t, FramePosition) and t.fid == fid}
+    if len(fixed) == 3:
+        return ("point", np.array([fixed[0], fixed[1], fixed[2]]))
+    if len(fixed) == 2:
+        free = ({0, 1, 2} - set(fixed)).pop()
+        p = np.zeros(3)
+        for k, val in fixed.items():
+            p[k] = val
+        d = np.eye(3)[free]
+        return ("line", p, d)
+    return None
+
+
+def _overlays(vis, trace: np.ndarray | None, gset, planar_y: float | None = None):
+    import meshcat.geometry as g
+
+    if trace is not None and len(trace) > 1:
+        vis["overlay/ee_trace"].set_object(
+            g.Line(g.PointsGeometry(trace.T.astype(np.float32)),
+                   g.LineBasicMaterial(color=0x1f77b4, linewidth=2)))
+    if gset is not None:
+        if gset[0] == "line":
+            p, d = gset[1], gset[2]
+            pts = np.stack([p - 2.0 * d, p + 2.0 * d]).T
+            pts[d.argmax()] = np.clip(pts[d.argmax()], -0.1, 2.5) if d[2] else pts[d.argmax()]
+            vis["overlay/constraint"].set_object(
+                g.Line(g.PointsGeometry(pts.astype(np.float32)),
+                       g.LineBasicMaterial(color=0x2ca02c, linewidth=3)))
+        else:
+            vis["overlay/constraint"].set_object(g.Sphere(0.02), g.MeshLambertMaterial(
+                color=0x2ca02c))
+            vis["overlay/constraint"].set_transform(pin.SE3(np.eye(3), gset[1]).homogeneous)
+
+
+def ee_trace(robot: Robot, tr: Trajectory, stride: int) -> np.ndarray | None:
+    if robot.ee_frame is None:
+        return None
+    m, d = robot.model, robot.model.createData()
+    fid = robot.frame_id(robot.ee_frame)
+    pts = []
+    for q in tr.q[::stride]:
+        pin.framesForwardKinematics(m, d, q)
+        pts.append(d.oMf[fid].translation.copy())
+    return np.array(pts)
+
+
+def record_html(robot: Robot, tr: Trajectory, path: Path, fps: float = 30.0,
+                cmap: ConstraintMap | None = None, max_frames: int = 900) -> Path:
+    """Write a self-contained HTML page replaying ``tr`` (atomically)."""
+    import meshcat
+    from meshcat.animation import Animation
+
+    vis = meshcat.Visualizer()
+    try:
+        viz, geom = _viewer(robot, vis)
+        dt = float(tr.t[1] - tr.t[0])
+        stride = max(1, int(round(1.0 / (fps * dt))))
+        idx = np.arange(0, len(tr.q), stride)[:max_frames]
+        _overlays(vis, ee_trace(robot, tr, stride), geometric_set(cmap, robot.ee_frame))
+        anim = Animation(default_framerate=fps)
+        for f, k in enumerate(idx):
+            with anim.at_frame(vis, f) as frame:
+                for name, T in _transforms(robot, viz, geom, tr.q[k]):
+                    frame[name].set_transform(T)
+        vis.set_animation(anim, play=True, repetitions=0)
+        # show the first pose before the animation starts
+        for name, T in _transforms(robot, viz, geom, tr.q[0]):
+            vis[name].set_transform(T)
+        html = vis.static_html()
+    finally:
+        _close(vis)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(html)
+    tmp.replace(path)
+    return path
+
+
+def play_live(robot: Robot, tr: Trajectory, fps: float = 30.0, speed: float = 1.0,
+              cmap: ConstraintMap | None = None, zmq_url: str | None = None) -> str:
+    """Stream ``tr`` to a meshcat server on 127.0.0.1 at ``speed`` × real time; return its URL."""
+    import meshcat
+
+    vis = meshcat.Visualizer(zmq_url=zmq_url)
+    url = vis.url()
+    print(f"meshcat: {url}", flush=True)
+    viz, geom = _viewer(robot, vis)
+    dt = float(tr.t[1] - tr.t[0])
+    stride = max(1, int(round(speed / (fps * dt))))
+    _overlays(vis, ee_trace(robot, tr, stride), geometric_set(cmap, robot.ee_frame))
+    t0 = time.perf_counter()
+    for f, k in enumerate(range(0, len(tr.q), stride)):
+        for name, T in _transforms(robot, viz, geom, tr.q[k]):
+            vis[name].set_transform(T)
+        wait = t0 + f / fps - time.perf_counter()
+        if wait > 0:
+            time.sleep(wait)
+    return url
+
+
+def _close(vis):
+    proc = getattr(getattr(vis, "window", None), "server_proc", None)
+    try:
+        vis.window.zmq_socket.close()
+    except Exception:  # the socket may already be gone; the server is killed below anyway
+        pass
+    if proc is not None:
+        proc.kill()
+        proc.wait()
