@@ -2,8 +2,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from vddo import ConfigError, Robot, RobotError
 from tests.conftest import ROBOTS
+from vddo import ConfigError, Robot, RobotError
 
 
 @pytest.mark.parametrize("name", ROBOTS)

@@ -9,10 +9,15 @@ from vddo.orbits import Ellipse, FormulaOrbit, Normalisation, SpiricSection, Sup
 from vddo.smoother import ZDASmoother, zda_step
 
 NORM = Normalisation(1.3, 0.2, 0.1, 0.0)
-ORBITS = [Ellipse(1.0, 1.0, NORM), Ellipse(1.5, 0.7, NORM), SuperEllipse(4.0, NORM),
-          SuperEllipse(3.0, NORM), SpiricSection(norm=NORM),
-          FormulaOrbit("(tb**2 + wb**2)**2 - 2*1.21*tb**2 - 2*wb**2 + 1", NORM),
-          FormulaOrbit("exp(tb) + sin(wb)**2 - 2 + abs(tb)*cosh(wb)/sqrt(4 + tb**2)", NORM)]
+ORBITS = [
+    Ellipse(1.0, 1.0, NORM),
+    Ellipse(1.5, 0.7, NORM),
+    SuperEllipse(4.0, NORM),
+    SuperEllipse(3.0, NORM),
+    SpiricSection(norm=NORM),
+    FormulaOrbit("(tb**2 + wb**2)**2 - 2*1.21*tb**2 - 2*wb**2 + 1", NORM),
+    FormulaOrbit("exp(tb) + sin(wb)**2 - 2 + abs(tb)*cosh(wb)/sqrt(4 + tb**2)", NORM),
+]
 
 
 @pytest.mark.parametrize("orbit", ORBITS, ids=lambda o: o.name)
@@ -20,31 +25,51 @@ def test_partials_against_finite_differences(orbit, rng):
     th, om = rng.uniform(-2, 2, 50) + 0.05, rng.uniform(-8, 8, 50) + 0.3
     xi, xt, xw = orbit.partials(th, om)
     e = 1e-6
-    np.testing.assert_allclose(xt, (orbit.xi(th + e, om) - orbit.xi(th - e, om)) / (2 * e),
-                               rtol=1e-5, atol=1e-6)
-    np.testing.assert_allclose(xw, (orbit.xi(th, om + e) - orbit.xi(th, om - e)) / (2 * e),
-                               rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(
+        xt, (orbit.xi(th + e, om) - orbit.xi(th - e, om)) / (2 * e), rtol=1e-5, atol=1e-6
+    )
+    np.testing.assert_allclose(
+        xw, (orbit.xi(th, om + e) - orbit.xi(th, om - e)) / (2 * e), rtol=1e-5, atol=1e-6
+    )
 
 
 def test_formula_matches_builtin_spiric(rng):
     tb, wb = rng.normal(size=20), rng.normal(size=20)
-    s, f = SpiricSection(), FormulaOrbit("(theta_bar**2+omega_bar**2)**2-2.42*theta_bar**2-2*omega_bar**2+1")
+    s, f = (
+        SpiricSection(),
+        FormulaOrbit("(theta_bar**2+omega_bar**2)**2-2.42*theta_bar**2-2*omega_bar**2+1"),
+    )
     np.testing.assert_allclose(f.xi_bar(tb, wb), s.xi_bar(tb, wb), rtol=1e-13)
     np.testing.assert_allclose(f.grad_bar(tb, wb), s.grad_bar(tb, wb), rtol=1e-12)
 
 
-@pytest.mark.parametrize("text", [
-    "__import__('os').system('true')", "tb.__class__", "open('x')", "[tb for tb in ()]",
-    "lambda: 1", "tb if wb else 1", "eval('1')", "tb; wb", "import os", "x + 1",
-    "sin(tb, wb)", "'a' * 3", "tb < wb", "f'{tb}'",
-])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "__import__('os').system('true')",
+        "tb.__class__",
+        "open('x')",
+        "[tb for tb in ()]",
+        "lambda: 1",
+        "tb if wb else 1",
+        "eval('1')",
+        "tb; wb",
+        "import os",
+        "x + 1",
+        "sin(tb, wb)",
+        "'a' * 3",
+        "tb < wb",
+        "f'{tb}'",
+    ],
+)
 def test_formula_parser_refuses(text):
     with pytest.raises(ConfigError, match="orbit formula"):
         FormulaOrbit(text)
 
 
-@pytest.mark.parametrize("orbit", [Ellipse(), SuperEllipse(4.0), SpiricSection()],
-                         ids=lambda o: o.name)
+@pytest.mark.parametrize(
+    "orbit", [Ellipse(), SuperEllipse(4.0), SpiricSection()], ids=lambda o: o.name
+)
 def test_cancelled_vddo_equals_m4_where_finite(orbit, rng):
     g = Gain(10.0)
     th, om = rng.uniform(-3, 3, 200), rng.uniform(-10, 10, 200)
@@ -101,7 +126,9 @@ def test_smoother_limits(rng):
     np.testing.assert_array_equal(zda_step(y_prev, 0.0, b, w), y_prev)
     a = rng.uniform(0.5, 2, 10)
     wa = w / a**2
-    np.testing.assert_allclose(zda_step(y_prev, a, b, w), wa / (1 + wa) * y_prev + (b / a) / (1 + wa))
+    np.testing.assert_allclose(
+        zda_step(y_prev, a, b, w), wa / (1 + wa) * y_prev + (b / a) / (1 + wa)
+    )
     s = ZDASmoother(w, y0=1.0)
     assert s.step(0.0, 5.0) == 1.0
     with pytest.raises(ConfigError):

@@ -66,7 +66,8 @@ def test_vertical_1dof_double_integrator(robots):
     inertia = r.update(np.zeros(1), np.zeros(1)).M[0, 0]
     u = 3.0
     tr = Simulator(Plant(r, saturate=False), ConstantTorque([inertia * u]), dt=0.002).run(
-        np.array([0.1]), np.array([-0.5]), 2.0)
+        np.array([0.1]), np.array([-0.5]), 2.0
+    )
     np.testing.assert_allclose(tr.q[:, 0], 0.1 - 0.5 * tr.t + 0.5 * u * tr.t**2, atol=1e-12)
     np.testing.assert_allclose(tr.v[:, 0], -0.5 + u * tr.t, atol=1e-12)
 

@@ -3,25 +3,45 @@ import pinocchio as pin
 import pytest
 
 from vddo import ConfigError, NotSupportedError, SingularityError
-from vddo.task import (ConstraintMap, FramePlanarAngle, FramePosition, JointOffset, TaskState,
-                       UserTerm, check_user_term)
+from vddo.task import (
+    ConstraintMap,
+    FramePlanarAngle,
+    FramePosition,
+    JointOffset,
+    TaskState,
+    UserTerm,
+    check_user_term,
+)
 
 
 def _panda_terms(r):
     f = r.ee_frame
-    return [FramePosition(r, f, "x", 0.45), FramePosition(r, f, "y", 0.0),
-            FramePlanarAngle(r, f, 0.0, "x", "-z", "z"), FramePlanarAngle(r, f, 0.0, "y", "-z", "z"),
-            FramePlanarAngle(r, f, 0.0, "z", "x", "x"), JointOffset(r, "panda_joint3", 0.0)]
+    return [
+        FramePosition(r, f, "x", 0.45),
+        FramePosition(r, f, "y", 0.0),
+        FramePlanarAngle(r, f, 0.0, "x", "-z", "z"),
+        FramePlanarAngle(r, f, 0.0, "y", "-z", "z"),
+        FramePlanarAngle(r, f, 0.0, "z", "x", "x"),
+        JointOffset(r, "panda_joint3", 0.0),
+    ]
 
 
 CASES = {
     "planar_joint": ("planar_3dof", lambda r: [JointOffset(r, "joint2"), JointOffset(r, "joint3")]),
-    "planar_cartesian": ("planar_3dof", lambda r: [FramePosition(r, "ee", "x", 0.85),
-                                                   FramePlanarAngle(r, "ee", np.pi / 2)]),
-    "ur5": ("ur5", lambda r: [FramePosition(r, "tool0", "x", 0.3), FramePosition(r, "tool0", "y", 0.1),
-                              FramePosition(r, "tool0", "z", 0.4),
-                              FramePlanarAngle(r, "tool0", 0.0, "z", "x", "x"),
-                              JointOffset(r, "shoulder_pan_joint", 0.2)]),
+    "planar_cartesian": (
+        "planar_3dof",
+        lambda r: [FramePosition(r, "ee", "x", 0.85), FramePlanarAngle(r, "ee", np.pi / 2)],
+    ),
+    "ur5": (
+        "ur5",
+        lambda r: [
+            FramePosition(r, "tool0", "x", 0.3),
+            FramePosition(r, "tool0", "y", 0.1),
+            FramePosition(r, "tool0", "z", 0.4),
+            FramePlanarAngle(r, "tool0", 0.0, "z", "x", "x"),
+            JointOffset(r, "shoulder_pan_joint", 0.2),
+        ],
+    ),
     "panda": ("panda", _panda_terms),
     "continuous": ("double_pendulum_continuous", lambda r: [JointOffset(r, "joint2", 0.3)]),
 }
@@ -70,8 +90,9 @@ def test_identities(case, rng):
         np.testing.assert_allclose(L[-1, -1], ts.Lambda_n, rtol=1e-12)
         assert np.abs(L[:-1, -1]).max() < 1e-9 * s
         KE = 0.5 * v @ M @ v
-        np.testing.assert_allclose(0.5 * ts.xd @ ts.Lambda_x @ ts.xd + 0.5 * ts.Lambda_n * ts.nu**2,
-                                   KE, rtol=1e-9)
+        np.testing.assert_allclose(
+            0.5 * ts.xd @ ts.Lambda_x @ ts.xd + 0.5 * ts.Lambda_n * ts.nu**2, KE, rtol=1e-9
+        )
         # G12–G14 with an arbitrary τ reproduce pin.aba
         tau = rng.normal(size=n)
         a = pin.aba(r.model, d, q, v, tau)
@@ -84,8 +105,9 @@ def test_identities(case, rng):
         Nd = (Np - Nm) / (2 * e)
         np.testing.assert_allclose(nud, ts.N @ a + Nd @ v, rtol=1e-5, atol=1e-5)
         # Γ_n = Z(CZᵀ + MŻᵀ) equals Λ_n(N M⁻¹ C − Ṅ)Zᵀ (G footnote 6)
-        np.testing.assert_allclose(ts.Gamma_n, ts.Lambda_n * (ts.N @ ts.Minv @ C - Nd) @ ts.Z,
-                                   rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(
+            ts.Gamma_n, ts.Lambda_n * (ts.N @ ts.Minv @ C - Nd) @ ts.Z, rtol=1e-5, atol=1e-6
+        )
         # Γ_nx = −Γ_xnᵀ directly from its definition Λ_n(N M⁻¹C − Ṅ)J^{+M}
         Gnx = ts.Lambda_n * (ts.N @ ts.Minv @ C - Nd) @ ts.J_pinv_M
         np.testing.assert_allclose(Gnx, ts.Gamma_nx, rtol=1e-5, atol=1e-5 * s)
@@ -139,18 +161,22 @@ def test_unsupported_and_bad_constraints(robots):
     with pytest.raises(NotSupportedError, match="only"):
         ConstraintMap(r, [JointOffset(r, "elbow_joint")])
     with pytest.raises(ConfigError, match="no null space"):
-        ConstraintMap(robots["planar_3dof"], [JointOffset(robots["planar_3dof"], j)
-                                               for j in ("joint1", "joint2", "joint3")])
+        ConstraintMap(
+            robots["planar_3dof"],
+            [JointOffset(robots["planar_3dof"], j) for j in ("joint1", "joint2", "joint3")],
+        )
     with pytest.raises(ConfigError, match="axis"):
         FramePosition(r, "tool0", "w")
 
 
 def test_user_term_checker(robots):
     r = robots["planar_3dof"]
-    good = UserTerm(1, lambda q: [q[1] ** 2], lambda q: [[0, 2 * q[1], 0]],
-                    Jdot_v=lambda q, v: [2 * v[1] ** 2])
+    good = UserTerm(
+        1, lambda q: [q[1] ** 2], lambda q: [[0, 2 * q[1], 0]], Jdot_v=lambda q, v: [2 * v[1] ** 2]
+    )
     assert check_user_term(r, good) < 1e-6
-    bad = UserTerm(1, lambda q: [q[1] ** 2], lambda q: [[0, q[1], 0]],
-                   Jdot_v=lambda q, v: [2 * v[1] ** 2])
+    bad = UserTerm(
+        1, lambda q: [q[1] ** 2], lambda q: [[0, q[1], 0]], Jdot_v=lambda q, v: [2 * v[1] ** 2]
+    )
     with pytest.raises(ConfigError, match="finite"):
         check_user_term(r, bad)

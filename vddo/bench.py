@@ -39,18 +39,25 @@ def run_bench(quick: bool = False) -> dict:
         tau = np.zeros(r.nv)
         d = r.model.createData()
         t_aba = _per_call(lambda: pin.aba(r.model, d, q, v, tau), reps)
-        t_rk4 = _per_call(lambda: rk4_step(plant, 0.0, q, v, 1e-3, lambda *_: tau,
-                                           sim._integrate), reps)
+        t_rk4 = _per_call(
+            lambda: rk4_step(plant, 0.0, q, v, 1e-3, lambda *_: tau, sim._integrate), reps
+        )
         figs[f"rk4_steps_per_second_{name}"] = {"value": 1.0 / t_rk4, "unit": "1/s"}
         figs[f"rk4_step_over_4_aba_{name}"] = {"value": t_rk4 / (4 * t_aba), "unit": "ratio"}
         if name == "panda":
             figs["rk4_step_over_4_aba"] = {"value": t_rk4 / (4 * t_aba), "unit": "ratio"}
             f = r.ee_frame
-            cm = ConstraintMap(r, [
-                FramePosition(r, f, "x", 0.45), FramePosition(r, f, "y", 0.0),
-                FramePlanarAngle(r, f, 0.0, "x", "-z", "z"),
-                FramePlanarAngle(r, f, 0.0, "y", "-z", "z"),
-                FramePlanarAngle(r, f, 0.0, "z", "x", "x"), JointOffset(r, "panda_joint3", 0.0)])
+            cm = ConstraintMap(
+                r,
+                [
+                    FramePosition(r, f, "x", 0.45),
+                    FramePosition(r, f, "y", 0.0),
+                    FramePlanarAngle(r, f, 0.0, "x", "-z", "z"),
+                    FramePlanarAngle(r, f, 0.0, "y", "-z", "z"),
+                    FramePlanarAngle(r, f, 0.0, "z", "x", "x"),
+                    JointOffset(r, "panda_joint3", 0.0),
+                ],
+            )
             ts = TaskState(cm)
             q, v = r.q_default.copy(), 0.3 * rng.standard_normal(r.nv)
             t_task = _per_call(lambda: ts.update(q, v), reps)

@@ -13,7 +13,6 @@ import sys
 import tempfile
 from pathlib import Path
 
-
 from vddo.exceptions import VddoError
 
 
@@ -23,8 +22,9 @@ def summary_of(tr, has_constraint: bool) -> dict:
     t = tr.t_ticks
     out = {
         "orbit_rmse": orbit_rmse(t, tr.logs["xi"]) if "xi" in tr.logs and len(t) else None,
-        "constraint_error_final": (window_max_abs(t, tr.logs["x"], 2.0)
-                                   if has_constraint and "x" in tr.logs else 0.0),
+        "constraint_error_final": (
+            window_max_abs(t, tr.logs["x"], 2.0) if has_constraint and "x" in tr.logs else 0.0
+        ),
         "incomputable_ticks": int(tr.incomputable_ticks),
         "sim_seconds": float(tr.t[-1]),
         "wall_seconds": float(tr.wall_seconds),
@@ -78,8 +78,9 @@ def cmd_run(a) -> int:
     out = Path(a.out) if a.out else Path("results") / sc.name
     t_final = a.t_final or sc.t_final
     tr = sc.run(progress=not a.quiet and t_final > 1.0, t_final=t_final)
-    summ = write_outputs(sc, tr, out, figures=not a.no_figures, record=not a.no_record,
-                         summary_path=a.summary)
+    summ = write_outputs(
+        sc, tr, out, figures=not a.no_figures, record=not a.no_record, summary_path=a.summary
+    )
     print(f"{sc.name}: {summ['sim_seconds']:.2f} s simulated in {summ['wall_seconds']:.2f} s")
     for k, v in summ.items():
         if k not in ("sim_seconds", "wall_seconds"):
@@ -161,7 +162,9 @@ def cmd_bench(a) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="vddo", description="Clock-free orbital control of URDF robots.")
+    p = argparse.ArgumentParser(
+        prog="vddo", description="Clock-free orbital control of URDF robots."
+    )
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = p.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="run a scenario (default: the embedded planar 3-DOF demo)")
@@ -213,4 +216,3 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
-

@@ -33,10 +33,10 @@ from vddo.controllers.task_space import (
     EnergyLaw,
     JointPotential,
     PhaseNullSpaceLaw,
-    TaskCoordinatePotential,
     TaskController,
+    TaskCoordinatePotential,
 )
-from vddo.controllers.vddo import LAWS, VDDO, VDDOIR, Gain, PhaseLaw, ZDAVDDO
+from vddo.controllers.vddo import LAWS, VDDO, VDDOIR, ZDAVDDO, Gain, PhaseLaw
 from vddo.exceptions import ScenarioError, VddoError
 from vddo.model import Robot
 from vddo.orbits import ORBITS, Normalisation, Orbit
@@ -105,7 +105,11 @@ class _Table:
         if key not in self.data:
             if default is ...:
                 self.fail(key, "is a required table")
-            return None if default is None else _Table(default, f"{self.path}.{key}".strip("."), self.file)
+            return (
+                None
+                if default is None
+                else _Table(default, f"{self.path}.{key}".strip("."), self.file)
+            )
         return _Table(self.data[key], f"{self.path}.{key}".strip("."), self.file)
 
     def tables(self, key):
@@ -113,7 +117,9 @@ class _Table:
         val = self.data.get(key, [])
         if not isinstance(val, list):
             self.fail(key, "must be an array of tables ([[...]])")
-        return [_Table(v, f"{self.path}.{key}[{i}]".strip("."), self.file) for i, v in enumerate(val)]
+        return [
+            _Table(v, f"{self.path}.{key}[{i}]".strip("."), self.file) for i, v in enumerate(val)
+        ]
 
     def done(self):
         unknown = sorted(set(self.data) - self.used)
@@ -122,9 +128,14 @@ class _Table:
 
 
 def _kind_name(kind):
-    return {float: "a number", int: "an integer", str: "a string", bool: "true or false",
-            "vector": "an array of numbers", "num_or_vector": "a number or an array"}.get(
-        kind, getattr(kind, "__name__", str(kind)))
+    return {
+        float: "a number",
+        int: "an integer",
+        str: "a string",
+        bool: "true or false",
+        "vector": "an array of numbers",
+        "num_or_vector": "a number or an array",
+    }.get(kind, getattr(kind, "__name__", str(kind)))
 
 
 def _pos(x):
@@ -182,8 +193,9 @@ def resolve_path(spec: str | None) -> Path:
     q = examples_dir() / f"{spec}.toml"
     if q.is_file():
         return q
-    raise ScenarioError(f"scenario {spec!r} is not a file nor an example; examples: "
-                        f"{', '.join(example_names())}")
+    raise ScenarioError(
+        f"scenario {spec!r} is not a file nor an example; examples: {', '.join(example_names())}"
+    )
 
 
 def load(spec: str | Path | None = None, overrides: dict | None = None) -> Scenario:
@@ -242,8 +254,11 @@ def _build(raw: dict, file: str) -> Scenario:
     q0 = st.get("q0", "vector", default=robot.q_default.copy())
     v0 = st.get("v0", "vector", default=np.zeros(robot.nv))
     if q0.shape != (robot.nq,):
-        st.fail("q0", f"has {q0.size} entries; robot {robot.name!r} needs nq = {robot.nq} "
-                      f"({', '.join(robot.joint_names)})")
+        st.fail(
+            "q0",
+            f"has {q0.size} entries; robot {robot.name!r} needs nq = {robot.nq} "
+            f"({', '.join(robot.joint_names)})",
+        )
     if v0.shape != (robot.nv,):
         st.fail("v0", f"has {v0.size} entries; robot {robot.name!r} needs nv = {robot.nv}")
     sampled = st.get("sampled", bool, default=True)
@@ -283,8 +298,11 @@ def _build(raw: dict, file: str) -> Scenario:
     cmap = None
     if top.has("joint_orbit"):
         if top.has("constraint") or top.has("nullspace"):
-            top.fail("joint_orbit", "per-joint orbits are computed torque; they do not combine "
-                                    "with [[constraint]]/[nullspace]")
+            top.fail(
+                "joint_orbit",
+                "per-joint orbits are computed torque; they do not combine "
+                "with [[constraint]]/[nullspace]",
+            )
         laws = {}
         for jt in top.tables("joint_orbit"):
             j = jt.get("joint", str, choices=robot.joint_names)
@@ -298,8 +316,10 @@ def _build(raw: dict, file: str) -> Scenario:
     else:
         terms = [_term(t, ctrl_robot) for t in top.tables("constraint")]
         if not terms:
-            top.fail("constraint", "give [[constraint]] terms (with [nullspace]) or "
-                                   "[[joint_orbit]] entries")
+            top.fail(
+                "constraint",
+                "give [[constraint]] terms (with [nullspace]) or [[joint_orbit]] entries",
+            )
         cmap = ConstraintMap(ctrl_robot, terms)
         cc = top.table("constraint_controller")
         K_x = cc.get("K_x", "num_or_vector")
@@ -316,9 +336,12 @@ def _build(raw: dict, file: str) -> Scenario:
                 pot = JointPotential(ctrl_robot, k_n, q_d)
             else:
                 pot = TaskCoordinatePotential(ctrl_robot, k_n, _term(nt.table("task"), ctrl_robot))
-            law_n = EnergyLaw(pot, nt.get("d_n", float, check=_pos),
-                              nt.get("H_d", float, check=_pos),
-                              coupling=nt.get("coupling", bool, default=True))
+            law_n = EnergyLaw(
+                pot,
+                nt.get("d_n", float, check=_pos),
+                nt.get("H_d", float, check=_pos),
+                coupling=nt.get("coupling", bool, default=True),
+            )
             if top.has("orbit") or top.has("law"):
                 top.fail("orbit", "an energy null-space law has no phase orbit; drop [orbit]/[law]")
         else:
@@ -330,27 +353,41 @@ def _build(raw: dict, file: str) -> Scenario:
             coords.append(coord.name)
         nt.done()
         controller = TaskController(
-            ctrl_robot, cmap, constraint, law_n,
+            ctrl_robot,
+            cmap,
+            constraint,
+            law_n,
             additive=[_fc_term(fcomp, ctrl_robot.nv)] if fcomp is not None else [],
-            sampled=sampled, predict_dt=0.5 * dt if predict else 0.0,
+            sampled=sampled,
+            predict_dt=0.5 * dt if predict else 0.0,
         )
     if not sampled and isinstance(controller, JointPhaseController):
         st.fail("sampled", "per-joint VDDO-family controllers are sampled by nature")
     top.table("output", default={}).done() if top.has("output") else None
     top.done()
     plant = Plant(plant_robot, plant_friction, saturate=saturate, external=external, holds=holds)
-    sim = Simulator(plant, controller, dt=dt, substeps=substeps, noise_std=noise, seed=seed,
-                    incomputable=incomputable)
-    return Scenario(name, file, robot, controller, sim, q0, v0, t_final, cmap, orbits, coords,
-                    desc, raw)
+    sim = Simulator(
+        plant,
+        controller,
+        dt=dt,
+        substeps=substeps,
+        noise_std=noise,
+        seed=seed,
+        incomputable=incomputable,
+    )
+    return Scenario(
+        name, file, robot, controller, sim, q0, v0, t_final, cmap, orbits, coords, desc, raw
+    )
 
 
 def _friction(t: _Table, allow=()) -> Friction:
     for k in allow:
         t.used.add(k)
-    fr = Friction(t.get("viscous", "num_or_vector", default=0.0, check=_nonneg),
-                  t.get("coulomb", "num_or_vector", default=0.0, check=_nonneg),
-                  t.get("eps", float, default=0.01, check=_pos))
+    fr = Friction(
+        t.get("viscous", "num_or_vector", default=0.0, check=_nonneg),
+        t.get("coulomb", "num_or_vector", default=0.0, check=_nonneg),
+        t.get("eps", float, default=0.01, check=_pos),
+    )
     t.done()
     return fr
 
@@ -377,11 +414,14 @@ def _term(t: _Table, robot: Robot, target_key: bool = True) -> ConstraintTerm:
     else:
         frame = t.get("frame", str, default=robot.ee_frame or "")
         term = FramePlanarAngle(
-            robot, frame, target,
+            robot,
+            frame,
+            target,
             axis=t.get("axis", str, default="y", choices=("x", "y", "z")),
             zero=t.get("zero", str, default="z", choices=("x", "y", "z", "-x", "-y", "-z")),
-            frame_axis=t.get("frame_axis", str, default="z",
-                             choices=("x", "y", "z", "-x", "-y", "-z")),
+            frame_axis=t.get(
+                "frame_axis", str, default="z", choices=("x", "y", "z", "-x", "-y", "-z")
+            ),
         )
     t.done()
     return term
@@ -396,18 +436,30 @@ def _orbit(t: _Table) -> Orbit:
         t.get("omega_c", float, default=0.0),
     )
     if kind in ("circle", "ellipse"):
-        o = ORBITS[kind](t.get("a", float, default=1.0, check=_pos),
-                         t.get("b", float, default=1.0, check=_pos), norm=norm)
+        o = ORBITS[kind](
+            t.get("a", float, default=1.0, check=_pos),
+            t.get("b", float, default=1.0, check=_pos),
+            norm=norm,
+        )
     elif kind == "superellipse":
-        o = ORBITS[kind](t.get("n", float, default=4.0,
-                               check=lambda x: None if x > 1 else "must be > 1"), norm=norm)
+        o = ORBITS[kind](
+            t.get("n", float, default=4.0, check=lambda x: None if x > 1 else "must be > 1"),
+            norm=norm,
+        )
     elif kind == "spiric":
-        o = ORBITS[kind](t.get("C1", float, default=1.21), t.get("C2", float, default=1.0),
-                         t.get("C3", float, default=1.0), norm=norm)
+        o = ORBITS[kind](
+            t.get("C1", float, default=1.21),
+            t.get("C2", float, default=1.0),
+            t.get("C3", float, default=1.0),
+            norm=norm,
+        )
     else:
         try:
-            o = ORBITS[kind](t.get("formula", str), norm=norm,
-                             extent=t.get("extent", float, default=2.0, check=_pos))
+            o = ORBITS[kind](
+                t.get("formula", str),
+                norm=norm,
+                extent=t.get("extent", float, default=2.0, check=_pos),
+            )
         except ScenarioError:
             raise
         except VddoError as e:
@@ -418,11 +470,17 @@ def _orbit(t: _Table) -> Orbit:
 
 def _law(t: _Table, orbit: Orbit) -> PhaseLaw:
     kind = t.get("type", str, choices=tuple(LAWS))
-    gain = Gain(t.get("K_omega", float, check=_pos, desc="a gain > 0 [1/s]"),
-                t.get("gain", str, default="omega_squared", choices=("omega_squared", "constant")))
+    gain = Gain(
+        t.get("K_omega", float, check=_pos, desc="a gain > 0 [1/s]"),
+        t.get("gain", str, default="omega_squared", choices=("omega_squared", "constant")),
+    )
     if kind == "zda":
-        law: PhaseLaw = ZDAVDDO(orbit, gain, t.get("w_F", float, default=0.01, check=_pos),
-                                t.get("u0", float, default=50.0))
+        law: PhaseLaw = ZDAVDDO(
+            orbit,
+            gain,
+            t.get("w_F", float, default=0.01, check=_pos),
+            t.get("u0", float, default=50.0),
+        )
     elif kind == "vddo_ir":
         law = VDDOIR(orbit, gain, t.get("w_u", float, default=0.01, check=_pos))
     else:

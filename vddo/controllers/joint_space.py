@@ -29,9 +29,14 @@ class JointPhaseController(Controller):
 
     sampled = True
 
-    def __init__(self, robot: Robot, laws: dict[str, PhaseLaw],
-                 friction_compensation: Friction | None = None,
-                 hold_gains: tuple[float, float] = (100.0, 20.0), q_hold=None):
+    def __init__(
+        self,
+        robot: Robot,
+        laws: dict[str, PhaseLaw],
+        friction_compensation: Friction | None = None,
+        hold_gains: tuple[float, float] = (100.0, 20.0),
+        q_hold=None,
+    ):
         self.robot = robot
         self.names = list(laws)
         self.laws = [laws[n] for n in self.names]
@@ -80,6 +85,9 @@ class JointPhaseController(Controller):
         return tau
 
     def log(self):
-        return {"xi": self._xi.copy(), "u": np.array(self._u, float),
-                "s": np.array([self.robot.state.q[i] for i in self.iq]),
-                "s_dot": self.robot.state.v[self.iv].copy()}
+        return {
+            "xi": self._xi.copy(),
+            "u": np.array(self._u, float),
+            "s": np.array([self.robot.state.q[i] for i in self.iq]),
+            "s_dot": self.robot.state.v[self.iv].copy(),
+        }

@@ -191,6 +191,8 @@ class PhaseNullSpaceLaw(NullSpaceLaw):
     def reset(self):
         self.u_prev = self.law.initial_input() if self.law.has_memory else None
         self._u = None
+        nan = float("nan")
+        self._log = {"s": nan, "s_dot": nan, "u": nan, "sigma": nan, "xi": nan}
 
     def commit(self):
         if self.law.has_memory and self._u is not None:

@@ -37,20 +37,24 @@ CASES = tuple(Q0)
 
 def controller(robot: Robot, case: str, sampled: bool, predict_dt: float = 0.0):
     if case == "joint":
-        cmap = ConstraintMap(robot, [JointOffset(robot, "joint2", 0.0),
-                                     JointOffset(robot, "joint3", 0.0)])
+        cmap = ConstraintMap(
+            robot, [JointOffset(robot, "joint2", 0.0), JointOffset(robot, "joint3", 0.0)]
+        )
         cx = ConstraintPD(2, 0.25, 0.75)
         law = EnergyLaw(JointPotential(robot, 5.0), d_n=8.0, H_d=1.0)
     else:
-        cmap = ConstraintMap(robot, [FramePosition(robot, "ee", "x", 0.85),
-                                     FramePlanarAngle(robot, "ee", np.pi / 2)])
+        cmap = ConstraintMap(
+            robot, [FramePosition(robot, "ee", "x", 0.85), FramePlanarAngle(robot, "ee", np.pi / 2)]
+        )
         cx = ConstraintPD(2, 4.0, 3.0)
         if case == "cartesian_joint_potential":
             law = EnergyLaw(JointPotential(robot, 0.1), d_n=8.0, H_d=0.1)
         else:
-            law = EnergyLaw(TaskCoordinatePotential(robot, 5.0, FramePosition(robot, "ee", "z",
-                                                                               0.85)),
-                            d_n=8.0, H_d=0.1)
+            law = EnergyLaw(
+                TaskCoordinatePotential(robot, 5.0, FramePosition(robot, "ee", "z", 0.85)),
+                d_n=8.0,
+                H_d=0.1,
+            )
     return TaskController(robot, cmap, cx, law, sampled=sampled, predict_dt=predict_dt)
 
 
@@ -78,12 +82,20 @@ def period(t, y) -> float:
 
 def errors(tr: Trajectory) -> dict:
     t = tr.t_ticks
-    return {"energy_error_final": window_mean_abs(t, tr.logs["H_tilde"], WINDOW),
-            "constraint_error_final": window_max_abs(t, tr.logs["x"], WINDOW)}
+    return {
+        "energy_error_final": window_mean_abs(t, tr.logs["H_tilde"], WINDOW),
+        "constraint_error_final": window_max_abs(t, tr.logs["x"], WINDOW),
+    }
 
 
-def run_case(case: str, sampled: bool = False, dt: float = 0.002, predict: bool = False,
-             t_final: float = T_FINAL, robot: Robot | None = None) -> Trajectory:
+def run_case(
+    case: str,
+    sampled: bool = False,
+    dt: float = 0.002,
+    predict: bool = False,
+    t_final: float = T_FINAL,
+    robot: Robot | None = None,
+) -> Trajectory:
     robot = robot or Robot.load("planar_3dof")
     c = controller(robot, case, sampled, 0.5 * dt if predict else 0.0)
     sim = Simulator(Plant(robot, saturate=False), c, dt=dt)
@@ -103,8 +115,11 @@ def run_all(progress: bool = False, sampled_variants: bool = True) -> dict[str, 
         figs["V_x_max_increase"] = float(max(0.0, np.max(np.diff(V))))
         if sampled_variants:
             figs["sampled"] = {}
-            for label, dt, pred in (("2ms", 0.002, False), ("1ms", 0.001, False),
-                                    ("2ms_predicted", 0.002, True)):
+            for label, dt, pred in (
+                ("2ms", 0.002, False),
+                ("1ms", 0.001, False),
+                ("2ms_predicted", 0.002, True),
+            ):
                 e = errors(run_case(case, True, dt, pred, robot=robot))
                 e["energy_error_relative"] = e["energy_error_final"] / H_d
                 figs["sampled"][label] = e
@@ -119,20 +134,26 @@ def as_json(res) -> dict:
 
 
 def table(res) -> str:
-    lines = [f"{'case':28s}{'|H~| [J]':>11s}{'max|x|':>11s}{'period':>9s}{'dVx+':>10s}"
-             f"{'2ms |H~|/Hd':>13s}{'2ms |x|':>10s}{'2ms pred':>10s}{'pred |x|':>10s}"
-             f"{'1ms |H~|/Hd':>13s}"]
+    lines = [
+        f"{'case':28s}{'|H~| [J]':>11s}{'max|x|':>11s}{'period':>9s}{'dVx+':>10s}"
+        f"{'2ms |H~|/Hd':>13s}{'2ms |x|':>10s}{'2ms pred':>10s}{'pred |x|':>10s}"
+        f"{'1ms |H~|/Hd':>13s}"
+    ]
     for c, r in res.items():
         f = r.figures
         s = f.get("sampled", {})
-        row = (f"{c:28s}{f['energy_error_final']:11.2e}{f['constraint_error_final']:11.2e}"
-               f"{f['period']:9.3f}{f['V_x_max_increase']:10.1e}")
+        row = (
+            f"{c:28s}{f['energy_error_final']:11.2e}{f['constraint_error_final']:11.2e}"
+            f"{f['period']:9.3f}{f['V_x_max_increase']:10.1e}"
+        )
         if s:
-            row += (f"{s['2ms']['energy_error_relative']:13.2e}"
-                    f"{s['2ms']['constraint_error_final']:10.2e}"
-                    f"{s['2ms_predicted']['energy_error_relative']:10.2e}"
-                    f"{s['2ms_predicted']['constraint_error_final']:10.2e}"
-                    f"{s['1ms']['energy_error_relative']:13.2e}")
+            row += (
+                f"{s['2ms']['energy_error_relative']:13.2e}"
+                f"{s['2ms']['constraint_error_final']:10.2e}"
+                f"{s['2ms_predicted']['energy_error_relative']:10.2e}"
+                f"{s['2ms_predicted']['constraint_error_final']:10.2e}"
+                f"{s['1ms']['energy_error_relative']:13.2e}"
+            )
         lines.append(row)
     return "\n".join(lines)
 

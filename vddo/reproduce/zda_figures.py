@@ -11,10 +11,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from vddo.reproduce.zda_letter import CONTROLLERS, NORM, ORBIT_NAMES, orbits  # noqa: E402
+from vddo.reproduce.zda_letter import CONTROLLERS, NORM, ORBIT_NAMES, orbits
 
 
 def _colour(inc_at):
@@ -40,8 +40,7 @@ def letter_figures(results, out: Path) -> list[Path]:
                     ax.plot(tb[0, i], wb[0, i], "o", color=col, ms=5)
                 else:
                     ax.plot(tb[ok, i], wb[ok, i], color=col, lw=0.7)
-                ax2.semilogy(b.t[ok], np.maximum(np.abs(cell.xi[ok, i]), 1e-12), color=col,
-                             lw=0.6)
+                ax2.semilogy(b.t[ok], np.maximum(np.abs(cell.xi[ok, i]), 1e-12), color=col, lw=0.6)
             for c in orbit.curve_bar():
                 ax.plot(c[:, 0], c[:, 1], "k", lw=1.5)
             ax.set_xlim(-3, 3)
@@ -55,10 +54,13 @@ def letter_figures(results, out: Path) -> list[Path]:
             ax2.set_ylabel(r"$|\xi|$")
             ax2.set_ylim(1e-8, 1e3)
             ax2.grid(alpha=0.3)
-            ax2.set_title(f"e_W={cell.e_W:.3g}, e_WO={cell.e_WO:.3g}, inc={cell.incomputable}",
-                          fontsize=9)
-        fig.suptitle(f"Masuya letter Sec. IV — {oname} (red: computable, blue: incomputable "
-                     "from the start, green: became incomputable, black: desired orbit)")
+            ax2.set_title(
+                f"e_W={cell.e_W:.3g}, e_WO={cell.e_WO:.3g}, inc={cell.incomputable}", fontsize=9
+            )
+        fig.suptitle(
+            f"Masuya letter Sec. IV — {oname} (red: computable, blue: incomputable "
+            "from the start, green: became incomputable, black: desired orbit)"
+        )
         fig.tight_layout()
         p = out / f"zda_letter_{oname}.png"
         fig.savefig(p, dpi=90)

@@ -38,8 +38,10 @@ def axis_index(axis) -> int:
         return AXES[axis]
     if axis in (0, 1, 2) and not isinstance(axis, bool):
         return int(axis)
-    raise ConfigError(f"unknown axis {axis!r}; choices: 'x', 'y', 'z' (and '-x', '-y', '-z' "
-                      "for an angle's zero or frame axis)")
+    raise ConfigError(
+        f"unknown axis {axis!r}; choices: 'x', 'y', 'z' (and '-x', '-y', '-z' "
+        "for an angle's zero or frame axis)"
+    )
 
 
 class ConstraintTerm(ABC):

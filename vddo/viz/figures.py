@@ -8,11 +8,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from vddo.orbits import Orbit  # noqa: E402
-from vddo.sim import Trajectory  # noqa: E402
+from vddo.orbits import Orbit
+from vddo.sim import Trajectory
 
 
 def _shade_holds(ax, holds):
@@ -20,8 +20,9 @@ def _shade_holds(ax, holds):
         ax.axvspan(t0, t1, color="0.85", zorder=0)
 
 
-def run_figures(tr: Trajectory, out: Path, orbits: list[Orbit] = (), coords: list[str] = (),
-                holds=()) -> list[Path]:
+def run_figures(
+    tr: Trajectory, out: Path, orbits: list[Orbit] = (), coords: list[str] = (), holds=()
+) -> list[Path]:
     """Write the standard figures of a run into ``out``; return their paths."""
     out.mkdir(parents=True, exist_ok=True)
     t = tr.t_ticks

@@ -62,19 +62,26 @@ def _overlays(vis, trace: np.ndarray | None, gset, planar_y: float | None = None
 
     if trace is not None and len(trace) > 1:
         vis["overlay/ee_trace"].set_object(
-            g.Line(g.PointsGeometry(trace.T.astype(np.float32)),
-                   g.LineBasicMaterial(color=0x1f77b4, linewidth=2)))
+            g.Line(
+                g.PointsGeometry(trace.T.astype(np.float32)),
+                g.LineBasicMaterial(color=0x1F77B4, linewidth=2),
+            )
+        )
     if gset is not None:
         if gset[0] == "line":
             p, d = gset[1], gset[2]
             pts = np.stack([p - 2.0 * d, p + 2.0 * d]).T
             pts[d.argmax()] = np.clip(pts[d.argmax()], -0.1, 2.5) if d[2] else pts[d.argmax()]
             vis["overlay/constraint"].set_object(
-                g.Line(g.PointsGeometry(pts.astype(np.float32)),
-                       g.LineBasicMaterial(color=0x2ca02c, linewidth=3)))
+                g.Line(
+                    g.PointsGeometry(pts.astype(np.float32)),
+                    g.LineBasicMaterial(color=0x2CA02C, linewidth=3),
+                )
+            )
         else:
-            vis["overlay/constraint"].set_object(g.Sphere(0.02), g.MeshLambertMaterial(
-                color=0x2ca02c))
+            vis["overlay/constraint"].set_object(
+                g.Sphere(0.02), g.MeshLambertMaterial(color=0x2CA02C)
+            )
             vis["overlay/constraint"].set_transform(pin.SE3(np.eye(3), gset[1]).homogeneous)
 
 
@@ -90,8 +97,14 @@ def ee_trace(robot: Robot, tr: Trajectory, stride: int) -> np.ndarray | None:
     return np.array(pts)
 
 
-def record_html(robot: Robot, tr: Trajectory, path: Path, fps: float = 30.0,
-                cmap: ConstraintMap | None = None, max_frames: int = 900) -> Path:
+def record_html(
+    robot: Robot,
+    tr: Trajectory,
+    path: Path,
+    fps: float = 30.0,
+    cmap: ConstraintMap | None = None,
+    max_frames: int = 900,
+) -> Path:
     """Write a self-contained HTML page replaying ``tr`` (atomically)."""
     import meshcat
     from meshcat.animation import Animation
@@ -121,8 +134,14 @@ def record_html(robot: Robot, tr: Trajectory, path: Path, fps: float = 30.0,
     return path
 
 
-def play_live(robot: Robot, tr: Trajectory, fps: float = 30.0, speed: float = 1.0,
-              cmap: ConstraintMap | None = None, zmq_url: str | None = None) -> str:
+def play_live(
+    robot: Robot,
+    tr: Trajectory,
+    fps: float = 30.0,
+    speed: float = 1.0,
+    cmap: ConstraintMap | None = None,
+    zmq_url: str | None = None,
+) -> str:
     """Stream ``tr`` to a meshcat server on 127.0.0.1 at ``speed`` × real time; return its URL."""
     import meshcat
 

@@ -1,0 +1,186 @@
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vddo import scenario
+from vddo.cli import main
+
+GOOD = (scenario.examples_dir() / "planar3_joint_spiric.toml").read_text()
+
+BAD = {
+    "unknown_top_key": (GOOD + "\nbogus = 1\n", "bogus"),
+    "bad_toml": (GOOD + "\n[[[\n", "not valid TOML"),
+    "unknown_robot": (GOOD.replace('name = "planar_3dof"', 'name = "nope_bot"'), "nope_bot"),
+    "unknown_joint": (GOOD.replace('joint = "joint2"', 'joint = "elbow"'), "elbow"),
+    "negative_dt": (GOOD.replace("dt = 0.001", "dt = -0.001"), "dt"),
+    "wrong_q0_size": (GOOD.replace("q0 = [0.0, 0.2, -0.15]", "q0 = [0.0, 0.2]"), "q0"),
+    "q0_not_numbers": (GOOD.replace("q0 = [0.0, 0.2, -0.15]", 'q0 = ["a", 0, 0]'), "q0"),
+    "unknown_orbit": (GOOD.replace('type = "spiric"', 'type = "heart"'), "heart"),
+    "unknown_law": (GOOD.replace('type = "zda"', 'type = "pid"'), "pid"),
+    "negative_gain": (GOOD.replace("K_omega = 100.0", "K_omega = -1.0"), "K_omega"),
+    "not_pd_K_x": (GOOD.replace("K_x = 16.0", "K_x = [1.0, -2.0]"), "positive definite"),
+    "unknown_law_key": (GOOD.replace("w_F = 0.01", "w_F = 0.01\nfoo = 2"), "foo"),
+    "missing_t_final": (GOOD.replace("t_final = 12.0", ""), "t_final"),
+    "unsafe_formula": (
+        GOOD.replace(
+            'type = "spiric"\nC1 = 1.21\nC2 = 1.0\nC3 = 1.0',
+            'type = "formula"\nformula = "__import__(\'os\')"',
+        ),
+        "formula",
+    ),
+}
+
+
+@pytest.mark.parametrize("kind", list(BAD))
+def test_malformed_scenarios_one_line_error(tmp_path, kind, capsys):
+    text, needle = BAD[kind]
+    f = tmp_path / f"{kind}.toml"
+    f.write_text(text)
+    out = tmp_path / "out"
+    rc = main(["run", str(f), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.startswith("vddo: error:") and err.count("\n") == 1, err
+    assert needle in err
+    assert str(f) in err or kind in ("unknown_robot",)
+    assert not out.exists() and not any(p.name.startswith(".out") for p in tmp_path.iterdir())
+
+
+def test_run_writes_outputs_and_view(tmp_path, capsys):
+    out = tmp_path / "res"
+    s = tmp_path / "s.json"
+    rc = main(
+        [
+            "run",
+            "planar3_joint_spiric",
+            "--t-final",
+            "2.5",
+            "--out",
+            str(out),
+            "--summary",
+            str(s),
+            "--quiet",
+        ]
+    )
+    assert rc == 0
+    summ = json.loads(s.read_text())
+    assert set(summ) >= {
+        "orbit_rmse",
+        "constraint_error_final",
+        "incomputable_ticks",
+        "sim_seconds",
+        "wall_seconds",
+    }
+    assert all(np.isfinite(v) for v in summ.values())
+    for name in (
+        "trajectory.npz",
+        "summary.json",
+        "phase_portrait.png",
+        "time_series.png",
+        "recording.html",
+    ):
+        assert (out / name).is_file(), name
+    from PIL import Image
+
+    for png in ("phase_portrait.png", "time_series.png"):
+        im = np.asarray(Image.open(out / png).convert("L"), float)
+        assert im.std() > 10 and (im < 128).mean() > 0.005  # not blank: lines drawn
+    html = (out / "recording.html").read_text()
+    assert "<html" in html.lower() and len(html) < 5_000_000
+    rc = main(["view", str(out / "trajectory.npz"), "--out", str(tmp_path / "v"), "--no-record"])
+    assert rc == 0 and (tmp_path / "v" / "time_series.png").is_file()
+
+
+@pytest.mark.parametrize("name", scenario.example_names())
+def test_every_example_runs_shortened(name):
+    sc = scenario.load(name)
+    tr = sc.run(t_final=0.5)
+    assert np.all(np.isfinite(tr.q)) and np.all(np.isfinite(tr.tau))
+    from vddo.cli import summary_of
+
+    s = summary_of(tr, sc.cmap is not None)
+    assert all(v is None or np.isfinite(v) for v in s.values())
+
+
+def _chromium():
+    for c in ("chromium", "chromium-browser", "google-chrome"):
+        p = shutil.which(c)
+        if p:
+            return p
+    return None
+
+
+@pytest.mark.skipif(
+    _chromium() is None,
+    reason="Chromium not installed (Debian package "
+    "'chromium'; .ci/run installs it) — the recorded-page screenshot needs it",
+)
+def test_recording_renders_a_robot_in_chromium(tmp_path):
+    from PIL import Image
+
+    from vddo.viz.meshcat_viz import record_html
+
+    sc = scenario.load("planar3_joint_spiric")
+    tr = sc.run(t_final=0.5)
+    page = record_html(sc.robot, tr, tmp_path / "rec.html", cmap=sc.cmap)
+    # the same page with the robot hidden is the empty-scene baseline
+    empty = tmp_path / "empty.html"
+    empty.write_text(
+        page.read_text().replace(
+            "</body>",
+            "<script>setTimeout(()=>{"
+            "viewer.scene_tree.find(['meshcat','planar_3dof']).object.visible=false;"
+            "},500)</script></body>",
+        )
+    )
+    shots = []
+    for src in (page, empty):
+        png = tmp_path / f"{src.stem}.png"
+        subprocess.run(
+            [
+                _chromium(),
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--use-gl=swiftshader",
+                "--enable-unsafe-swiftshader",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                "--no-first-run",
+                f"--user-data-dir={tmp_path}/ud",
+                "--virtual-time-budget=4000",
+                "--window-size=800,600",
+                f"--screenshot={png}",
+                src.as_uri(),
+            ],
+            check=True,
+            capture_output=True,
+            timeout=120,
+        )
+        shots.append(np.asarray(Image.open(png).convert("RGB"), float))
+    robot, bg = shots
+    # the arm is orange: count strongly orange pixels
+    orange = (robot[..., 0] > 150) & (robot[..., 1] < 150) & (robot[..., 2] < 100)
+    assert orange.mean() > 0.002, orange.mean()
+    assert np.abs(robot - bg).mean() > 0.5
+
+
+def test_cli_list_and_help(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    assert "planar_3dof" in out and "panda_line_circle" in out
+    r = subprocess.run(
+        [sys.executable, "-m", "vddo.cli", "run", "nope"],
+        capture_output=True,
+        text=True,
+        env={**os.environ},
+    )
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "nope" in r.stderr
+    _ = Path
