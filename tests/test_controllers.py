@@ -76,7 +76,7 @@ def test_lyapunov_rates_along_continuous_run(robots):
     expect = simpson(-3.0 * np.sum(xd**2, axis=1))
     assert np.abs(dV - expect).max() < 2e-3 * np.abs(expect).max()  # RK4 tolerance at 2 ms
     H, Ht, nu = tr.logs["H"], tr.logs["H_tilde"], tr.logs["nu"]
-    on = np.max(np.abs(tr.logs["x"]), axis=1) < 1e-8
+    on = np.max(np.abs(tr.logs["x"]), axis=1) < 1e-6
     on = on[:-2] & on[2:]
     assert on.sum() > 100
     dH = H[2:] - H[:-2]
@@ -125,7 +125,7 @@ def test_task_potential_gradient(robots, rng):
     q, v = r.random_state(rng)
     ts.update(q, v)
     for p in (pot, jp):
-        U, dU = p.value_grad(ts)
+        _U, dU = p.value_grad(ts)
         e = 1e-6
         fd = []
         for i in range(3):

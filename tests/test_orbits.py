@@ -23,7 +23,7 @@ ORBITS = [
 @pytest.mark.parametrize("orbit", ORBITS, ids=lambda o: o.name)
 def test_partials_against_finite_differences(orbit, rng):
     th, om = rng.uniform(-2, 2, 50) + 0.05, rng.uniform(-8, 8, 50) + 0.3
-    xi, xt, xw = orbit.partials(th, om)
+    _xi, xt, xw = orbit.partials(th, om)
     e = 1e-6
     np.testing.assert_allclose(
         xt, (orbit.xi(th + e, om) - orbit.xi(th - e, om)) / (2 * e), rtol=1e-5, atol=1e-6

@@ -22,7 +22,7 @@ def test_json_shape(results):
 
 
 def test_pwo_never_leaves_omega_zero(results):
-    th0, om0 = z.initial_states()
+    _th0, om0 = z.initial_states()
     for o in z.ORBIT_NAMES:
         b = results[o]["P-WO"].batch
         still = b.still

@@ -7,6 +7,8 @@ where it is geometric (a line or a point).
 
 from __future__ import annotations
 
+import contextlib
+import io
 import time
 from pathlib import Path
 
@@ -55,6 +57,12 @@ def geometric_set(cmap: ConstraintMap | None, frame: str | None):
         d = np.eye(3)[free]
         return ("line", p, d)
     return None
+
+
+def _camera(vis):
+    """Look at the workspace from −y (planar arms move in the x–z plane)."""
+    vis["/Cameras/default"].set_transform(pin.SE3(np.eye(3), np.array([0.3, 0.0, 0.8])).homogeneous)
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [0.0, 0.4, 2.6])
 
 
 def _overlays(vis, trace: np.ndarray | None, gset, planar_y: float | None = None):
@@ -109,13 +117,15 @@ def record_html(
     import meshcat
     from meshcat.animation import Animation
 
-    vis = meshcat.Visualizer()
+    with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL; a recording has none
+        vis = meshcat.Visualizer()
     try:
         viz, geom = _viewer(robot, vis)
         dt = float(tr.t[1] - tr.t[0])
         stride = max(1, int(round(1.0 / (fps * dt))))
         idx = np.arange(0, len(tr.q), stride)[:max_frames]
         _overlays(vis, ee_trace(robot, tr, stride), geometric_set(cmap, robot.ee_frame))
+        _camera(vis)
         anim = Animation(default_framerate=fps)
         for f, k in enumerate(idx):
             with anim.at_frame(vis, f) as frame:

@@ -1,0 +1,9 @@
+import runpy
+from pathlib import Path
+
+
+def test_api_example_prints_readme_output(capsys):
+    runpy.run_path(str(Path(__file__).parent.parent / "examples" / "api_example.py"))
+    out = capsys.readouterr().out.strip()
+    readme = (Path(__file__).parent.parent / "README.md").read_text()
+    assert out and out in readme
