@@ -2,7 +2,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from vddo import ConfigError, NotSupportedError, SingularityError
+from vddo import ConfigError, NotSupportedError, SingularityError, scenario
 from vddo.task import (
     ConstraintMap,
     FramePlanarAngle,
@@ -15,15 +15,8 @@ from vddo.task import (
 
 
 def _panda_terms(r):
-    f = r.ee_frame
-    return [
-        FramePosition(r, f, "x", 0.45),
-        FramePosition(r, f, "y", 0.0),
-        FramePlanarAngle(r, f, 0.0, "x", "-z", "z"),
-        FramePlanarAngle(r, f, 0.0, "y", "-z", "z"),
-        FramePlanarAngle(r, f, 0.0, "z", "x", "x"),
-        JointOffset(r, "panda_joint3", 0.0),
-    ]
+    """The panda_line_circle example's constraints (hand on a vertical line, joint 3 held)."""
+    return scenario.load("panda_line_circle").cmap.terms
 
 
 CASES = {

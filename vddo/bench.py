@@ -21,12 +21,12 @@ def _per_call(fn, reps: int) -> float:
 
 
 def run_bench(quick: bool = False) -> dict:
+    from vddo import scenario
     from vddo.controllers.simple import ZeroTorque
     from vddo.model import Robot
     from vddo.reproduce import zda_letter
     from vddo.sim import Plant, Simulator, rk4_step
-    from vddo.task.state import ConstraintMap, TaskState
-    from vddo.task.terms import FramePlanarAngle, FramePosition, JointOffset
+    from vddo.task.state import TaskState
 
     reps = 300 if quick else 3000
     figs: dict[str, dict] = {}
@@ -46,18 +46,8 @@ def run_bench(quick: bool = False) -> dict:
         figs[f"rk4_step_over_4_aba_{name}"] = {"value": t_rk4 / (4 * t_aba), "unit": "ratio"}
         if name == "panda":
             figs["rk4_step_over_4_aba"] = {"value": t_rk4 / (4 * t_aba), "unit": "ratio"}
-            f = r.ee_frame
-            cm = ConstraintMap(
-                r,
-                [
-                    FramePosition(r, f, "x", 0.45),
-                    FramePosition(r, f, "y", 0.0),
-                    FramePlanarAngle(r, f, 0.0, "x", "-z", "z"),
-                    FramePlanarAngle(r, f, 0.0, "y", "-z", "z"),
-                    FramePlanarAngle(r, f, 0.0, "z", "x", "x"),
-                    JointOffset(r, "panda_joint3", 0.0),
-                ],
-            )
+            # the example's constraint set: hand on a vertical line, orientation fixed, joint 3 held
+            cm = scenario.load("panda_line_circle").cmap
             ts = TaskState(cm)
             q, v = r.q_default.copy(), 0.3 * rng.standard_normal(r.nv)
             t_task = _per_call(lambda: ts.update(q, v), reps)

@@ -326,15 +326,17 @@ class Simulator:
             from tqdm import tqdm
 
             bar = tqdm(total=K, unit="tick", leave=False, mininterval=0.5)
+        dv = np.zeros(n)  # this tick's velocity-measurement noise, held across its RK4 stages
+
+        def control(ts, qs, vs):
+            return ctrl.compute(ts, qs, vs + dv if noise else vs)
+
         k = 0
         for k in range(K):
             t = T[k]
             plant.begin_tick(t, q)
-            dv = rng.normal(0.0, self.noise_std, n) if noise else None
-
-            def control(ts, qs, vs, dv=dv):
-                return ctrl.compute(ts, qs, vs + dv if dv is not None else vs)
-
+            if noise:
+                dv[:] = rng.normal(0.0, self.noise_std, n)
             try:
                 tau_k = control(t, q, v)
             except IncomputableError:

@@ -22,6 +22,7 @@ from vddo.controllers.base import Controller
 from vddo.controllers.vddo import PhaseLaw
 from vddo.exceptions import ConfigError, IncomputableError
 from vddo.model import Robot
+from vddo.sim import Plant, rk4_step
 from vddo.task.state import ConstraintMap, TaskState
 from vddo.task.terms import ConstraintTerm
 
@@ -269,7 +270,9 @@ class TaskController(Controller):
         if nullspace.has_memory and not sampled:
             raise ConfigError("a null-space law with memory (ZDA-VDDO) must be sampled")
         self.predict_dt = float(predict_dt)
-        self._pdata = robot.model.createData()
+        # the controller's model as a frictionless, unsaturated plant, for the prediction
+        self._model_plant = Plant(robot, saturate=False)
+        self._integrate = lambda q_, dq: pin.integrate(robot.model, q_, dq)
         self.reset()
 
     def reset(self):
@@ -280,18 +283,10 @@ class TaskController(Controller):
         self.nullspace.commit()
 
     def _predict(self, q, v):
-        """One RK4 step of length predict_dt of the controller's model under the held τ."""
-        m, d, h, tau = self.robot.model, self._pdata, self.predict_dt, self._tau_prev
-        a1 = pin.aba(m, d, q, v, tau)
-        q2, v2 = pin.integrate(m, q, 0.5 * h * v), v + 0.5 * h * a1
-        a2 = pin.aba(m, d, q2, v2, tau)
-        q3, v3 = pin.integrate(m, q, 0.5 * h * v2), v + 0.5 * h * a2
-        a3 = pin.aba(m, d, q3, v3, tau)
-        q4, v4 = pin.integrate(m, q, h * v3), v + h * a3
-        a4 = pin.aba(m, d, q4, v4, tau)
-        return (
-            pin.integrate(m, q, (h / 6) * (v + 2 * (v2 + v3) + v4)),
-            v + (h / 6) * (a1 + 2 * (a2 + a3) + a4),
+        """One RK4 step of length predict_dt of the controller's own model under the held τ."""
+        tau = self._tau_prev
+        return rk4_step(
+            self._model_plant, 0.0, q, v, self.predict_dt, lambda *_: tau, self._integrate
         )
 
     def compute(self, t, q, v):

@@ -165,6 +165,8 @@ def figures(res, out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
     import pinocchio as pin
 
+    from vddo.viz.figures import save_figure
+
     out.mkdir(parents=True, exist_ok=True)
     robot = Robot.load("planar_3dof")
     fid = robot.frame_id("ee")
@@ -196,7 +198,5 @@ def figures(res, out: Path) -> list[Path]:
         fig.suptitle(f"Garofalo Sec. VI — {c} (H_d = {r.H_d} J)")
         fig.tight_layout()
         p = out / f"garofalo_{c}.png"
-        fig.savefig(p, dpi=100)
-        plt.close(fig)
-        paths.append(p)
+        paths.append(save_figure(fig, p, dpi=100))
     return paths

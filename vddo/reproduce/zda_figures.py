@@ -15,6 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from vddo.reproduce.zda_letter import CONTROLLERS, NORM, ORBIT_NAMES, orbits
+from vddo.viz.figures import save_figure
 
 
 def _colour(inc_at):
@@ -63,7 +64,5 @@ def letter_figures(results, out: Path) -> list[Path]:
         )
         fig.tight_layout()
         p = out / f"zda_letter_{oname}.png"
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        paths.append(p)
+        paths.append(save_figure(fig, p, dpi=90))
     return paths

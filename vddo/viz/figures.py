@@ -44,7 +44,7 @@ def run_figures(
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8, loc="upper right")
         fig.tight_layout()
-        paths.append(_save(fig, out / "phase_portrait.png"))
+        paths.append(save_figure(fig, out / "phase_portrait.png"))
     rows = []
     if "xi" in tr.logs:
         rows.append(("xi", r"$|\xi|$", True))
@@ -67,13 +67,14 @@ def run_figures(
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(tr.meta.get("scenario", ""), fontsize=10)
     fig.tight_layout()
-    paths.append(_save(fig, out / "time_series.png"))
+    paths.append(save_figure(fig, out / "time_series.png"))
     return paths
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path, dpi: int = 110) -> Path:
+    """Save atomically (a temporary file renamed in place) and close the figure."""
     tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
+    fig.savefig(tmp, dpi=dpi)
     plt.close(fig)
     tmp.replace(path)
     return path
