@@ -56,3 +56,16 @@ def test_vddo_incomputable_sets(results):
 def test_table_prints(results):
     text = z.table(results)
     assert "P-SW" in text and "spiric" in text
+
+
+@pytest.mark.parametrize(
+    "orbit,controller",
+    [("spiric", "P-SW"), ("circle", "VDDO-IR"), ("superellipse", "P-LW"), ("circle", "VDDO")],
+)
+def test_batch_equals_per_trial_loop(results, orbit, controller):
+    _, th, om = z.loop_reference(orbit, controller)
+    b = results[orbit][controller].batch
+    ok = np.isfinite(th)
+    assert np.array_equal(ok, b.computable)
+    np.testing.assert_allclose(b.theta[-1, ok], th[ok], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(b.omega[-1, ok], om[ok], rtol=1e-9, atol=1e-9)

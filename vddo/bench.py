@@ -54,10 +54,8 @@ def run_bench(quick: bool = False) -> dict:
             t_all = _per_call(lambda: pin.computeAllTerms(r.model, d, q, v), reps)
             figs["task_update_panda_us"] = {"value": t_task * 1e6, "unit": "us"}
             figs["task_update_over_computeAllTerms"] = {"value": t_task / t_all, "unit": "ratio"}
-    t0 = time.perf_counter()
-    zda_letter.run()
-    t_batch = time.perf_counter() - t0
-    t_loop_one = zda_letter.loop_reference_seconds()
+    t_batch = min(zda_letter.timed_run()[1] for _ in range(2 if quick else 5))
+    t_loop_one = min(zda_letter.loop_reference()[0] for _ in range(1 if quick else 3))
     figs["zda_letter_seconds"] = {"value": t_batch, "unit": "s"}
     # the loop baseline runs one set of 25 trials; the reproduction has 15 such sets
     figs["zda_letter_batch_speedup"] = {"value": 15 * t_loop_one / t_batch, "unit": "ratio"}

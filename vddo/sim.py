@@ -476,9 +476,9 @@ def one_dof_inertia(robot: Robot, samples: int = 8) -> float:
     return float(Is[0])
 
 
-@np.errstate(over="ignore", invalid="ignore")  # diverging VDDO trials overflow by design
+@np.errstate(over="ignore", invalid="ignore", divide="ignore")  # diverging VDDO trials overflow
 def simulate_phase_batch(
-    law,
+    laws,
     theta0,
     omega0,
     robot: Robot,
@@ -487,19 +487,63 @@ def simulate_phase_batch(
     I_hat: float | None = None,
     friction: Friction | None = None,
     b_hat=None,
-) -> PhaseBatch:
-    """Vectorised closed loop of a VDDO-family ``law`` on a 1-DOF robot, one column per trial.
+):
+    """Vectorised closed loop of VDDO-family laws on a 1-DOF robot, one column per trial.
+
+    ``laws`` is one law or a sequence; each runs from every initial state (θ₀ᵢ, ω₀ᵢ). All trials
+    of all laws advance together: per tick the orbit terms (ξ, a = ξ_ω, b = ξ_θω + Kξ) are
+    evaluated once per distinct (orbit, gain) and the laws are one elementwise formula,
+    u = (w_m u_{k−1} − a b)/(w + a²) with (w, w_m) = (w_u, 0) for VDDO-IR (M6), (w_F, w_F) for
+    ZDA-VDDO (M8), and u = −b/a (M4, cancelled form where it applies) for VDDO.
 
     Zero-order hold at ``dt``; the controller applies τ = Î·u + b̂(ω) (M20); the plant is
-    I θ̈ = τ + τ_f(ω) with I from Pinocchio (:func:`one_dof_inertia`), integrated by one RK4 step
-    per tick (exact for the frictionless double integrator). With Î = I and no friction this is
-    the letter's ideal plant M1. A trial whose law becomes incomputable is frozen from that tick.
+    I θ̈ = τ + τ_f(ω) with I from Pinocchio (:func:`one_dof_inertia`). Without friction the
+    held-torque step is integrated exactly; with friction by one RK4 step per tick. With Î = I
+    and no friction this is the letter's ideal plant M1. A trial whose law becomes incomputable
+    is frozen from that tick.
+
+    Returns a :class:`PhaseBatch` (one law) or a list of them in the order of ``laws``.
     """
+    from vddo.controllers.vddo import VDDO, VDDOIR, ZDAVDDO, cancelled_from, normalised_terms
+
+    single = not isinstance(laws, list | tuple)
+    laws = [laws] if single else list(laws)
     I = one_dof_inertia(robot)
     I_hat = I if I_hat is None else float(I_hat)
-    th = np.array(theta0, float).ravel()
-    om = np.array(omega0, float).ravel()
-    B = th.size
+    th0 = np.array(theta0, float).ravel()
+    om0 = np.array(omega0, float).ravel()
+    n0, L = th0.size, len(laws)
+    # columns grouped by (orbit, gain) so each group's terms are one slice
+    keys = []
+    for law in laws:
+        key = (id(law.orbit), law.gain)
+        if key not in keys:
+            keys.append(key)
+    order = sorted(range(L), key=lambda i: keys.index((id(laws[i].orbit), laws[i].gain)))
+    B = n0 * L
+    w, wm, div = np.zeros(B), np.zeros(B), np.zeros(B, bool)
+    u_prev = np.zeros(B)
+    groups: list[tuple] = []
+    col_of = {}
+    for pos, i in enumerate(order):
+        law, sl = laws[i], slice(pos * n0, (pos + 1) * n0)
+        col_of[i] = sl
+        if isinstance(law, ZDAVDDO):
+            w[sl] = wm[sl] = law.w_F
+            u_prev[sl] = law.u0
+        elif isinstance(law, VDDOIR):
+            w[sl] = law.w_u
+        elif isinstance(law, VDDO):
+            div[sl] = True
+        else:
+            raise ConfigError(f"simulate_phase_batch does not know the law {type(law).__name__}")
+        cancelled = isinstance(law, VDDO) and law.cancelled
+        if groups and groups[-1][0] is law.orbit and groups[-1][1] == law.gain:
+            o, g, gsl, canc = groups[-1]
+            groups[-1] = (o, g, slice(gsl.start, sl.stop), canc + ([sl] if cancelled else []))
+        else:
+            groups.append((law.orbit, law.gain, sl, [sl] if cancelled else []))
+    th, om = np.tile(th0, L), np.tile(om0, L)
     K = int(round(t_final / dt))
     TH = np.full((K + 1, B), np.nan)
     OM = np.full((K + 1, B), np.nan)
@@ -507,36 +551,68 @@ def simulate_phase_batch(
     inc = np.full(B, -1, int)
     alive = np.ones(B, bool)
     TH[0], OM[0] = th, om
-    u_prev = np.full(B, law.initial_input()) if law.has_memory else None
+    a, b = np.empty(B), np.empty(B)
     fr = friction.bind(1) if friction is not None else None
+    exact = fr is None or not fr.active
+    any_div = bool(div.any())
 
-    def acc(w, tau):
-        if fr is None or not fr.active:
-            return tau / I
-        return (tau - fr._bv[0] * w - fr._bc[0] * np.tanh(w / fr.eps)) / I
+    def acc(wv, tau):
+        return (tau - fr._bv[0] * wv - fr._bc[0] * np.tanh(wv / fr.eps)) / I
 
     for k in range(K):
-        u, ok = law.u(th, om, u_prev)
-        newly = alive & ~ok
-        if newly.any():
-            inc[newly] = k
-            alive &= ok
-        u = np.where(alive, u, 0.0)
+        for orbit, gain, sl, canc in groups:
+            tb, wb, xi, gt, a[sl], b[sl] = normalised_terms(orbit, gain, th[sl], om[sl])
+            for vs in canc:  # column ranges relative to the group
+                r = slice(vs.start - sl.start, vs.stop - sl.start)
+                a[vs], b[vs] = cancelled_from(orbit, gain, tb[r], wb[r], xi[r], gt[r])
+        u = (wm * u_prev - a * b) / (w + a * a)
+        if any_div:
+            u = np.where(div, -b / a, u)
+        ok = np.isfinite(u)
+        if not ok.all():
+            newly = alive & ~ok
+            if newly.any():
+                inc[newly] = k
+                alive &= ok
+                om[newly] = 0.0  # frozen: zero velocity and input keep θ exactly where it is
+        if inc_any := (inc >= 0).any():
+            u = np.where(alive, u, 0.0)
         tau = I_hat * u + (b_hat(om) if b_hat is not None else 0.0)
-        # RK4 with a held torque
-        a1 = acc(om, tau)
-        w2 = om + 0.5 * dt * a1
-        a2 = acc(w2, tau)
-        w3 = om + 0.5 * dt * a2
-        a3 = acc(w3, tau)
-        w4 = om + dt * a3
-        a4 = acc(w4, tau)
-        th = th + (dt / 6.0) * (om + 2.0 * (w2 + w3) + w4)
-        om = om + (dt / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
-        th = np.where(alive, th, TH[k])
-        om = np.where(alive, om, OM[k])
-        if u_prev is not None:
-            u_prev = u
-        U[k] = np.where(alive, u, np.nan)
-        TH[k + 1], OM[k + 1] = np.where(alive, th, np.nan), np.where(alive, om, np.nan)
-    return PhaseBatch(np.arange(K + 1) * dt, TH, OM, U, inc)
+        if exact:  # constant acceleration over the hold: the step is exact
+            acc0 = tau / I
+            if inc_any:
+                acc0[~alive] = 0.0  # b̂(0) may be non-zero
+            th = th + dt * om + (0.5 * dt * dt) * acc0
+            om = om + dt * acc0
+        else:  # RK4 with a held torque
+            a1 = acc(om, tau)
+            w2 = om + 0.5 * dt * a1
+            a2 = acc(w2, tau)
+            w3 = om + 0.5 * dt * a2
+            a3 = acc(w3, tau)
+            w4 = om + dt * a3
+            a4 = acc(w4, tau)
+            th_new = th + (dt / 6.0) * (om + 2.0 * (w2 + w3) + w4)
+            om_new = om + (dt / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+            th, om = (
+                (np.where(alive, th_new, th), np.where(alive, om_new, om))
+                if inc_any
+                else (th_new, om_new)
+            )
+        u_prev = u
+        U[k] = u
+        TH[k + 1] = th
+        OM[k + 1] = om
+    # after a trial became incomputable at tick k its record stops: input from k, state from k+1
+    dead = inc >= 0
+    if dead.any():
+        rows = np.arange(K + 1)[:, None]
+        TH[(rows > inc) & dead] = np.nan
+        OM[(rows > inc) & dead] = np.nan
+        U[(rows[:-1] >= inc) & dead] = np.nan
+    t = np.arange(K + 1) * dt
+    out = [
+        PhaseBatch(t, TH[:, col_of[i]], OM[:, col_of[i]], U[:, col_of[i]], inc[col_of[i]])
+        for i in range(L)
+    ]
+    return out[0] if single else out

@@ -47,22 +47,35 @@ class Gain:
         return self.K_omega * (alpha_omega * np.asarray(omega)) ** 2
 
 
+def normalised_terms(orbit: Orbit, gain: Gain, theta, omega):
+    """(θ̄, ω̄, ξ, ∂ξ/∂θ̄, a, b) with a = ξ_ω, b = ξ_θ ω + K ξ (M3), sharing the intermediates
+    the plain (M4) and cancelled (M14) forms both need."""
+    n = orbit.norm
+    tb, wb = n.theta_bar(theta), n.omega_bar(omega)
+    xi = orbit.xi_bar(tb, wb)
+    gt, gw = orbit.grad_bar(tb, wb)
+    K = gain(omega, n.alpha_omega)
+    return tb, wb, xi, gt, n.alpha_omega * gw, n.alpha_theta * gt * omega + K * xi
+
+
 def vddo_terms(orbit: Orbit, gain: Gain, theta, omega):
     """(ξ, a, b) with a = ξ_ω, b = ξ_θ ω + K ξ (M3)."""
-    xi, xt, xw = orbit.partials(theta, omega)
-    K = gain(omega, orbit.norm.alpha_omega)
-    return xi, xw, xt * omega + K * xi
+    _, _, xi, _, a, b = normalised_terms(orbit, gain, theta, omega)
+    return xi, a, b
+
+
+def cancelled_from(orbit: Orbit, gain: Gain, tb, wb, xi, gt):
+    """(Â, B̂) from θ̄, ω̄, ξ and ∂ξ/∂θ̄ (see :func:`cancelled_terms`)."""
+    n = orbit.norm
+    A = 2.0 * n.alpha_omega * orbit.dxi_domega_sq(tb, wb)
+    B = n.alpha_theta * gt / n.alpha_omega + gain.K_omega * wb * xi
+    return A, B
 
 
 def cancelled_terms(orbit: Orbit, gain: Gain, theta, omega):
     """(Â, B̂) with a = ω̄ Â, b = ω̄ B̂ — only for orbits even in ω̄, K = K_ω(α_ω ω)², ω_c = 0."""
-    n = orbit.norm
-    tb, wb = n.theta_bar(theta), n.omega_bar(omega)
-    xi = orbit.xi_bar(tb, wb)
-    gt, _ = orbit.grad_bar(tb, wb)
-    A = 2.0 * n.alpha_omega * orbit.dxi_domega_sq(tb, wb)
-    B = n.alpha_theta * gt / n.alpha_omega + gain.K_omega * wb * xi
-    return A, B
+    tb, wb, xi, gt, _, _ = normalised_terms(orbit, gain, theta, omega)
+    return cancelled_from(orbit, gain, tb, wb, xi, gt)
 
 
 class PhaseLaw(ABC):

@@ -21,7 +21,7 @@ from vddo.controllers.vddo import VDDO, VDDOIR, ZDAVDDO, Gain, PhaseLaw
 from vddo.metrics import orbit_rmse_batch
 from vddo.model import Robot
 from vddo.orbits import Ellipse, Normalisation, Orbit, SpiricSection, SuperEllipse
-from vddo.sim import PhaseBatch, simulate_phase_batch
+from vddo.sim import PhaseBatch, one_dof_inertia, simulate_phase_batch
 
 DT = 0.002
 T_FINAL = 5.0
@@ -83,31 +83,28 @@ def _num(x):
 
 
 def run(robot: Robot | None = None) -> dict[str, dict[str, Cell]]:
-    """All 375 trials as 15 vectorised batches."""
+    """All 375 trials, advanced together in one vectorised batch."""
     robot = robot or Robot.load("vertical_1dof")
     th0, om0 = initial_states()
-    out: dict[str, dict[str, Cell]] = {}
-    for oname, (orbit, gain) in orbits().items():
-        out[oname] = {}
-        for cname in CONTROLLERS:
-            law = make_law(cname, orbit, gain)
-            b = simulate_phase_batch(law, th0, om0, robot, dt=DT, t_final=T_FINAL)
-            xi = orbit.xi(b.theta, b.omega)
-            still = b.still
-            comp = b.computable
-            e_W = orbit_rmse_batch(b.t, xi, comp, window=2.0)
-            e_WO = orbit_rmse_batch(b.t, xi, comp & ~still, window=2.0)
-            out[oname][cname] = Cell(
-                oname,
-                cname,
-                b,
-                xi,
-                e_W,
-                e_WO,
-                incomputable=int((~comp).sum()),
-                incomputable_from_start=int((b.incomputable_at == 0).sum()),
-                still=int(still.sum()),
-            )
+    pairs = [(o, c) for o in ORBIT_NAMES for c in CONTROLLERS]
+    orb = orbits()
+    laws = [make_law(c, *orb[o]) for o, c in pairs]
+    batches = simulate_phase_batch(laws, th0, om0, robot, dt=DT, t_final=T_FINAL)
+    out: dict[str, dict[str, Cell]] = {o: {} for o in ORBIT_NAMES}
+    for (oname, cname), b in zip(pairs, batches, strict=True):
+        xi = orb[oname][0].xi(b.theta, b.omega)
+        still, comp = b.still, b.computable
+        out[oname][cname] = Cell(
+            oname,
+            cname,
+            b,
+            xi,
+            orbit_rmse_batch(b.t, xi, comp, window=2.0),
+            orbit_rmse_batch(b.t, xi, comp & ~still, window=2.0),
+            incomputable=int((~comp).sum()),
+            incomputable_from_start=int((b.incomputable_at == 0).sum()),
+            still=int(still.sum()),
+        )
     return out
 
 
@@ -141,17 +138,17 @@ def timed_run() -> tuple[dict, float]:
     return res, time.perf_counter() - t0
 
 
-def loop_reference_seconds(orbit_name: str = "spiric", controller: str = "P-SW") -> float:
-    """Wall time of one set (25 trials) as a plain per-trial Python loop of the same arithmetic
-    (floats, no arrays) — the baseline of ``zda_letter_batch_speedup``."""
+def loop_reference(orbit_name: str = "spiric", controller: str = "P-SW"):
+    """One set (25 trials) as a plain per-trial Python loop of the same arithmetic (the law
+    called on floats, the exact held-acceleration step) — the baseline of
+    ``zda_letter_batch_speedup``. Returns (seconds, final θ per trial, final ω per trial)."""
     robot = Robot.load("vertical_1dof")
-    from vddo.sim import one_dof_inertia
-
     I = one_dof_inertia(robot)
     orbit, gain = orbits()[orbit_name]
     law = make_law(controller, orbit, gain)
     th0, om0 = initial_states()
-    K = int(round(T_FINAL / DT))
+    K = round(T_FINAL / DT)
+    th_end, om_end = np.full(th0.size, np.nan), np.full(th0.size, np.nan)
     t0 = time.perf_counter()
     for i in range(th0.size):
         th, om = float(th0[i]), float(om0[i])
@@ -161,10 +158,11 @@ def loop_reference_seconds(orbit_name: str = "spiric", controller: str = "P-SW")
             if not ok:
                 break
             u = float(u)
-            tau = I * u
-            a = tau / I
+            a = I * u / I
             th = th + DT * om + 0.5 * DT * DT * a
             om = om + DT * a
             if u_prev is not None:
                 u_prev = u
-    return time.perf_counter() - t0
+        else:
+            th_end[i], om_end[i] = th, om
+    return time.perf_counter() - t0, th_end, om_end
