@@ -271,6 +271,8 @@ class RobotState:
         self.g = np.zeros(n)
         self.h = np.zeros(n)
         self._has_dJ = False
+        self._J: dict = {}
+        self._Jd: dict = {}
         # crba fills only the upper triangle in Pinocchio < 4; find out once
         M0 = pin.crba(m, self.data, pin.neutral(m))
         self._upper_only = n > 1 and not np.any(np.tril(M0, -1)) and np.any(np.triu(M0, 1))
@@ -297,6 +299,8 @@ class RobotState:
         np.matmul(self.C, self.v, out=self.h)
         self.h += self.g
         self._has_dJ = with_dJ
+        self._J.clear()
+        self._Jd.clear()
         return self
 
     def frame_position(self, frame_id: int) -> np.ndarray:
@@ -307,14 +311,26 @@ class RobotState:
         return self.data.oMf[frame_id].rotation
 
     def frame_jacobian(self, frame_id: int, ref=LWA) -> np.ndarray:
-        """Frame Jacobian ∈ R^{6×n} (linear rows first) in ``ref`` (default LOCAL_WORLD_ALIGNED)."""
-        return pin.getFrameJacobian(self.model, self.data, frame_id, ref)
+        """Frame Jacobian ∈ R^{6×n} (linear rows first) in ``ref`` (default LOCAL_WORLD_ALIGNED).
+        Computed once per update and frame (constraint terms on one frame share it); read-only."""
+        key = (frame_id, ref)
+        J = self._J.get(key)
+        if J is None:
+            J = self._J[key] = pin.getFrameJacobian(self.model, self.data, frame_id, ref)
+        return J
 
     def frame_jacobian_dot(self, frame_id: int, ref=LWA) -> np.ndarray:
-        """dJ/dt ∈ R^{6×n}; J̇v is the classical frame acceleration at zero q̈ (LWA)."""
+        """dJ/dt ∈ R^{6×n}; J̇v is the classical frame acceleration at zero q̈ (LWA). Cached
+        like :meth:`frame_jacobian`."""
         if not self._has_dJ:
             raise RobotError("frame_jacobian_dot needs update(..., with_dJ=True)")
-        return pin.getFrameJacobianTimeVariation(self.model, self.data, frame_id, ref)
+        key = (frame_id, ref)
+        Jd = self._Jd.get(key)
+        if Jd is None:
+            Jd = self._Jd[key] = pin.getFrameJacobianTimeVariation(
+                self.model, self.data, frame_id, ref
+            )
+        return Jd
 
     def kinetic_energy(self) -> float:
         return 0.5 * float(self.v @ self.M @ self.v)

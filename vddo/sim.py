@@ -13,6 +13,7 @@ import json
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -168,6 +169,7 @@ class Plant:
         self.friction = (friction or Friction()).bind(n)
         self.saturate = saturate
         self.limit = robot.effort_limit
+        self._clip = saturate and bool(np.isfinite(self.limit).any())
         self.external = list(external)
         for e in self.external:
             e.tau = np.asarray(e.tau, float)
@@ -187,13 +189,16 @@ class Plant:
             self._hold_sel.append(sel)
         self._tau = np.zeros(n)
         self._tf = np.zeros(n)
+        # nothing but the actuator torque acts: the RK4 stages call pin.aba directly
+        self._passive = not (self.friction.active or self.external or self.holds)
         self.reset()
 
     def reset(self) -> None:
         self._anchor: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def saturated(self, tau: np.ndarray) -> np.ndarray:
-        return np.clip(tau, -self.limit, self.limit) if self.saturate else tau
+        """The actuators' output: the commanded torque clipped at the effort limits [N·m]."""
+        return np.clip(tau, -self.limit, self.limit) if self._clip else tau
 
     def hold_active(self, t: float) -> bool:
         return any(h.t_start <= t < h.t_end for h in self.holds)
@@ -208,9 +213,12 @@ class Plant:
                 self._anchor[i] = (q.copy(), lam * h.omega**2, 2.0 * lam * h.omega)
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """q̈ ∈ R^n of the plant under commanded torque ``tau`` (saturated here)."""
+        """q̈ ∈ R^n of the plant under the actuator torque ``tau`` (already saturated, see
+        :meth:`saturated`) plus friction, external torques and holds."""
+        if self._passive:
+            return pin.aba(self.model, self.data, q, v, tau)
         tt = self._tau
-        np.copyto(tt, self.saturated(tau))
+        np.copyto(tt, tau)
         if self.friction.active:
             tt += self.friction.torque(v, self._tf)
         for e in self.external:
@@ -281,11 +289,8 @@ class Simulator:
             )
             for j in m.joints[1:]
         )
-
-    def _integrate(self, q, dq):
-        if self._vector_space:
-            return q + dq
-        return pin.integrate(self.plant.model, q, dq)
+        # positions of revolute/prismatic-only models are a vector space: q ⊕ dq = q + dq
+        self._integrate = np.add if self._vector_space else partial(pin.integrate, m)
 
     def run(
         self,
@@ -331,6 +336,9 @@ class Simulator:
         def control(ts, qs, vs):
             return ctrl.compute(ts, qs, vs + dv if noise else vs)
 
+        def actuated(ts, qs, vs):
+            return plant.saturated(control(ts, qs, vs))
+
         k = 0
         for k in range(K):
             t = T[k]
@@ -357,10 +365,19 @@ class Simulator:
                 arr[k] = val
             if not np.all(np.isfinite(tau)):
                 raise DivergenceError(f"non-finite torque {tau} at t = {t:.4f} s, q = {q}, v = {v}")
-            held = _constant(tau) if ctrl.sampled else control
+            # saturation is the actuator's: once per tick for a held torque, per stage otherwise
+            tau_app = plant.saturated(tau)
+            held = _constant(tau_app) if ctrl.sampled else actuated
             for s in range(self.substeps):
                 q, v = rk4_step(
-                    plant, t + s * h, q, v, h, held, self._integrate, tau1=tau if s == 0 else None
+                    plant,
+                    t + s * h,
+                    q,
+                    v,
+                    h,
+                    held,
+                    self._integrate,
+                    tau1=tau_app if s == 0 else None,
                 )
             if not (np.all(np.isfinite(v)) and np.all(np.isfinite(q))):
                 raise DivergenceError(

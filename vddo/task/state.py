@@ -4,7 +4,8 @@ With n = nv and m = n − 1 constraints (a 1-D submanifold):
 
 - Z ∈ R^{1×n}: generalised cross product of J's rows (signed maximal minors), |Z| = 1, so
   J Zᵀ = 0 and Z is smooth while J has full rank (|z|² = det(J Jᵀ) by Cauchy–Binet).
-  Żᵀ = −J⁺ J̇ Zᵀ, J⁺ = Jᵀ(J Jᵀ)⁻¹ (from J̇Zᵀ + JŻᵀ = 0 and ZŻᵀ = 0).
+  Ż from J̇Zᵀ + JŻᵀ = 0 and ZŻᵀ = 0: Żᵀ = −(I − ZᵀZ) J^{+M} J̇ Zᵀ (equal to −J⁺J̇Zᵀ,
+  J⁺ = Jᵀ(JJᵀ)⁻¹, since [J; Z] is invertible).
 - Λ_x = (J M⁻¹ Jᵀ)⁻¹ ∈ R^{m×m} [kg or kg·m²], J^{+M} = M⁻¹JᵀΛ_x ∈ R^{n×m},
   Λ_n = Z M Zᵀ (scalar), N = Λ_n⁻¹ Z M ∈ R^{1×n}, J_N = [J; N], J_N⁻¹ = [J^{+M}, Zᵀ].
 - ẋ = J v, ν = N v.
@@ -102,30 +103,35 @@ class TaskState:
         cm = self.cmap
         # signed maximal minors: z_i = (−1)^i det(J without column i)
         z = cm._minor_sign * np.linalg.det(J[:, cm._minor_cols].transpose(1, 0, 2))
-        JJt = J @ J.T
-        sv = np.linalg.svd(J, compute_uv=False)
-        if not sv[-1] > sv[0] / cm.cond_max:
-            raise SingularityError(
-                f"constraint Jacobian lost rank at q = {np.round(rs.q, 6)}: cond(J) = "
-                f"{sv[0] / max(sv[-1], 1e-300):.3g} > {cm.cond_max:g} (singular configuration "
-                f"for constraints {cm.names()})"
-            )
-        Z = z / np.linalg.norm(z)
+        z2 = float(z @ z)  # = det(J Jᵀ) = Π σᵢ² (Cauchy–Binet)
+        # cond(J)² ≤ |J|_F^{2m} / det(JJᵀ); only when this cheap bound is too large is the exact
+        # condition number needed (an SVD), so the fast path decides nothing the SVD would not.
+        fro2 = float(np.einsum("ij,ij->", J, J))
+        if not z2 > 0 or fro2**self.m / z2 > cm.cond_max**2:
+            sv = np.linalg.svd(J, compute_uv=False)
+            if not sv[-1] > sv[0] / cm.cond_max:
+                raise SingularityError(
+                    f"constraint Jacobian lost rank at q = {np.round(rs.q, 6)}: cond(J) = "
+                    f"{sv[0] / max(sv[-1], 1e-300):.3g} > {cm.cond_max:g} (singular "
+                    f"configuration for constraints {cm.names()})"
+                )
+        Z = z / np.sqrt(z2)
         self.Z = Z
-        Jpinv_T = np.linalg.solve(JJt, J)  # (J⁺)ᵀ = (JJᵀ)⁻¹J
-        self.Zd = -(Jpinv_T.T @ (Jd @ Z))
-        MinvJt = Minv @ J.T
-        self.Lambda_x = np.linalg.inv(J @ MinvJt)
-        self.Lambda_x = 0.5 * (self.Lambda_x + self.Lambda_x.T)
-        self.J_pinv_M = MinvJt @ self.Lambda_x
+        JMinv = J @ Minv  # (M⁻¹Jᵀ)ᵀ, M⁻¹ symmetric
+        Lx = np.linalg.inv(JMinv @ J.T)
+        self.Lambda_x = Lx = 0.5 * (Lx + Lx.T)
+        self.J_pinv_M = JMinv.T @ Lx
+        # Żᵀ solves J Żᵀ = −J̇ Zᵀ, Z Żᵀ = 0: a particular solution minus its part along Z
+        y = self.J_pinv_M @ (Jd @ Z)
+        self.Zd = Z * float(Z @ y) - y
         MZ = M @ Z
         self.Lambda_n = float(Z @ MZ)
         self.N = MZ / self.Lambda_n
         self.xd = J @ v
         self.nu = float(self.N @ v)
-        A = J @ (Minv @ C) - Jd  # JM⁻¹C − J̇
-        self.Gamma_x = self.Lambda_x @ (A @ self.J_pinv_M)
-        self.Gamma_xn = self.Lambda_x @ (A @ Z)  # ∈ R^m (one column)
+        A = JMinv @ C - Jd  # JM⁻¹C − J̇
+        self.Gamma_x = Lx @ (A @ self.J_pinv_M)
+        self.Gamma_xn = Lx @ (A @ Z)  # ∈ R^m (one column)
         self.Gamma_n = float(Z @ (C @ Z + M @ self.Zd))
 
     # ------------------------------------------------------------ derived views

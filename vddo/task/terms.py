@@ -7,6 +7,7 @@ time-derivative term of ẍ = J q̈ + J̇ v).
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 
@@ -17,13 +18,6 @@ from vddo.exceptions import ConfigError, RobotError
 from vddo.model import Robot, RobotState
 
 AXES = {"x": 0, "y": 1, "z": 2}
-
-
-def _cross(a, b) -> np.ndarray:
-    """a × b of 3-vectors (np.cross costs ~30 µs of axis handling per call)."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
 
 
 def axis_vector(axis) -> np.ndarray:
@@ -102,44 +96,55 @@ class FramePlanarAngle(ConstraintTerm):
 
     φ = atan2(((r × d)·a), d·r) with d = R(q)·b the frame's ``frame_axis`` b in world, r the world
     ``zero`` axis and a the world rotation ``axis``: φ is measured from r, positive by the right
-    hand about a (``zero`` and ``frame_axis`` may be negated, e.g. '-z'). On ``planar_3dof`` (defaults a = +y, r = +z, b = +z) φ = q₁ + q₂ + q₃: 0 is
-    the tool pointing up, π/2 along +x. The value is continuous across ±π only if the target is
-    near it; keep targets within (−π, π).
+    hand about a (``zero`` and ``frame_axis`` may be negated, e.g. '-z'). On ``planar_3dof``
+    (defaults a = +y, r = +z, b = +z) φ = q₁ + q₂ + q₃: 0 is the tool pointing up, π/2 along +x.
+    The value is wrapped to (−π, π] around the target; keep targets within (−π, π).
+
+    With ḋ = ω × d and α = a·d, φ̇ = ω·w with w = (a − α d)/(1 − α²) (the rate of d's projection
+    on the plane ⊥ a), so J = wᵀ J_ω and J̇ = ẇᵀ J_ω + wᵀ J̇_ω (J_ω: the frame's angular rows,
+    LOCAL_WORLD_ALIGNED). Undefined where d ∥ a.
     """
 
     def __init__(
         self, robot: Robot, frame: str, target: float = 0.0, axis="y", zero="z", frame_axis="z"
     ):
         self.fid = robot.frame_id(frame)
-        self.a = np.eye(3)[axis_index(axis)]
-        self.r = axis_vector(zero)
-        if abs(self.a @ self.r) > 0.5:
+        ia, r, b = axis_index(axis), axis_vector(zero), axis_vector(frame_axis)
+        ir = int(np.abs(r).argmax())
+        if ir == ia:
             raise ConfigError("planar angle: 'axis' and 'zero' must be different world axes")
-        self.b = axis_vector(frame_axis)
-        self.ar = _cross(self.a, self.r)
+        j = 3 - ia - ir
+        # (r × d)·a = s_r·ε(a, r, j)·d_j for unit axes a = e_ia, r = s_r e_ir
+        eps = 1.0 if (ia, ir, j) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)) else -1.0
+        self._ia, self._ir, self._j = ia, ir, j
+        self._sr, self._ssin = float(r[ir]), float(r[ir]) * eps
+        self._ib = int(np.abs(b).argmax())
+        self._sb = float(b[self._ib])
         self.target = float(target)
         self.name = f"{robot.frame_names[self.fid]}.angle - {target:g}"
 
     def fill(self, s, x, J, Jd):
-        R = s.frame_rotation(self.fid)
-        d = R @ self.b
-        sn = float(_cross(self.r, d) @ self.a)
-        c = float(d @ self.r)
-        rho = sn * sn + c * c
-        P = _cross(d, self.ar)
-        Qv = _cross(d, self.r)
-        w = (c * P - sn * Qv) / rho
+        # 3-vector algebra in Python floats: numpy's per-call cost dwarfs 3-element arithmetic
+        d0, d1, d2 = (self._sb * s.frame_rotation(self.fid)[:, self._ib]).tolist()
+        d = (d0, d1, d2)
+        ia = self._ia
+        al = d[ia]
+        rho = 1.0 - al * al
         Ja = s.frame_jacobian(self.fid)[3:]
         Jda = s.frame_jacobian_dot(self.fid)[3:]
-        om = Ja @ s.v
-        dd = _cross(om, d)
-        sd, cd = float(om @ P), float(om @ Qv)
-        wd = (cd * P + c * _cross(dd, self.ar) - sd * Qv - sn * _cross(dd, self.r)) / rho
-        wd -= w * (2.0 * (sn * sd + c * cd) / rho)
-        x[0] = np.arctan2(sn, c) - self.target
-        x[0] = (x[0] + np.pi) % (2 * np.pi) - np.pi
-        J[0] = w @ Ja
-        Jd[0] = wd @ Ja + w @ Jda
+        o0, o1, o2 = (Ja @ s.v).tolist()
+        dd = (o1 * d2 - o2 * d1, o2 * d0 - o0 * d2, o0 * d1 - o1 * d0)  # ḋ = ω × d
+        ald = dd[ia]
+        k = 2.0 * al * ald / rho
+        w = [-al * di / rho for di in d]
+        w[ia] += 1.0 / rho
+        wd = [(-ald * d[i] - al * dd[i]) / rho + w[i] * k for i in range(3)]
+        phi = math.atan2(self._ssin * d[self._j], self._sr * d[self._ir]) - self.target
+        x[0] = (phi + math.pi) % (2 * math.pi) - math.pi
+        W = np.array([w, wd])
+        WJ = W @ Ja
+        J[0] = WJ[0]
+        Jd[0] = WJ[1] + W[0] @ Jda
 
 
 class UserTerm(ConstraintTerm):
