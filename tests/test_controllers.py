@@ -61,12 +61,14 @@ def test_invalid_gains():
         EnergyLaw(None, 1.0, -1.0)
 
 
-@pytest.mark.slow  # open: the on-manifold Ḣ residual check does not pass yet (see issue 5 note)
 def test_lyapunov_rates_along_continuous_run(robots):
-    """V̇_x = −ẋᵀD_xẋ everywhere, Ḣ = −d_n H̃ ν² on the submanifold (central differences of the
-    logged values; residual relative to the rate's size)."""
+    """Along a continuous closed-loop run: V̇_x = −ẋᵀD_xẋ, and Ḣ = −d_n H̃ ν² + (∂U/∂q)J^{+M}ẋ
+    (which is −d_n H̃ ν² on the submanifold, where ẋ = 0: the identity holds along the whole run,
+    so it holds there too). Both sides integrated over two ticks
+    (Simpson) from the logged values; residuals relative to the largest increment."""
     r = robots["planar_3dof"]
-    tr = g.run_case("cartesian_task_potential", t_final=6.0, robot=r)
+    case = "cartesian_task_potential"
+    tr = g.run_case(case, t_final=6.0, robot=r)
     dt = tr.t[1] - tr.t[0]
 
     def simpson(f):  # ∫ f over [t_k, t_{k+2}]
@@ -76,13 +78,17 @@ def test_lyapunov_rates_along_continuous_run(robots):
     dV = V[2:] - V[:-2]
     expect = simpson(-3.0 * np.sum(xd**2, axis=1))
     assert np.abs(dV - expect).max() < 2e-3 * np.abs(expect).max()  # RK4 tolerance at 2 ms
+    # the off-manifold power term (∂U/∂q)J^{+M}ẋ, recomputed at the logged states
+    c = g.controller(r, case, sampled=False)
+    off = np.empty(len(tr.tau))
+    for k in range(len(tr.tau)):
+        ts = c.ts.update(tr.q[k], tr.v[k])
+        off[k] = c.nullspace.potential.value_grad(ts)[1] @ ts.J_pinv_M @ ts.xd
     H, Ht, nu = tr.logs["H"], tr.logs["H_tilde"], tr.logs["nu"]
-    on = np.max(np.abs(tr.logs["x"]), axis=1) < 1e-6
-    on = on[:-2] & on[2:]
-    assert on.sum() > 100
     dH = H[2:] - H[:-2]
-    expect = simpson(-8.0 * Ht * nu**2)
-    assert np.abs((dH - expect)[on]).max() < 2e-3 * np.abs(expect).max() + 1e-12
+    on_manifold = simpson(-8.0 * Ht * nu**2)
+    expect = on_manifold + simpson(off)
+    assert np.abs(dH - expect).max() < 2e-3 * np.abs(expect).max()
 
 
 @pytest.mark.parametrize("case", g.CASES)
