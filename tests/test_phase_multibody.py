@@ -32,9 +32,8 @@ def test_holds_restart(tmp_path):
     tr = sc.run()
     t, xi = tr.t_ticks, np.abs(tr.logs["xi"])
     for h in sc.simulator.plant.holds:
-        during = (t > 0.5 * (h.t_start + h.t_end)) & (t < h.t_end)
-        # held: joint 1 slower than 10 % of its free peak speed on the orbit (≈ 2.1 rad/s)
-        assert np.abs(tr.v[:-1][during, 0]).max() < 0.21  # see issue note: the grab is soft
+        during = (t > h.t_start + 0.1) & (t < h.t_end)
+        assert np.abs(tr.v[:-1][during]).max() < 1e-3  # stopped within 0.1 s of the grab
         nxt = min(
             [g.t_start for g in sc.simulator.plant.holds if g.t_start > h.t_end], default=t[-1]
         )

@@ -83,9 +83,24 @@ def test_hold_stops_the_robot(robots):
     r = robots["vertical_1dof"]
     plant = Plant(r, holds=[Hold(0.5, 1.5)])
     tr = Simulator(plant, ConstantTorque([0.2]), dt=0.002).run(np.zeros(1), None, 2.0)
-    k = (tr.t > 0.7) & (tr.t < 1.5)
-    assert np.abs(tr.v[k]).max() < 0.05
+    k = (tr.t > 0.7) & (tr.t < 1.5)  # 0.2 s after the grab at 6.6 rad/s
+    assert np.abs(tr.v[k]).max() < 1e-3
     assert tr.v[-1, 0] > 5.0  # released: accelerates again
+
+
+def test_partial_hold_stops_only_the_held_joints(robots):
+    r = robots["panda"]
+    plant = Plant(r, holds=[Hold(0.2, 1.0, joints=["panda_joint2", "panda_joint4"])])
+    tr = Simulator(plant, ZeroTorque(r), dt=0.001).run(r.q_default, None, 1.0)
+    k = tr.t > 0.25
+    held = [r.joint_v_index("panda_joint2"), r.joint_v_index("panda_joint4")]
+    free = [i for i in range(r.nv) if i not in held]
+    v_free = np.abs(tr.v[k][:, free]).max()
+    assert v_free > 5.0  # the rest of the unpowered arm falls and whips
+    # the held joints stay put against that coupling: < 1 % of the free speed, < 10 mrad drift
+    assert np.abs(tr.v[k][:, held]).max() < 0.01 * v_free
+    i0 = int(round(0.2 / 0.001))
+    assert np.abs(tr.q[k][:, held] - tr.q[i0, held]).max() < 0.01
 
 
 def test_divergence_is_an_error(robots):

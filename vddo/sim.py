@@ -73,9 +73,11 @@ class Hold:
     """A person stops the robot during [t_start, t_end): chosen joints (all if ``joints`` is
     None) are grabbed by a critically damped spring-damper anchored where they were at t_start.
 
-    Gains per joint j: k = Λ_j ω², d = 2 Λ_j ω, with Λ_j = 1/(M⁻¹)_jj the effective inertia at the
-    grab and ω = ``omega`` [rad/s] — stiff enough to stop the robot against the controller,
-    within RK4's stability region for sub-steps up to ~2/ω.
+    Matrix gains K = ω² Λ_h, D = 2ω Λ_h with Λ_h = [(M⁻¹)_hh]⁻¹ the inertia the held joints h
+    show at the grab while the other joints stay free (M itself when all are held), so the held
+    joints settle like a critically damped pair of poles at −ω, ω = ``omega`` [rad/s]: stiff
+    enough to stop the robot against the controller, within RK4's stability region for steps
+    up to ~2.7/ω.
     """
 
     t_start: float
@@ -209,8 +211,9 @@ class Plant:
             if h.t_start <= t < h.t_end and i not in self._anchor:
                 sel = self._hold_sel[i]
                 Minv = pin.computeMinverse(self.model, self.data, q)
-                lam = 1.0 / np.diag(Minv)[sel]
-                self._anchor[i] = (q.copy(), lam * h.omega**2, 2.0 * lam * h.omega)
+                # inertia the held joints show while the others stay free: [(M⁻¹)_hh]⁻¹
+                Lh = np.linalg.inv(Minv[np.ix_(sel, sel)])
+                self._anchor[i] = (q.copy(), h.omega**2 * Lh, 2.0 * h.omega * Lh)
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """q̈ ∈ R^n of the plant under the actuator torque ``tau`` (already saturated, see
@@ -229,7 +232,7 @@ class Plant:
                 q_a, k, d = self._anchor[i]
                 sel = self._hold_sel[i]
                 dq = pin.difference(self.model, q_a, q)[sel]
-                tt[sel] -= k * dq + d * v[sel]
+                tt[sel] -= k @ dq + d @ v[sel]
         return pin.aba(self.model, self.data, q, v, tt)
 
 
