@@ -99,7 +99,7 @@ def cmd_list(a) -> int:
 
     print("robots (robots/):", ", ".join(robot_names()))
     print("scenarios (examples/):", ", ".join(scenario.example_names()))
-    print("reproductions: zda-letter, garofalo")
+    print("reproductions: zda-letter, zda-interaction, garofalo")
     return 0
 
 
@@ -135,6 +135,18 @@ def cmd_reproduce(a) -> int:
             from vddo.reproduce.zda_figures import letter_figures
 
             for p in letter_figures(res, Path(a.figures)):
+                print(p)
+    elif a.name == "zda-interaction":
+        from vddo.reproduce import zda_interaction as zi
+
+        res = zi.run()
+        print(zi.table(res))
+        if a.json:
+            Path(a.json).write_text(
+                json.dumps({k: zi.after_release(r) for k, r in res.items()}, indent=2) + "\n"
+            )
+        if a.figures:
+            for p in zi.figures(res, Path(a.figures)):
                 print(p)
     else:
         from vddo.reproduce import garofalo as g
@@ -187,7 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--no-record", action="store_true")
     v.set_defaults(fn=cmd_view)
     rp = sub.add_parser("reproduce", help="paper reproductions")
-    rp.add_argument("name", choices=("zda-letter", "garofalo"))
+    rp.add_argument("name", choices=("zda-letter", "zda-interaction", "garofalo"))
     rp.add_argument("--json")
     rp.add_argument("--figures")
     rp.add_argument("--quiet", action="store_true")
