@@ -143,3 +143,20 @@ def test_task_potential_gradient(robots, rng):
             fd.append((Up - Um) / (2 * e))
         np.testing.assert_allclose(dU, fd, rtol=1e-6, atol=1e-8)
     _ = JointOffset
+
+
+@pytest.mark.parametrize("name", ["ur5_line_energy", "panda_line_energy"])
+def test_energy_controller_on_ur5_and_panda(name):
+    """The paper's laws on 6- and 7-DOF arms (tool on a vertical line, orientation fixed),
+    sampled at 1 ms with the mid-interval prediction: a vertical limit cycle at H = H_d."""
+    from vddo import scenario
+    from vddo.cli import summary_of
+
+    sc = scenario.load(name)
+    tr = sc.run()
+    s = summary_of(tr, True)
+    H_d = sc.controller.nullspace.H_d
+    assert s["constraint_error_final"] < 1e-5, s
+    assert s["energy_error_final"] / H_d < 1e-4, s
+    z = tr.q[-2000:]  # it keeps moving: a limit cycle, not a rest point
+    assert np.ptp(z, axis=0).max() > 0.05

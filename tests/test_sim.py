@@ -126,3 +126,19 @@ def test_trajectory_npz_round_trip(tmp_path, robots):
     np.testing.assert_array_equal(back.q, tr.q)
     np.testing.assert_array_equal(back.logs["xi"], tr.logs["xi"])
     assert back.meta["robot"] == "planar_3dof"
+
+
+def test_numerical_blow_up_is_a_divergence_error(robots):
+    """Damping far too stiff for the 1 ms hold (D/Λ·ΔT ≫ 2 on the wrist row): the run must end
+    in a DivergenceError naming the time, not an OverflowError, a LinAlgError or NaNs."""
+    from vddo import scenario
+
+    sc = scenario.load(
+        "panda_line_energy",
+        overrides={
+            "simulation": {"predict": False, "saturate": False},
+            "constraint_controller": {"K_x": 1e4, "D_x": 1e3},
+        },
+    )
+    with pytest.raises(DivergenceError, match="diverged at t = "):
+        sc.run(t_final=1.0)

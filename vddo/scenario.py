@@ -263,6 +263,8 @@ def _build(raw: dict, file: str) -> Scenario:
         st.fail("v0", f"has {v0.size} entries; robot {robot.name!r} needs nv = {robot.nv}")
     sampled = st.get("sampled", bool, default=True)
     predict = st.get("predict", bool, default=False)
+    if predict and not sampled:
+        st.fail("predict", "applies to sampled controllers only (sampled = false here)")
     saturate = st.get("saturate", bool, default=True)
     noise = st.get("noise_std", float, default=0.0, check=_nonneg)
     seed = st.get("seed", int, default=0)

@@ -343,55 +343,64 @@ class Simulator:
             return plant.saturated(control(ts, qs, vs))
 
         k = 0
-        for k in range(K):
-            t = T[k]
-            plant.begin_tick(t, q)
-            if noise:
-                dv[:] = rng.normal(0.0, self.noise_std, n)
-            try:
-                tau_k = control(t, q, v)
-            except IncomputableError:
-                n_incomp += 1
-                if self.incomputable == "stop":
-                    stopped = float(t)
-                    break
-                tau_k = tau  # previous torque, held
-            else:
-                ctrl.commit()
-            tau = np.array(tau_k, float)
-            TAU[k] = tau
-            for name, val in ctrl.log().items():
-                arr = logs.get(name)
-                if arr is None:
-                    val = np.asarray(val, float)
-                    arr = logs[name] = np.full((K, *val.shape), np.nan)
-                arr[k] = val
-            if not np.all(np.isfinite(tau)):
-                raise DivergenceError(f"non-finite torque {tau} at t = {t:.4f} s, q = {q}, v = {v}")
-            # saturation is the actuator's: once per tick for a held torque, per stage otherwise
-            tau_app = plant.saturated(tau)
-            held = _constant(tau_app) if ctrl.sampled else actuated
-            for s in range(self.substeps):
-                q, v = rk4_step(
-                    plant,
-                    t + s * h,
-                    q,
-                    v,
-                    h,
-                    held,
-                    self._integrate,
-                    tau1=tau_app if s == 0 else None,
-                )
-            if not (np.all(np.isfinite(v)) and np.all(np.isfinite(q))):
-                raise DivergenceError(
-                    f"simulation diverged at t = {T[k + 1]:.4f} s: q = {q}, v = {v} "
-                    f"(last torque {tau})"
-                )
-            Q[k + 1], V[k + 1] = q, v
-            if bar is not None:
-                bar.update(1)
-        else:
-            k = K
+        t = T[0]
+        try:
+            # overflow/invalid arithmetic anywhere in the loop means the run diverged
+            with np.errstate(over="raise", invalid="raise"):
+                for k in range(K):
+                    t = T[k]
+                    plant.begin_tick(t, q)
+                    if noise:
+                        dv[:] = rng.normal(0.0, self.noise_std, n)
+                    try:
+                        tau_k = control(t, q, v)
+                    except IncomputableError:
+                        n_incomp += 1
+                        if self.incomputable == "stop":
+                            stopped = float(t)
+                            break
+                        tau_k = tau  # previous torque, held
+                    else:
+                        ctrl.commit()
+                    tau = np.array(tau_k, float)
+                    TAU[k] = tau
+                    for name, val in ctrl.log().items():
+                        arr = logs.get(name)
+                        if arr is None:
+                            val = np.asarray(val, float)
+                            arr = logs[name] = np.full((K, *val.shape), np.nan)
+                        arr[k] = val
+                    if not np.all(np.isfinite(tau)):
+                        raise DivergenceError(
+                            f"non-finite torque {tau} at t = {t:.4f} s, q = {q}, v = {v}"
+                        )
+                    # saturation is the actuator's: once per tick for a held torque, per stage otherwise
+                    tau_app = plant.saturated(tau)
+                    held = _constant(tau_app) if ctrl.sampled else actuated
+                    for s in range(self.substeps):
+                        q, v = rk4_step(
+                            plant,
+                            t + s * h,
+                            q,
+                            v,
+                            h,
+                            held,
+                            self._integrate,
+                            tau1=tau_app if s == 0 else None,
+                        )
+                    # NaN fails both comparisons; 1e6 rad/s is no physical state either
+                    if not (np.abs(v).max() < 1e6 and np.all(np.isfinite(q))):
+                        raise DivergenceError(
+                            f"simulation diverged at t = {T[k + 1]:.4f} s: q = {q}, v = {v} "
+                            f"(last torque {tau})"
+                        )
+                    Q[k + 1], V[k + 1] = q, v
+                    if bar is not None:
+                        bar.update(1)
+        except (OverflowError, FloatingPointError, np.linalg.LinAlgError) as e:
+            raise DivergenceError(
+                f"simulation diverged at t = {t:.4f} s ({type(e).__name__}: {e}); q = {q}, v = {v}"
+            ) from None
         if bar is not None:
             bar.close()
         if stopped is not None:

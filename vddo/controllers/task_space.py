@@ -270,6 +270,11 @@ class TaskController(Controller):
         if nullspace.has_memory and not sampled:
             raise ConfigError("a null-space law with memory (ZDA-VDDO) must be sampled")
         self.predict_dt = float(predict_dt)
+        if self.predict_dt < 0 or (self.predict_dt > 0 and not sampled):
+            raise ConfigError(
+                f"predict_dt = {predict_dt!r}: the mid-interval prediction is ≥ 0 and only for a "
+                "sampled controller (a continuous one already sees the state at every stage)"
+            )
         # the controller's model as a frictionless, unsaturated plant, for the prediction
         self._model_plant = Plant(robot, saturate=False)
         self._integrate = lambda q_, dq: pin.integrate(robot.model, q_, dq)
