@@ -184,3 +184,25 @@ def test_cli_list_and_help(capsys):
     )
     assert r.returncode == 2 and "Traceback" not in r.stderr and "nope" in r.stderr
     _ = Path
+
+
+def test_live_streams_to_a_real_meshcat_server():
+    """--live: a meshcat server on 127.0.0.1 serves the viewer page while frames stream in, at
+    the requested rate (here 4× real time at 20 fps)."""
+    import urllib.request
+
+    from vddo.viz.meshcat_viz import play_live
+
+    sc = scenario.load("planar3_joint_spiric")
+    tr = sc.run(t_final=2.0)
+    seen = {}
+
+    def probe(url):
+        with urllib.request.urlopen(url, timeout=10) as r:
+            seen["status"], seen["body"] = r.status, r.read(2000).decode(errors="replace")
+
+    info = play_live(sc.robot, tr, fps=20.0, speed=4.0, cmap=sc.cmap, on_done=probe)
+    assert info["url"].startswith("http://127.0.0.1:")
+    assert seen["status"] == 200 and "meshcat" in seen["body"].lower()
+    assert info["frames"] == 11  # 2 s at 4× is 0.5 s of playback at 20 fps
+    assert 0.4 < info["seconds"] < 2.0

@@ -45,7 +45,9 @@ def _finish_dir(tmp: Path, out: Path):
     tmp.rename(out)
 
 
-def write_outputs(sc, tr, out: Path, figures=True, record=True, summary_path=None) -> dict:
+def write_outputs(
+    sc, tr, out: Path, figures=True, record=True, summary_path=None, light=False
+) -> dict:
     from vddo.viz.figures import run_figures
 
     summ = summary_of(tr, sc.cmap is not None)
@@ -59,7 +61,7 @@ def write_outputs(sc, tr, out: Path, figures=True, record=True, summary_path=Non
         if record:
             from vddo.viz.meshcat_viz import record_html
 
-            record_html(sc.robot, tr, tmp / "recording.html", cmap=sc.cmap)
+            record_html(sc.robot, tr, tmp / "recording.html", cmap=sc.cmap, light=light)
         _finish_dir(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -79,7 +81,13 @@ def cmd_run(a) -> int:
     t_final = a.t_final or sc.t_final
     tr = sc.run(progress=not a.quiet and t_final > 1.0, t_final=t_final)
     summ = write_outputs(
-        sc, tr, out, figures=not a.no_figures, record=not a.no_record, summary_path=a.summary
+        sc,
+        tr,
+        out,
+        figures=not a.no_figures,
+        record=not a.no_record,
+        summary_path=a.summary,
+        light=a.light,
     )
     print(f"{sc.name}: {summ['sim_seconds']:.2f} s simulated in {summ['wall_seconds']:.2f} s")
     for k, v in summ.items():
@@ -89,7 +97,15 @@ def cmd_run(a) -> int:
     if a.live:
         from vddo.viz.meshcat_viz import play_live
 
-        play_live(sc.robot, tr, fps=a.fps, speed=a.speed, cmap=sc.cmap)
+        def hold_viewer(url):
+            print(f"meshcat: {url} (replayed; press Enter to close)", flush=True)
+            if sys.stdin.isatty():
+                input()
+
+        info = play_live(
+            sc.robot, tr, fps=a.fps, speed=a.speed, cmap=sc.cmap, light=a.light, on_done=hold_viewer
+        )
+        print(f"  streamed {info['frames']} frames in {info['seconds']:.2f} s")
     return 0
 
 
@@ -116,7 +132,7 @@ def cmd_view(a) -> int:
     holds = [(h.t_start, h.t_end) for h in sc.simulator.plant.holds]
     paths = run_figures(tr, out, sc.orbits, sc.orbit_coordinates, holds)
     if not a.no_record:
-        paths.append(record_html(sc.robot, tr, out / "recording.html", cmap=sc.cmap))
+        paths.append(record_html(sc.robot, tr, out / "recording.html", cmap=sc.cmap, light=a.light))
     for p in paths:
         print(p)
     return 0
@@ -187,6 +203,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--live", action="store_true", help="stream to a meshcat server on 127.0.0.1")
     r.add_argument("--fps", type=float, default=30.0)
     r.add_argument("--speed", type=float, default=1.0, help="live playback speed (× real time)")
+    r.add_argument(
+        "--light",
+        action="store_true",
+        help="record/stream collision meshes where the robot has them (small pages)",
+    )
     r.add_argument("--no-figures", action="store_true")
     r.add_argument("--no-record", action="store_true")
     r.add_argument("--quiet", action="store_true")
@@ -197,6 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("run")
     v.add_argument("--out")
     v.add_argument("--no-record", action="store_true")
+    v.add_argument("--light", action="store_true")
     v.set_defaults(fn=cmd_view)
     rp = sub.add_parser("reproduce", help="paper reproductions")
     rp.add_argument("name", choices=("zda-letter", "zda-interaction", "garofalo"))

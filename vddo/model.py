@@ -227,18 +227,24 @@ class Robot:
         """Fill and return the snapshot at (q, v). See :class:`RobotState`."""
         return self.state.update(q, v, with_dJ)
 
-    def visual_model(self) -> pin.GeometryModel:
-        """The visual geometry, built on demand (meshcat only)."""
+    def visual_model(self, light: bool = False) -> pin.GeometryModel:
+        """The visual geometry, built on demand (meshcat only). ``light`` takes the collision
+        geometry instead where the robot has one (the Panda's: 0.2 MB of STL instead of 12 MB of
+        textured DAE)."""
         src = self.source
         if src is None:
             raise RobotError(f"robot {self.name!r} has no source to build visuals from")
         if src.kind == "urdf":
             full, geom = _urdf_models(src.path, visual=True)
+            if light:
+                coll = _urdf_models(src.path, geometry=pin.GeometryType.COLLISION)[1]
+                geom = coll if coll.ngeoms else geom
         else:
             import example_robot_data as erd
 
             w = erd.load(src.path)
-            full, geom = w.model, w.visual_model
+            full = w.model
+            geom = w.collision_model if light and w.collision_model.ngeoms else w.visual_model
         if src.locked:
             ids = [full.getJointId(n) for n in src.locked]
             _, geom = pin.buildReducedModel(full, geom, ids, _lock_reference(full, src.locked))
@@ -358,15 +364,14 @@ def _read_description(path: Path) -> dict:
     return desc
 
 
-def _urdf_models(path: str, visual: bool = False):
+def _urdf_models(path: str, visual: bool = False, geometry=None):
     p = Path(path)
     if not p.is_file():
         raise RobotError(f"URDF file {path!r} does not exist")
     try:
-        if visual:
-            return pin.buildModelsFromUrdf(
-                str(p), str(p.parent), geometry_types=pin.GeometryType.VISUAL
-            )
+        if visual or geometry is not None:
+            kind = pin.GeometryType.VISUAL if geometry is None else geometry
+            return pin.buildModelsFromUrdf(str(p), str(p.parent), geometry_types=kind)
         return pin.buildModelFromUrdf(str(p)), None
     except Exception as e:  # Pinocchio raises ValueError/RuntimeError with its parser's text
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__

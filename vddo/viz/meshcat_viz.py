@@ -15,16 +15,17 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from vddo.exceptions import ConfigError
 from vddo.model import Robot
 from vddo.sim import Trajectory
 from vddo.task.state import ConstraintMap
 from vddo.task.terms import FramePosition
 
 
-def _viewer(robot: Robot, vis):
+def _viewer(robot: Robot, vis, light: bool = False):
     from pinocchio.visualize import MeshcatVisualizer
 
-    geom = robot.visual_model()
+    geom = robot.visual_model(light)
     viz = MeshcatVisualizer(robot.model, geom, geom)
     viz.initViewer(viewer=vis, open=False)
     viz.loadViewerModel(rootNodeName=robot.name)
@@ -59,10 +60,18 @@ def geometric_set(cmap: ConstraintMap | None, frame: str | None):
     return None
 
 
-def _camera(vis):
-    """Look at the workspace from −y (planar arms move in the x–z plane)."""
-    vis["/Cameras/default"].set_transform(pin.SE3(np.eye(3), np.array([0.3, 0.0, 0.8])).homogeneous)
-    vis["/Cameras/default/rotated/<object>"].set_property("position", [0.0, 0.4, 2.6])
+def _camera(vis, points: np.ndarray | None):
+    """Aim at the box spanned by the robot base and the end-effector trace, from −y and a little
+    above (planar arms move in the x–z plane), far enough to see all of it."""
+    pts = np.zeros((1, 3)) if points is None else np.vstack([np.zeros((1, 3)), points])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    radius = max(0.5, 0.5 * float(np.linalg.norm(hi - lo)))
+    vis["/Cameras/default"].set_transform(pin.SE3(np.eye(3), centre).homogeneous)
+    # the camera object lives in a y-up frame: (x, y, z) here is (x, −z, y) in the world
+    vis["/Cameras/default/rotated/<object>"].set_property(
+        "position", [0.3 * radius, 0.5 * radius, 2.8 * radius]
+    )
 
 
 def _overlays(vis, trace: np.ndarray | None, gset, planar_y: float | None = None):
@@ -93,6 +102,13 @@ def _overlays(vis, trace: np.ndarray | None, gset, planar_y: float | None = None
             vis["overlay/constraint"].set_transform(pin.SE3(np.eye(3), gset[1]).homogeneous)
 
 
+def frame_points(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """World positions of all frames at q (the robot's extent, for framing the camera)."""
+    d = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, d, q)
+    return np.array([f.translation for f in d.oMf])
+
+
 def ee_trace(robot: Robot, tr: Trajectory, stride: int) -> np.ndarray | None:
     if robot.ee_frame is None:
         return None
@@ -112,20 +128,25 @@ def record_html(
     fps: float = 30.0,
     cmap: ConstraintMap | None = None,
     max_frames: int = 900,
+    light: bool = False,
 ) -> Path:
-    """Write a self-contained HTML page replaying ``tr`` (atomically)."""
+    """Write a self-contained HTML page replaying ``tr`` (atomically). Runs longer than
+    ``max_frames`` frames play at a lower frame rate, so the page always shows the whole run;
+    ``light`` uses collision meshes where the robot has them (a small page)."""
     import meshcat
     from meshcat.animation import Animation
 
     with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL; a recording has none
         vis = meshcat.Visualizer()
     try:
-        viz, geom = _viewer(robot, vis)
+        viz, geom = _viewer(robot, vis, light)
         dt = float(tr.t[1] - tr.t[0])
-        stride = max(1, int(round(1.0 / (fps * dt))))
-        idx = np.arange(0, len(tr.q), stride)[:max_frames]
-        _overlays(vis, ee_trace(robot, tr, stride), geometric_set(cmap, robot.ee_frame))
-        _camera(vis)
+        stride = max(1, int(round(1.0 / (fps * dt))), -(-len(tr.q) // max_frames))
+        fps = 1.0 / (stride * dt)  # real time
+        idx = np.arange(0, len(tr.q), stride)
+        trace = ee_trace(robot, tr, stride)
+        _overlays(vis, trace, geometric_set(cmap, robot.ee_frame))
+        _camera(vis, np.vstack([p for p in (trace, frame_points(robot, tr.q[0])) if p is not None]))
         anim = Animation(default_framerate=fps)
         for f, k in enumerate(idx):
             with anim.at_frame(vis, f) as frame:
@@ -151,25 +172,43 @@ def play_live(
     speed: float = 1.0,
     cmap: ConstraintMap | None = None,
     zmq_url: str | None = None,
-) -> str:
-    """Stream ``tr`` to a meshcat server on 127.0.0.1 at ``speed`` × real time; return its URL."""
+    light: bool = False,
+    on_done=None,
+) -> dict:
+    """Stream ``tr`` to a meshcat server at ``speed`` × real time and ``fps`` frames per second.
+
+    Without ``zmq_url`` a server is started on 127.0.0.1 and stopped at the end, after
+    ``on_done(url)`` returns (the CLI waits there for the user). Returns the URL, the number of
+    frames sent and the wall time of the playback [s].
+    """
     import meshcat
 
+    if not (fps > 0 and speed > 0):
+        raise ConfigError(f"live playback needs fps > 0 and speed > 0, got {fps!r}, {speed!r}")
     vis = meshcat.Visualizer(zmq_url=zmq_url)
-    url = vis.url()
-    print(f"meshcat: {url}", flush=True)
-    viz, geom = _viewer(robot, vis)
-    dt = float(tr.t[1] - tr.t[0])
-    stride = max(1, int(round(speed / (fps * dt))))
-    _overlays(vis, ee_trace(robot, tr, stride), geometric_set(cmap, robot.ee_frame))
-    t0 = time.perf_counter()
-    for f, k in enumerate(range(0, len(tr.q), stride)):
-        for name, T in _transforms(robot, viz, geom, tr.q[k]):
-            vis[name].set_transform(T)
-        wait = t0 + f / fps - time.perf_counter()
-        if wait > 0:
-            time.sleep(wait)
-    return url
+    try:
+        url = vis.url()
+        viz, geom = _viewer(robot, vis, light)
+        dt = float(tr.t[1] - tr.t[0])
+        stride = max(1, int(round(speed / (fps * dt))))
+        trace = ee_trace(robot, tr, stride)
+        _overlays(vis, trace, geometric_set(cmap, robot.ee_frame))
+        _camera(vis, np.vstack([p for p in (trace, frame_points(robot, tr.q[0])) if p is not None]))
+        frames = range(0, len(tr.q), stride)
+        t0 = time.perf_counter()
+        for f, k in enumerate(frames):
+            for name, T in _transforms(robot, viz, geom, tr.q[k]):
+                vis[name].set_transform(T)
+            wait = t0 + f / fps - time.perf_counter()
+            if wait > 0:
+                time.sleep(wait)
+        played = time.perf_counter() - t0
+        if on_done is not None:
+            on_done(url)
+    finally:
+        if zmq_url is None:
+            _close(vis)
+    return {"url": url, "frames": len(frames), "seconds": played}
 
 
 def _close(vis):
