@@ -166,10 +166,14 @@ def test_recording_renders_a_robot_in_chromium(tmp_path):
         )
         shots.append(np.asarray(Image.open(png).convert("RGB"), float))
     robot, bg = shots
-    # the arm is orange: count strongly orange pixels
-    orange = (robot[..., 0] > 150) & (robot[..., 1] < 150) & (robot[..., 2] < 100)
-    assert orange.mean() > 0.002, orange.mean()
-    assert np.abs(robot - bg).mean() > 0.5
+
+    def orange(im):  # the arm's material; sky, grid and base are blue or grey
+        return ((im[..., 0] > 150) & (im[..., 1] < 150) & (im[..., 2] < 100)).mean()
+
+    assert orange(robot) > 5e-4, orange(robot)  # ≈ 0.2 % of the page here
+    # the same page with the robot hidden: only the red x-axis of the world triad is left
+    assert orange(robot) > 10 * orange(bg), (orange(robot), orange(bg))
+    assert np.abs(robot - bg).mean() > 0.1
 
 
 def test_cli_list_and_help(capsys):

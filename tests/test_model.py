@@ -2,7 +2,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from tests.conftest import ROBOTS
+from conftest import ROBOTS
 from vddo import ConfigError, Robot, RobotError
 
 
