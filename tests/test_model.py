@@ -2,8 +2,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from conftest import ROBOTS
 from vddo import ConfigError, Robot, RobotError
+
+from conftest import ROBOTS
 
 
 @pytest.mark.parametrize("name", ROBOTS)
