@@ -27,9 +27,9 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 def _data_dir(name: str) -> Path:
     """Folder of shipped data (``robots`` or ``urdf``), in a checkout or in the wheel."""
-    repo = Path(__file__).resolve().parent.parent / name
-    if repo.is_dir():
-        return repo
+    root = Path(__file__).resolve().parent.parent
+    if (root / "pyproject.toml").is_file() and (root / name).is_dir():  # a source checkout
+        return root / name
     return Path(str(resources.files(f"vddo.{name}")))
 
 

@@ -175,8 +175,10 @@ def default_scenario_path() -> Path:
 
 
 def examples_dir() -> Path:
-    repo = Path(__file__).resolve().parent.parent / "examples"
-    return repo if repo.is_dir() else Path(str(resources.files("vddo.examples")))
+    root = Path(__file__).resolve().parent.parent
+    if (root / "pyproject.toml").is_file() and (root / "examples").is_dir():  # a checkout
+        return root / "examples"
+    return Path(str(resources.files("vddo.examples")))
 
 
 def example_names() -> list[str]:
