@@ -20,6 +20,16 @@ def _per_call(fn, reps: int) -> float:
     return best
 
 
+def _ratio(fn, ref, reps: int, rounds: int = 7) -> tuple[float, float]:
+    """Best per-call times of ``fn`` and ``ref``, timed in alternation so that a change of clock
+    speed or load on the other core hits both alike."""
+    t_fn, t_ref = np.inf, np.inf
+    for _ in range(rounds):
+        t_fn = min(t_fn, _per_call(fn, reps))
+        t_ref = min(t_ref, _per_call(ref, reps))
+    return t_fn, t_ref
+
+
 def run_bench(quick: bool = False) -> dict:
     from vddo import scenario
     from vddo.controllers.simple import ZeroTorque
@@ -28,7 +38,7 @@ def run_bench(quick: bool = False) -> dict:
     from vddo.sim import Plant, Simulator, rk4_step
     from vddo.task.state import TaskState
 
-    reps = 300 if quick else 3000
+    reps = 300 if quick else 2000
     figs: dict[str, dict] = {}
     rng = np.random.default_rng(0)
     for name in ("planar_3dof", "panda"):
@@ -38,9 +48,10 @@ def run_bench(quick: bool = False) -> dict:
         q, v = r.random_state(rng)
         tau = np.zeros(r.nv)
         d = r.model.createData()
-        t_aba = _per_call(lambda: pin.aba(r.model, d, q, v, tau), reps)
-        t_rk4 = _per_call(
-            lambda: rk4_step(plant, 0.0, q, v, 1e-3, lambda *_: tau, sim._integrate), reps
+        t_rk4, t_aba = _ratio(
+            lambda: rk4_step(plant, 0.0, q, v, 1e-3, lambda *_: tau, sim._integrate),
+            lambda: pin.aba(r.model, d, q, v, tau),
+            reps,
         )
         figs[f"rk4_steps_per_second_{name}"] = {"value": 1.0 / t_rk4, "unit": "1/s"}
         figs[f"rk4_step_over_4_aba_{name}"] = {"value": t_rk4 / (4 * t_aba), "unit": "ratio"}
@@ -50,8 +61,9 @@ def run_bench(quick: bool = False) -> dict:
             cm = scenario.load("panda_line_circle").cmap
             ts = TaskState(cm)
             q, v = r.q_default.copy(), 0.3 * rng.standard_normal(r.nv)
-            t_task = _per_call(lambda: ts.update(q, v), reps)
-            t_all = _per_call(lambda: pin.computeAllTerms(r.model, d, q, v), reps)
+            t_task, t_all = _ratio(
+                lambda: ts.update(q, v), lambda: pin.computeAllTerms(r.model, d, q, v), reps
+            )
             figs["task_update_panda_us"] = {"value": t_task * 1e6, "unit": "us"}
             figs["task_update_over_computeAllTerms"] = {"value": t_task / t_all, "unit": "ratio"}
     t_batch = min(zda_letter.timed_run()[1] for _ in range(2 if quick else 5))

@@ -427,11 +427,27 @@ class Simulator:
 def rk4_step(plant: Plant, t, q, v, h, torque, integrate, tau1=None):
     """One RK4 step of length h [s] on the configuration manifold.
 
-    ``torque(t, q, v)`` gives the commanded torque at each stage (a held value for a sampled
+    ``torque(t, q, v)`` gives the actuator torque at each stage (a held value for a sampled
     controller); ``tau1``, when given, is the first stage's torque already computed.
-    Returns (q, v) at t + h.
+    ``integrate(q, dq)`` is q ⊕ dq (``np.add`` for vector-space models, which then step the
+    stacked state x = (q, v) in fewer array operations). Returns (q, v) at t + h.
     """
     acc = plant.acceleration
+    if integrate is np.add:
+        n = v.size
+        x = np.concatenate((q, v))
+        k1 = np.concatenate((v, acc(t, q, v, torque(t, q, v) if tau1 is None else tau1)))
+        x2 = x + (0.5 * h) * k1
+        q2, v2 = x2[:n], x2[n:]
+        k2 = np.concatenate((v2, acc(t + 0.5 * h, q2, v2, torque(t + 0.5 * h, q2, v2))))
+        x3 = x + (0.5 * h) * k2
+        q3, v3 = x3[:n], x3[n:]
+        k3 = np.concatenate((v3, acc(t + 0.5 * h, q3, v3, torque(t + 0.5 * h, q3, v3))))
+        x4 = x + h * k3
+        q4, v4 = x4[:n], x4[n:]
+        k4 = np.concatenate((v4, acc(t + h, q4, v4, torque(t + h, q4, v4))))
+        x = x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        return x[:n], x[n:]
     a1 = acc(t, q, v, torque(t, q, v) if tau1 is None else tau1)
     q2, v2 = integrate(q, 0.5 * h * v), v + 0.5 * h * a1
     a2 = acc(t + 0.5 * h, q2, v2, torque(t + 0.5 * h, q2, v2))
