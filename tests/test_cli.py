@@ -3,7 +3,6 @@ import os
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -187,7 +186,6 @@ def test_cli_list_and_help(capsys):
         env={**os.environ},
     )
     assert r.returncode == 2 and "Traceback" not in r.stderr and "nope" in r.stderr
-    _ = Path
 
 
 def test_live_streams_to_a_real_meshcat_server():

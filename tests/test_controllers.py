@@ -9,7 +9,7 @@ from vddo.controllers.task_space import (
     TaskCoordinatePotential,
 )
 from vddo.reproduce import garofalo as g
-from vddo.task import ConstraintMap, FramePlanarAngle, FramePosition, JointOffset, TaskState
+from vddo.task import ConstraintMap, FramePlanarAngle, FramePosition, TaskState
 
 
 def _cartesian(r):
@@ -142,7 +142,6 @@ def test_task_potential_gradient(robots, rng):
             Um = p.value_grad(TaskState(cm).update(q - dq, v))[0]
             fd.append((Up - Um) / (2 * e))
         np.testing.assert_allclose(dU, fd, rtol=1e-6, atol=1e-8)
-    _ = JointOffset
 
 
 @pytest.mark.parametrize("name", ["ur5_line_energy", "panda_line_energy"])
