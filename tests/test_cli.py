@@ -208,3 +208,22 @@ def test_live_streams_to_a_real_meshcat_server():
     assert seen["status"] == 200 and "meshcat" in seen["body"].lower()
     assert info["frames"] == 11  # 2 s at 4× is 0.5 s of playback at 20 fps
     assert 0.4 < info["seconds"] < 2.0
+
+
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (["view", "{tmp}/missing.npz"], "cannot read trajectory"),
+        (["view", "{tmp}/garbage.npz"], "cannot read trajectory"),
+        (["bench", "--json", "{tmp}/no/such/dir/b.json"], "does not exist"),
+        (["reproduce", "zda-letter", "--json", "{tmp}/no/such/dir/z.json"], "does not exist"),
+        (["run", "planar3_joint_spiric", "--t-final", "-1", "--out", "{tmp}/o"], "t_final"),
+    ],
+)
+def test_bad_command_lines_one_line_error(tmp_path, capsys, argv, needle):
+    (tmp_path / "garbage.npz").write_text("not a trajectory")
+    rc = main([a.format(tmp=tmp_path) for a in argv])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.startswith("vddo: error:") and err.count("\n") == 1, err
+    assert needle in err
+    assert not (tmp_path / "o").exists()

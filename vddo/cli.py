@@ -13,7 +13,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from vddo.exceptions import VddoError
+from vddo.exceptions import ConfigError, VddoError
 
 
 def summary_of(tr, has_constraint: bool) -> dict:
@@ -233,15 +233,31 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _check_output_paths(a) -> None:
+    """Refuse unwritable output files before any work is done."""
+    for attr in ("json", "summary"):
+        p = getattr(a, attr, None)
+        if p and not Path(p).resolve().parent.is_dir():
+            raise ConfigError(
+                f"--{attr} {p!r}: folder {str(Path(p).resolve().parent)!r} does not exist"
+            )
+
+
 def main(argv=None) -> int:
     a = build_parser().parse_args(argv)
     try:
+        _check_output_paths(a)
         return a.fn(a)
     except VddoError as e:
         if a.debug:
             raise
         msg = " ".join(str(e).split())
         print(f"vddo: error: {msg}", file=sys.stderr)
+        return 2
+    except OSError as e:  # a file the user named could not be read or written
+        if a.debug:
+            raise
+        print(f"vddo: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("vddo: interrupted", file=sys.stderr)

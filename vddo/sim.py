@@ -129,6 +129,21 @@ class Trajectory:
 
     @classmethod
     def load(cls, path: str | Path) -> Trajectory:
+        """Read a trajectory written by :meth:`save`.
+
+        Raises:
+            ConfigError: the file is missing or is not a vddo trajectory.
+        """
+        try:
+            return cls._load(path)
+        except (OSError, ValueError, KeyError) as e:
+            raise ConfigError(
+                f"cannot read trajectory {str(path)!r}: {e} (expected a "
+                "trajectory.npz written by vddo run)"
+            ) from None
+
+    @classmethod
+    def _load(cls, path: str | Path) -> Trajectory:
         with np.load(path, allow_pickle=False) as f:
             meta = json.loads(str(f["meta"]))
             logs = {k[5:]: f[k] for k in f.files if k.startswith("log__")}
