@@ -159,3 +159,18 @@ def test_energy_controller_on_ur5_and_panda(name):
     assert s["energy_error_final"] / H_d < 1e-4, s
     z = tr.q[-2000:]  # it keeps moving: a limit cycle, not a rest point
     assert np.ptp(z, axis=0).max() > 0.05
+
+
+def test_user_potential_matches_builtin(robots, rng):
+    """A user potential given as callables drives the energy law exactly like the built-in one."""
+    from vddo.controllers.task_space import UserPotential
+
+    r = robots["planar_3dof"]
+    k_n = 5.0
+    user = UserPotential(lambda q: 0.5 * k_n * float(q @ q), lambda q: k_n * q)
+    a = g.controller(r, "joint", sampled=False)
+    b = g.controller(r, "joint", sampled=False)
+    b.nullspace.potential = user
+    for _ in range(5):
+        q, v = r.random_state(rng)
+        np.testing.assert_allclose(a.compute(0.0, q, v), b.compute(0.0, q, v), rtol=1e-12)

@@ -2,9 +2,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from vddo import ConfigError, DivergenceError, Hold, Plant, Robot, Simulator, Trajectory
+from vddo import ConfigError, DivergenceError, Friction, Hold, Plant, Robot, Simulator, Trajectory
 from vddo.controllers.base import Controller
 from vddo.controllers.simple import ConstantTorque, ZeroTorque
+from vddo.sim import ExternalTorque
 
 
 def _energy(r, q, v):
@@ -142,3 +143,25 @@ def test_numerical_blow_up_is_a_divergence_error(robots):
     )
     with pytest.raises(DivergenceError, match="diverged at t = "):
         sc.run(t_final=1.0)
+
+
+def test_external_torque_schedule(robots):
+    r = robots["vertical_1dof"]
+    inertia = r.update(np.zeros(1), np.zeros(1)).M[0, 0]
+    plant = Plant(r, external=[ExternalTorque(0.5, 1.0, [0.03])])
+    tr = Simulator(plant, ZeroTorque(r), dt=0.002).run(np.zeros(1), None, 1.5)
+    on = (tr.t > 0.5) & (tr.t <= 1.0 + 1e-9)
+    np.testing.assert_allclose(tr.v[tr.t <= 0.5, 0], 0.0)
+    np.testing.assert_allclose(tr.v[on, 0], 0.03 / inertia * (tr.t[on] - 0.5), rtol=1e-9)
+    np.testing.assert_allclose(tr.v[tr.t > 1.0, 0], 0.03 / inertia * 0.5, rtol=1e-9)
+
+
+def test_viscous_friction_decay(robots):
+    r = robots["vertical_1dof"]
+    inertia = r.update(np.zeros(1), np.zeros(1)).M[0, 0]
+    b = 0.01
+    plant = Plant(r, friction=Friction(viscous=b))
+    tr = Simulator(plant, ZeroTorque(r), dt=0.002).run(np.zeros(1), np.array([2.0]), 2.0)
+    np.testing.assert_allclose(tr.v[:, 0], 2.0 * np.exp(-b / inertia * tr.t), rtol=1e-9)
+    with pytest.raises(ConfigError, match="viscous"):
+        Plant(r, friction=Friction(viscous=-1.0))

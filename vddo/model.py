@@ -338,9 +338,6 @@ class RobotState:
             )
         return Jd
 
-    def kinetic_energy(self) -> float:
-        return 0.5 * float(self.v @ self.M @ self.v)
-
 
 # ---------------------------------------------------------------------- helpers
 def _read_description(path: Path) -> dict:

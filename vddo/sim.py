@@ -61,7 +61,8 @@ class Friction:
 
 @dataclass
 class ExternalTorque:
-    """A constant joint torque τ_ext ∈ R^n [N·m] applied during [t_start, t_end)."""
+    """A constant joint torque τ_ext ∈ R^n [N·m] applied on the ticks starting in
+    [t_start, t_end) (like holds, the schedule switches at control ticks)."""
 
     t_start: float
     t_end: float
@@ -206,49 +207,59 @@ class Plant:
             self._hold_sel.append(sel)
         self._tau = np.zeros(n)
         self._tf = np.zeros(n)
-        # nothing but the actuator torque acts: the RK4 stages call pin.aba directly
-        self._passive = not (self.friction.active or self.external or self.holds)
         self.reset()
 
     def reset(self) -> None:
-        self._anchor: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._anchor: dict[int, tuple] = {}
+        self._ext_now, self._holds_now = None, []
+        # nothing but the actuator torque acts: the RK4 stages call pin.aba directly
+        self._quiet = not self.friction.active
 
     def saturated(self, tau: np.ndarray) -> np.ndarray:
         """The actuators' output: the commanded torque clipped at the effort limits [N·m]."""
         return np.clip(tau, -self.limit, self.limit) if self._clip else tau
 
-    def hold_active(self, t: float) -> bool:
-        return any(h.t_start <= t < h.t_end for h in self.holds)
-
     def begin_tick(self, t: float, q: np.ndarray) -> None:
-        """Anchor holds that start in this tick (called at each tick start)."""
+        """Switch the schedule at a tick start: external torques and holds act on the ticks whose
+        start time lies in their interval (the controller's clock), and a hold anchors the
+        grab at its first tick."""
+        ext = None
+        for e in self.external:
+            if _within(t, e.t_start, e.t_end):
+                ext = e.tau.copy() if ext is None else ext + e.tau
+        self._ext_now = ext
+        self._holds_now = []
         for i, h in enumerate(self.holds):
-            if h.t_start <= t < h.t_end and i not in self._anchor:
-                sel = self._hold_sel[i]
-                Minv = pin.computeMinverse(self.model, self.data, q)
-                # inertia the held joints show while the others stay free: [(M⁻¹)_hh]⁻¹
-                Lh = np.linalg.inv(Minv[np.ix_(sel, sel)])
-                self._anchor[i] = (q.copy(), h.omega**2 * Lh, 2.0 * h.omega * Lh)
+            if _within(t, h.t_start, h.t_end):
+                if i not in self._anchor:
+                    sel = self._hold_sel[i]
+                    Minv = pin.computeMinverse(self.model, self.data, q)
+                    # inertia the held joints show while the others stay free: [(M⁻¹)_hh]⁻¹
+                    Lh = np.linalg.inv(Minv[np.ix_(sel, sel)])
+                    self._anchor[i] = (sel, q.copy(), h.omega**2 * Lh, 2.0 * h.omega * Lh)
+                self._holds_now.append(self._anchor[i])
+        self._quiet = not (self.friction.active or ext is not None or self._holds_now)
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """q̈ ∈ R^n of the plant under the actuator torque ``tau`` (already saturated, see
-        :meth:`saturated`) plus friction, external torques and holds."""
-        if self._passive:
+        :meth:`saturated`) plus friction, and the external torques and holds of this tick."""
+        if self._quiet:
             return pin.aba(self.model, self.data, q, v, tau)
         tt = self._tau
         np.copyto(tt, tau)
         if self.friction.active:
             tt += self.friction.torque(v, self._tf)
-        for e in self.external:
-            if e.t_start <= t < e.t_end:
-                tt += e.tau
-        for i, h in enumerate(self.holds):
-            if h.t_start <= t < h.t_end and i in self._anchor:
-                q_a, k, d = self._anchor[i]
-                sel = self._hold_sel[i]
-                dq = pin.difference(self.model, q_a, q)[sel]
-                tt[sel] -= k @ dq + d @ v[sel]
+        if self._ext_now is not None:
+            tt += self._ext_now
+        for sel, q_a, K, D in self._holds_now:
+            dq = pin.difference(self.model, q_a, q)[sel]
+            tt[sel] -= K @ dq + D @ v[sel]
         return pin.aba(self.model, self.data, q, v, tt)
+
+
+def _within(t: float, t0: float, t1: float) -> bool:
+    """t ∈ [t0, t1) up to 1 ns, so that k·ΔT round-off does not move an event by a tick."""
+    return t0 - 1e-9 <= t < t1 - 1e-9
 
 
 class Simulator:
