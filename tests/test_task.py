@@ -12,6 +12,7 @@ from vddo.task import (
     UserTerm,
     check_user_term,
 )
+from vddo.task import state as task_state
 
 
 def _panda_terms(r):
@@ -62,9 +63,10 @@ def _update(ts, q, v):
         return None
 
 
-def test_identities(case, rng):
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+def test_identities(case, rng, backend):
     r, cm = case
-    ts = TaskState(cm)
+    ts = TaskState(cm, backend=backend)
     d = r.model.createData()
     n = r.nv
     checked = 0
@@ -173,3 +175,135 @@ def test_user_term_checker(robots):
     )
     with pytest.raises(ConfigError, match="finite"):
         check_user_term(r, bad)
+
+
+# every array the kernel writes, and the three scalars it returns
+QUANTITIES = (*task_state._BLOCKS, "Lambda_n", "nu", "Gamma_n")
+
+
+def test_compiled_kernel_is_built():
+    # setup.py builds it as an optional extension; a silent fallback would lose the speed
+    assert task_state._kernel is not None, "vddo.task._kernel was not built (is gcc there?)"
+
+
+class _PlainPosition(FramePosition):
+    """A subclass: its rows must come from Python (it could have changed fill)."""
+
+
+def _mixed_terms(r):
+    """ur5 with a user term and a subclassed term among built-ins (Python rows inside the
+    compiled snapshot)."""
+    iv = r.joint_v_index("wrist_3_joint")
+    user = UserTerm(
+        1,
+        lambda q: [np.sin(q[iv])],
+        lambda q: [np.eye(r.nv)[iv] * np.cos(q[iv])],
+        Jdot_v=lambda q, v: [-np.sin(q[iv]) * v[iv] ** 2],
+    )
+    return [
+        FramePosition(r, "tool0", "x", 0.3),
+        _PlainPosition(r, "tool0", "y", 0.1),
+        user,
+        FramePlanarAngle(r, "tool0", 0.0, "z", "x", "x"),
+        FramePosition(r, "wrist_2_link", "z", 0.4),
+    ]
+
+
+@pytest.mark.parametrize("which", [*CASES, "mixed"])
+def test_compiled_equals_numpy(which, robots, rng):
+    """Every quantity of the compiled snapshot equals the NumPy reference at random states,
+    to round-off amplified by the conditioning: |Δ| ≤ 1e-14·max(cond(J)², cond(M))·(1 + |ref|)."""
+    name, terms = CASES[which] if which in CASES else ("ur5", _mixed_terms)
+    r = robots[name]
+    cm = ConstraintMap(r, terms(r))
+    a, b = TaskState(cm, backend="compiled"), TaskState(cm, backend="numpy")
+    assert a.backend == "compiled" and b.backend == "numpy"
+    if which == "mixed":
+        assert len(a._python_terms) == 2 and len(a._frames) == 2
+    compared = 0
+    for q, v in _states(r, rng, 12):
+        if _update(b, q, v) is None:
+            with pytest.raises(SingularityError):
+                a.update(q, v)
+            continue
+        a.update(q, v)
+        sv = np.linalg.svd(b.J, compute_uv=False)
+        tol = 1e-14 * max((sv[0] / sv[-1]) ** 2, np.linalg.cond(b.rs.M))
+        for k in QUANTITIES:
+            ref = np.asarray(getattr(b, k))
+            err = np.abs(np.asarray(getattr(a, k)) - ref).max() / (1 + np.abs(ref).max())
+            assert err <= tol, f"{k}: {err:.2e} > {tol:.2e}"
+        compared += 1
+    assert compared >= 6
+
+
+def test_compiled_rank_check_near_singular(robots):
+    """Near the stretched pose the cheap bound fails first; the SVD then decides, as in the
+    NumPy path: accepted just below cond_max, refused above it."""
+    r = robots["planar_3dof"]
+    cm = ConstraintMap(
+        r, [FramePosition(r, "ee", "x", 0.5), FramePosition(r, "ee", "z", 1.5)], cond_max=1e3
+    )
+    a, b = TaskState(cm, backend="compiled"), TaskState(cm, backend="numpy")
+    verdicts = []
+    for e in np.geomspace(1e-1, 1e-5, 25):
+        q = np.array([0.0, e, -e])
+        got = []
+        for ts in (a, b):
+            try:
+                ts.update(q, np.zeros(3))
+                got.append(True)
+            except SingularityError as err:
+                assert "lost rank" in str(err)
+                got.append(False)
+        assert got[0] == got[1]
+        verdicts.append(got[0])
+    assert verdicts[0] and not verdicts[-1]
+
+
+def test_backend_choice_errors(robots):
+    r = robots["planar_3dof"]
+    cm = ConstraintMap(r, [JointOffset(r, "joint2"), JointOffset(r, "joint3")])
+    with pytest.raises(ConfigError, match="choices"):
+        TaskState(cm, backend="fortran")
+    assert TaskState(cm).backend == "compiled"
+
+
+def test_bench_task_snapshot_ratio():
+    """`vddo bench`'s task figures in a short run: the compiled snapshot is used and stays
+    well inside the issue's aim (≤ 6 × computeAllTerms; asserted ≤ 12 for a loaded CI
+    machine); the NumPy reference is several times slower than it."""
+    from vddo.bench import run_bench
+
+    figs = run_bench(quick=True, only=("task",))
+    assert figs["task_backend_compiled"]["value"] == 1.0
+    ratio = figs["task_update_over_computeAllTerms"]["value"]
+    assert 1.0 < ratio <= 12.0
+    assert figs["task_update_numpy_over_computeAllTerms"]["value"] > 3 * ratio
+
+
+def test_kernel_checks_its_spec_and_reports_bad_mass_matrix(robots):
+    """The C entry points refuse inconsistent specs (no out-of-bounds writes) and report a
+    mass matrix that is not positive definite instead of returning garbage."""
+    kernel = task_state._kernel
+    r = robots["planar_3dof"]
+    cm = ConstraintMap(r, [FramePosition(r, "ee", "x", 0.85), JointOffset(r, "joint3")])
+    ts = TaskState(cm, backend="compiled")
+    rs = ts.rs.update(np.array([0.3, 0.5, -0.4]), np.zeros(3))
+    args = [ts._ws, ts._spec_i, ts._spec_f, rs.q, rs.v, rs.M, rs.C]
+    with pytest.raises(ValueError, match="workspace size"):
+        kernel.bind(ts._ws[:-1], *args[1:])
+    bad_row = ts._spec_i.copy()
+    bad_row[16 + 1] = 5  # first term's row beyond m = 2
+    with pytest.raises(ValueError, match="row"):
+        kernel.bind(ts._ws, bad_row, *args[2:])
+    with pytest.raises(ValueError, match="float64"):
+        kernel.bind(*args[:5], rs.M.astype(np.float32), rs.C)
+    fid = r.frame_id("ee")
+    frames = (rs.data.oMf[fid].homogeneous, rs.frame_jacobian(fid), rs.frame_jacobian_dot(fid))
+    bound = kernel.bind(*args[:5], -np.eye(3), rs.C)
+    assert kernel.update(bound, *frames)[0] == 3
+    with pytest.raises(TypeError, match="frame arrays"):
+        kernel.update(bound)
+    status, Ln, nu, Gn = kernel.update(kernel.bind(*args), *frames)
+    assert status == 0 and Ln > 0 and np.isfinite([nu, Gn]).all()

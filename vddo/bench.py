@@ -30,16 +30,29 @@ def _ratio(fn, ref, reps: int, rounds: int = 7) -> tuple[float, float]:
     return t_fn, t_ref
 
 
-def run_bench(quick: bool = False) -> dict:
-    from vddo import scenario
-    from vddo.controllers.simple import ZeroTorque
-    from vddo.model import Robot
-    from vddo.reproduce import zda_letter
-    from vddo.sim import Plant, Simulator, rk4_step
-    from vddo.task.state import TaskState
+GROUPS = ("rk4", "task", "zda")
 
+
+def run_bench(quick: bool = False, only: tuple[str, ...] = GROUPS) -> dict:
+    """Speed figures {name: {"value", "unit"}}; ``only`` picks groups of them from GROUPS."""
+    from vddo.exceptions import ConfigError
+
+    bad = sorted(set(only) - set(GROUPS))
+    if bad:
+        raise ConfigError(f"unknown bench groups {bad}; choices: {list(GROUPS)}")
     reps = 300 if quick else 2000
     figs: dict[str, dict] = {}
+    for group, fn in (("rk4", _rk4_figures), ("task", _task_figures), ("zda", _zda_figures)):
+        if group in only:
+            fn(figs, reps, quick)
+    return figs
+
+
+def _rk4_figures(figs: dict, reps: int, quick: bool) -> None:
+    from vddo.controllers.simple import ZeroTorque
+    from vddo.model import Robot
+    from vddo.sim import Plant, Simulator, rk4_step
+
     rng = np.random.default_rng(0)
     for name in ("planar_3dof", "panda"):
         r = Robot.load(name)
@@ -55,20 +68,39 @@ def run_bench(quick: bool = False) -> dict:
         )
         figs[f"rk4_steps_per_second_{name}"] = {"value": 1.0 / t_rk4, "unit": "1/s"}
         figs[f"rk4_step_over_4_aba_{name}"] = {"value": t_rk4 / (4 * t_aba), "unit": "ratio"}
-        if name == "panda":
-            figs["rk4_step_over_4_aba"] = {"value": t_rk4 / (4 * t_aba), "unit": "ratio"}
-            # the example's constraint set: hand on a vertical line, orientation fixed, joint 3 held
-            cm = scenario.load("panda_line_circle").cmap
-            ts = TaskState(cm)
-            q, v = r.q_default.copy(), 0.3 * rng.standard_normal(r.nv)
-            t_task, t_all = _ratio(
-                lambda: ts.update(q, v), lambda: pin.computeAllTerms(r.model, d, q, v), reps
-            )
-            figs["task_update_panda_us"] = {"value": t_task * 1e6, "unit": "us"}
-            figs["task_update_over_computeAllTerms"] = {"value": t_task / t_all, "unit": "ratio"}
+    figs["rk4_step_over_4_aba"] = dict(figs["rk4_step_over_4_aba_panda"])
+
+
+def _task_figures(figs: dict, reps: int, quick: bool) -> None:
+    from vddo import scenario
+    from vddo.task.state import TaskState
+
+    # the example's constraint set: hand on a vertical line, orientation fixed, joint 3 held
+    cm = scenario.load("panda_line_circle").cmap
+    r = cm.robot
+    d = r.model.createData()
+    rng = np.random.default_rng(0)
+    q, v = r.q_default.copy(), 0.3 * rng.standard_normal(r.nv)
+    # the default (compiled where built) and the NumPy reference path
+    for suffix, backend in (("", "auto"), ("_numpy", "numpy")):
+        ts = TaskState(cm, backend=backend)
+        t_task, t_all = _ratio(
+            lambda: ts.update(q, v), lambda: pin.computeAllTerms(r.model, d, q, v), reps
+        )
+        figs[f"task_update{suffix}_panda_us"] = {"value": t_task * 1e6, "unit": "us"}
+        figs[f"task_update{suffix}_over_computeAllTerms"] = {
+            "value": t_task / t_all,
+            "unit": "ratio",
+        }
+    compiled = TaskState(cm).backend == "compiled"
+    figs["task_backend_compiled"] = {"value": float(compiled), "unit": "bool"}
+
+
+def _zda_figures(figs: dict, reps: int, quick: bool) -> None:
+    from vddo.reproduce import zda_letter
+
     t_batch = min(zda_letter.timed_run()[1] for _ in range(2 if quick else 5))
     t_loop_one = min(zda_letter.loop_reference()[0] for _ in range(1 if quick else 3))
     figs["zda_letter_seconds"] = {"value": t_batch, "unit": "s"}
     # the loop baseline runs one set of 25 trials; the reproduction has 15 such sets
     figs["zda_letter_batch_speedup"] = {"value": 15 * t_loop_one / t_batch, "unit": "ratio"}
-    return figs

@@ -260,7 +260,7 @@ class RobotState:
     After ``update(q, v)``:
         M ∈ R^{n×n} symmetric mass matrix [kg·m²] (``pin.crba``),
         C ∈ R^{n×n} Coriolis matrix (``pin.computeCoriolisMatrix``; Ṁ − 2C skew),
-        g ∈ R^n gravity torque [N·m], h = C v + g ∈ R^n [N·m],
+        g ∈ R^n gravity torque [N·m], h = C v + g ∈ R^n [N·m] (formed on first access),
         frame placements ``data.oMf``, joint Jacobians and (``with_dJ``) their time variation.
     """
 
@@ -275,13 +275,19 @@ class RobotState:
         self.M = np.zeros((n, n))
         self.C = np.zeros((n, n))
         self.g = np.zeros(n)
-        self.h = np.zeros(n)
+        self._h = np.zeros(n)
+        self._h_current = False
         self._has_dJ = False
         self._J: dict = {}
         self._Jd: dict = {}
         # crba fills only the upper triangle in Pinocchio < 4; find out once
         M0 = pin.crba(m, self.data, pin.neutral(m))
         self._upper_only = n > 1 and not np.any(np.tril(M0, -1)) and np.any(np.triu(M0, 1))
+        # Where eigenpy hands out data.M, data.C, data.g as live views of Pinocchio's storage,
+        # M, C, g are those views (no copy per update); otherwise copies.
+        self._views = not self._upper_only and _live_views(m, self.data)
+        if self._views:
+            self.M, self.C, self.g = self.data.M, self.data.C, self.data.g
 
     def update(self, q: np.ndarray, v: np.ndarray, with_dJ: bool = True) -> RobotState:
         m, d = self.model, self.data
@@ -295,19 +301,30 @@ class RobotState:
             pin.computeJointJacobians(m, d, self.q)
         pin.updateFramePlacements(m, d)
         pin.crba(m, d, self.q)
-        if self._upper_only:
-            np.copyto(self.M, np.triu(d.M))
-            self.M += np.triu(d.M, 1).T
-        else:
-            np.copyto(self.M, d.M)
-        np.copyto(self.C, pin.computeCoriolisMatrix(m, d, self.q, self.v))
-        np.copyto(self.g, pin.computeGeneralizedGravity(m, d, self.q))
-        np.matmul(self.C, self.v, out=self.h)
-        self.h += self.g
+        pin.computeCoriolisMatrix(m, d, self.q, self.v)
+        pin.computeGeneralizedGravity(m, d, self.q)
+        if not self._views:
+            if self._upper_only:
+                np.copyto(self.M, np.triu(d.M))
+                self.M += np.triu(d.M, 1).T
+            else:
+                np.copyto(self.M, d.M)
+            np.copyto(self.C, d.C)
+            np.copyto(self.g, d.g)
+        self._h_current = False
         self._has_dJ = with_dJ
         self._J.clear()
         self._Jd.clear()
         return self
+
+    @property
+    def h(self) -> np.ndarray:
+        """h = C v + g ∈ R^n [N·m] (Pinocchio's nonlinear effects), read-only use."""
+        if not self._h_current:
+            np.matmul(self.C, self.v, out=self._h)
+            self._h += self.g
+            self._h_current = True
+        return self._h
 
     def frame_position(self, frame_id: int) -> np.ndarray:
         """World position of a frame [m] ∈ R^3 (a view into Pinocchio data)."""
@@ -340,6 +357,26 @@ class RobotState:
 
 
 # ---------------------------------------------------------------------- helpers
+def _live_views(model: pin.Model, data: pin.Data) -> bool:
+    """Whether data.M, data.C and data.g are views that later Pinocchio calls update."""
+    if model.nv == 0:
+        return False
+    M, C, g = data.M, data.C, data.g
+    q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+    v = np.ones(model.nv)
+    M_ref = pin.crba(model, data, q).copy()
+    C_ref = pin.computeCoriolisMatrix(model, data, q, v).copy()
+    g_ref = pin.computeGeneralizedGravity(model, data, q).copy()
+    live = (
+        np.shares_memory(M, data.M)
+        and np.array_equal(M, M_ref)
+        and np.array_equal(C, C_ref)
+        and np.array_equal(g, g_ref)
+    )
+    pin.crba(model, data, pin.neutral(model))
+    return bool(live)
+
+
 def _read_description(path: Path) -> dict:
     try:
         desc = tomllib.loads(path.read_text())

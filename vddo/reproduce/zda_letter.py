@@ -92,7 +92,8 @@ def run(robot: Robot | None = None) -> dict[str, dict[str, Cell]]:
     batches = simulate_phase_batch(laws, th0, om0, robot, dt=DT, t_final=T_FINAL)
     out: dict[str, dict[str, Cell]] = {o: {} for o in ORBIT_NAMES}
     for (oname, cname), b in zip(pairs, batches, strict=True):
-        xi = orb[oname][0].xi(b.theta, b.omega)
+        with np.errstate(over="ignore", invalid="ignore"):  # the diverged VDDO trials
+            xi = orb[oname][0].xi(b.theta, b.omega)
         still, comp = b.still, b.computable
         out[oname][cname] = Cell(
             oname,

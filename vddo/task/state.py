@@ -19,9 +19,14 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from vddo.exceptions import ConfigError, NotSupportedError, SingularityError
+from vddo.exceptions import ConfigError, NotSupportedError, RobotError, SingularityError
 from vddo.model import Robot, RobotState
 from vddo.task.terms import ConstraintTerm
+
+try:  # the optional C extension (setup.py); without it TaskState uses its NumPy path
+    from vddo.task import _kernel
+except ImportError:  # pragma: no cover - depends on the install
+    _kernel = None
 
 
 class ConstraintMap:
@@ -65,37 +70,148 @@ class ConstraintMap:
         return [t.name for t in self.terms]
 
 
+BACKENDS = ("auto", "compiled", "numpy")
+
+# output blocks of the compiled kernel's workspace, in its order (see _kernel.c)
+_BLOCKS = (
+    "x",
+    "xd",
+    "J",
+    "Jd",
+    "Z",
+    "Zd",
+    "Minv",
+    "Lambda_x",
+    "J_pinv_M",
+    "N",
+    "Gamma_x",
+    "Gamma_xn",
+)
+
+
 class TaskState:
     """All task-layer quantities at one state, computed once per control tick.
 
     ``update(q, v)`` refreshes the robot snapshot (M, C, g, frames, J̇) and then x, ẋ, J, J̇, Z,
-    Ż, Λ_x, J^{+M}, Λ_n, N, ν, Γ_x, Γ_xn, Γ_n (see the module docstring), with one
-    ``pin.computeMinverse`` on top of :meth:`RobotState.update`.
+    Ż, M⁻¹, Λ_x, J^{+M}, Λ_n, N, ν, Γ_x, Γ_xn, Γ_n (see the module docstring). The arrays are
+    overwritten by the next ``update``: copy what must outlive a tick.
+
+    Args:
+        cmap: the constraint map.
+        robot_state: share an existing :class:`RobotState` (default: a new one).
+        backend: ``"compiled"`` (the C kernel ``vddo.task._kernel``: built-in constraint rows
+            and all null-space quantities in one call), ``"numpy"`` (the reference
+            implementation below, about 10× slower) or ``"auto"`` (compiled where built and
+            n ≤ its size limit). Both agree to round-off (tested).
 
     Raises:
         SingularityError: cond(J) > ``cond_max`` (rank loss).
     """
 
-    def __init__(self, cmap: ConstraintMap, robot_state: RobotState | None = None):
+    def __init__(
+        self, cmap: ConstraintMap, robot_state: RobotState | None = None, backend: str = "auto"
+    ):
         self.cmap = cmap
         self.robot = cmap.robot
         self.rs = robot_state or RobotState(self.robot)
         n, m = self.robot.nv, cmap.m
         self.n, self.m = n, m
-        self.x = np.zeros(m)
-        self.J = np.zeros((m, n))
-        self.Jd = np.zeros((m, n))
-        self.Minv = np.zeros((n, n))
+        if backend not in BACKENDS:
+            raise ConfigError(f"unknown task-state backend {backend!r}; choices: {BACKENDS}")
+        fits = _kernel is not None and n <= _kernel.NMAX
+        if backend == "compiled" and not fits:
+            why = "was not built" if _kernel is None else f"handles n ≤ {_kernel.NMAX}, not {n}"
+            raise NotSupportedError(f"the compiled task-state kernel {why}; use backend='numpy'")
+        self.backend = "compiled" if backend != "numpy" and fits else "numpy"
+        if self.backend == "compiled":
+            self._setup_kernel()
+        else:
+            self.x = np.zeros(m)
+            self.J = np.zeros((m, n))
+            self.Jd = np.zeros((m, n))
+            self.Minv = np.zeros((n, n))
+
+    def _setup_kernel(self) -> None:
+        n, m, cm = self.n, self.m, self.cmap
+        shapes = {
+            "J": (m, n),
+            "Jd": (m, n),
+            "Minv": (n, n),
+            "Lambda_x": (m, m),
+            "J_pinv_M": (n, m),
+            "Gamma_x": (m, m),
+            "Z": (n,),
+            "Zd": (n,),
+            "N": (n,),
+        }
+        sizes = [int(np.prod(shapes.get(b, (m,)))) for b in _BLOCKS]
+        offsets = np.concatenate([[0], np.cumsum(sizes)])
+        self._ws = np.zeros(offsets[-1])
+        for b, o, k in zip(_BLOCKS, offsets, sizes, strict=False):
+            setattr(self, b, self._ws[o : o + k].reshape(shapes.get(b, (m,))))
+        frames: list[int] = []
+        ints, floats, self._python_terms = [], [], []
+        for t, sl in zip(cm.terms, cm.slices, strict=True):
+            spec = t.kernel_spec()
+            if spec is None:
+                self._python_terms.append((t, sl))
+                continue
+            kind, fid, ti, tf = spec
+            head = [kind, sl.start]
+            if fid is not None:
+                if fid not in frames:
+                    frames.append(fid)
+                head.append(frames.index(fid))
+            ints.append((head + ti + [0] * 8)[:8])
+            floats.append((list(tf) + [0.0] * 4)[:4])
+        if len(frames) > _kernel.MAXFRAMES:
+            raise NotSupportedError(
+                f"{len(frames)} constrained frames; the compiled kernel takes at most "
+                f"{_kernel.MAXFRAMES} (use backend='numpy')"
+            )
+        self._frames = frames
+        hdr = [n, m, len(ints), len(frames), *offsets[:-1].tolist()]
+        self._spec_i = np.array(hdr + [i for row in ints for i in row], dtype=np.int64)
+        self._spec_f = np.array([cm.cond_max**2] + [f for row in floats for f in row])
+        rs = self.rs
+        # rs.q, rs.v, rs.M, rs.C keep their storage across updates (RobotState's contract)
+        bound = _kernel.bind(self._ws, self._spec_i, self._spec_f, rs.q, rs.v, rs.M, rs.C)
+        self._args = [bound] + [None] * (3 * len(frames))
 
     def update(self, q: np.ndarray, v: np.ndarray) -> TaskState:
         rs = self.rs.update(q, v, with_dJ=True)
-        m_, d = self.robot.model, rs.data
         x, J, Jd = self.x, self.J, self.Jd
-        for t, sl in zip(self.cmap.terms, self.cmap.slices, strict=True):
+        if self.backend == "numpy":
+            for t, sl in zip(self.cmap.terms, self.cmap.slices, strict=True):
+                t.fill(rs, x[sl], J[sl], Jd[sl])
+            self.Minv[:] = pin.computeMinverse(self.robot.model, rs.data, rs.q)
+            self._null_space()
+            return self
+        args, oMf = self._args, rs.data.oMf
+        for k, fid in enumerate(self._frames):
+            args[1 + 3 * k] = oMf[fid].homogeneous
+            args[2 + 3 * k] = rs.frame_jacobian(fid)
+            args[3 + 3 * k] = rs.frame_jacobian_dot(fid)
+        for t, sl in self._python_terms:
             t.fill(rs, x[sl], J[sl], Jd[sl])
-        self.Minv[:] = pin.computeMinverse(m_, d, rs.q)
-        self._null_space()
+        status, self.Lambda_n, self.nu, self.Gamma_n = _kernel.update(*args)
+        if status:
+            if status == 3:
+                raise RobotError(f"mass matrix not positive definite at q = {np.round(rs.q, 6)}")
+            self._check_rank(certain=status == 2)
         return self
+
+    def _check_rank(self, certain: bool = False) -> None:
+        """Raise SingularityError if cond(J) > cond_max (an SVD; only called when the cheap
+        bound cond(J)² ≤ |J|_F^{2m} / det(JJᵀ) failed, or ``certain`` the rank is lost)."""
+        cm, J = self.cmap, self.J
+        sv = np.linalg.svd(J, compute_uv=False)
+        if certain or not sv[-1] > sv[0] / cm.cond_max:
+            raise SingularityError(
+                f"constraint Jacobian lost rank at q = {np.round(self.rs.q, 6)}: cond(J) = "
+                f"{sv[0] / max(sv[-1], 1e-300):.3g} > {cm.cond_max:g} (singular "
+                f"configuration for constraints {cm.names()})"
+            )
 
     def _null_space(self) -> None:
         rs, J, Jd, Minv = self.rs, self.J, self.Jd, self.Minv
@@ -108,13 +224,7 @@ class TaskState:
         # condition number needed (an SVD), so the fast path decides nothing the SVD would not.
         fro2 = float(np.einsum("ij,ij->", J, J))
         if not z2 > 0 or fro2**self.m / z2 > cm.cond_max**2:
-            sv = np.linalg.svd(J, compute_uv=False)
-            if not sv[-1] > sv[0] / cm.cond_max:
-                raise SingularityError(
-                    f"constraint Jacobian lost rank at q = {np.round(rs.q, 6)}: cond(J) = "
-                    f"{sv[0] / max(sv[-1], 1e-300):.3g} > {cm.cond_max:g} (singular "
-                    f"configuration for constraints {cm.names()})"
-                )
+            self._check_rank(certain=not z2 > 0)
         Z = z / np.sqrt(z2)
         self.Z = Z
         JMinv = J @ Minv  # (M⁻¹Jᵀ)ᵀ, M⁻¹ symmetric

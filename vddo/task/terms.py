@@ -48,6 +48,12 @@ class ConstraintTerm(ABC):
     def fill(self, s: RobotState, x: np.ndarray, J: np.ndarray, Jd: np.ndarray) -> None:
         """Write x ∈ R^dim, J ∈ R^{dim×n}, J̇ ∈ R^{dim×n} at the state of ``s``."""
 
+    def kernel_spec(self) -> tuple[int, int | None, list[int], list[float]] | None:
+        """(kind, frame id or None, ints, floats) for the compiled snapshot (``_kernel.c``),
+        or None: the term's :meth:`fill` then runs in Python. Only the built-in classes
+        themselves answer; a subclass (which may change :meth:`fill`) runs in Python."""
+        return None
+
 
 class JointOffset(ConstraintTerm):
     """x = q_i ⊖ q_d [rad] of a 1-DOF joint (revolute, prismatic or continuous; for a
@@ -63,6 +69,11 @@ class JointOffset(ConstraintTerm):
         self.target = float(target)
         self.name = f"joint {joint} - {target:g}"
         self._c, self._s = np.cos(self.target), np.sin(self.target)
+
+    def kernel_spec(self):
+        if type(self) is not JointOffset:
+            return None
+        return 1, None, [self.iq, self.iv, int(self.continuous)], [self.target, self._c, self._s]
 
     def fill(self, s, x, J, Jd):
         q = s.q
@@ -84,6 +95,11 @@ class FramePosition(ConstraintTerm):
         self.k = axis_index(axis)
         self.target = float(target)
         self.name = f"{frame}.{'xyz'[self.k]} - {target:g}"
+
+    def kernel_spec(self):
+        if type(self) is not FramePosition:
+            return None
+        return 2, self.fid, [self.k], [self.target]
 
     def fill(self, s, x, J, Jd):
         x[0] = s.frame_position(self.fid)[self.k] - self.target
@@ -122,6 +138,12 @@ class FramePlanarAngle(ConstraintTerm):
         self._sb = float(b[self._ib])
         self.target = float(target)
         self.name = f"{robot.frame_names[self.fid]}.angle - {target:g}"
+
+    def kernel_spec(self):
+        if type(self) is not FramePlanarAngle:
+            return None
+        ints = [self._ia, self._ir, self._j, self._ib]
+        return 3, self.fid, ints, [self.target, self._sr, self._ssin, self._sb]
 
     def fill(self, s, x, J, Jd):
         # 3-vector algebra in Python floats: numpy's per-call cost dwarfs 3-element arithmetic
