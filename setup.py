@@ -1,7 +1,8 @@
-"""Only the compiled task-state kernel lives here; everything else is in pyproject.toml.
+"""Only the two C extensions live here; everything else is in pyproject.toml.
 
-The extension is optional: without a C compiler the install still succeeds and
-``vddo.task.TaskState`` uses its NumPy reference path (slower, same results to round-off).
+Both are optional: without a C compiler the install still succeeds, ``vddo.task.TaskState``
+uses its NumPy reference path (slower, same results to round-off) and ``vddo.sim.rk4_step``
+its NumPy stage arithmetic (same results bit for bit).
 """
 
 from setuptools import Extension, setup
@@ -13,6 +14,13 @@ setup(
             ["vddo/task/_kernel.c"],
             extra_compile_args=["-O2", "-std=c99"],
             optional=True,
-        )
+        ),
+        # no fused multiply-add: the C stages must equal rk4_step's NumPy branch bit for bit
+        Extension(
+            "vddo._rk4",
+            ["vddo/_rk4.c"],
+            extra_compile_args=["-O2", "-std=c99", "-ffp-contract=off"],
+            optional=True,
+        ),
     ]
 )

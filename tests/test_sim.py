@@ -165,3 +165,42 @@ def test_viscous_friction_decay(robots):
     np.testing.assert_allclose(tr.v[:, 0], 2.0 * np.exp(-b / inertia * tr.t), rtol=1e-9)
     with pytest.raises(ConfigError, match="viscous"):
         Plant(r, friction=Friction(viscous=-1.0))
+
+
+def test_compiled_rk4_stages_equal_numpy_bit_for_bit(robots, monkeypatch):
+    """rk4_step's C stage arithmetic (vddo/_rk4.c) and its NumPy branch give identical bits,
+    on a whole closed-loop run with a state-dependent torque, friction and a hold."""
+    import vddo.sim as sim
+
+    assert sim._rk4 is not None, "vddo._rk4 was not built (is gcc there?)"
+    runs = {}
+    for label in ("compiled", "numpy"):
+        if label == "numpy":
+            monkeypatch.setattr(sim, "_rk4", None)
+        for name in ("planar_3dof", "panda"):
+            r = robots[name]
+            n = r.nv
+            plant = Plant(
+                r,
+                friction=Friction(viscous=0.3 * np.ones(n)),
+                holds=[Hold(0.05, 0.1, joints=r.joint_names[:1])],
+            )
+            runs[label, name] = Simulator(plant, _SpringDamper(r), dt=2e-3, substeps=2).run(
+                r.q_default + 0.1, np.full(n, 0.2), 0.2
+            )
+    for name in ("planar_3dof", "panda"):
+        a, b = runs["compiled", name], runs["numpy", name]
+        assert np.array_equal(a.q, b.q) and np.array_equal(a.v, b.v)
+        assert np.abs(a.v).max() > 0.05  # it moved
+
+
+class _SpringDamper(Controller):
+    """τ = −K(q − q₀) − D v: a continuous, state-dependent torque at every RK4 stage."""
+
+    sampled = False
+
+    def __init__(self, robot):
+        self.q0 = robot.q_default.copy()
+
+    def compute(self, t, q, v):
+        return -20.0 * (q - self.q0) - 2.0 * v

@@ -23,6 +23,11 @@ from vddo.controllers.base import Controller
 from vddo.exceptions import ConfigError, DivergenceError, IncomputableError
 from vddo.model import Robot
 
+try:  # optional C extension (setup.py); rk4_step falls back to NumPy without it
+    from vddo import _rk4
+except ImportError:  # pragma: no cover - depends on the install
+    _rk4 = None
+
 
 @dataclass
 class Friction:
@@ -240,6 +245,12 @@ class Plant:
                 self._holds_now.append(self._anchor[i])
         self._quiet = not (self.friction.active or ext is not None or self._holds_now)
 
+    def _rk4_workspace(self, n: int) -> _RK4Workspace:
+        ws = getattr(self, "_rk4_ws", None)
+        if ws is None or ws.n != n:
+            ws = self._rk4_ws = _RK4Workspace(n)
+        return ws
+
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """q̈ ∈ R^n of the plant under the actuator torque ``tau`` (already saturated, see
         :meth:`saturated`) plus friction, and the external torques and holds of this tick."""
@@ -255,6 +266,17 @@ class Plant:
             dq = pin.difference(self.model, q_a, q)[sel]
             tt[sel] -= K @ dq + D @ v[sel]
         return pin.aba(self.model, self.data, q, v, tt)
+
+
+class _RK4Workspace:
+    """Storage of one RK4 step in C (see ``vddo/_rk4.c``): qs, vs are the stage state handed to
+    the torque and to aba, overwritten stage by stage."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.buf = np.zeros(14 * n)
+        self.qs, self.vs = self.buf[2 * n : 3 * n], self.buf[3 * n : 4 * n]
+        self.bound = _rk4.bind(self.buf, n)
 
 
 def _within(t: float, t0: float, t1: float) -> bool:
@@ -459,6 +481,16 @@ def rk4_step(plant: Plant, t, q, v, h, torque, integrate, tau1=None):
     stacked state x = (q, v) in fewer array operations). Returns (q, v) at t + h.
     """
     acc = plant.acceleration
+    if integrate is np.add and _rk4 is not None:
+        # the stage arithmetic in C (vddo/_rk4.c), bit for bit the NumPy branch below
+        ws = plant._rk4_workspace(q.size)
+        bound, qs, vs, th = ws.bound, ws.qs, ws.vs, t + 0.5 * h
+        _rk4.begin(bound, q, v)
+        _rk4.stage(bound, 0, acc(t, qs, vs, torque(t, qs, vs) if tau1 is None else tau1), h)
+        _rk4.stage(bound, 1, acc(th, qs, vs, torque(th, qs, vs)), h)
+        _rk4.stage(bound, 2, acc(th, qs, vs, torque(th, qs, vs)), h)
+        _rk4.stage(bound, 3, acc(t + h, qs, vs, torque(t + h, qs, vs)), h)
+        return qs.copy(), vs.copy()
     if integrate is np.add:
         n = v.size
         x = np.concatenate((q, v))
