@@ -262,6 +262,10 @@ class RobotState:
         C ∈ R^{n×n} Coriolis matrix (``pin.computeCoriolisMatrix``; Ṁ − 2C skew),
         g ∈ R^n gravity torque [N·m], h = C v + g ∈ R^n [N·m] (formed on first access),
         frame placements ``data.oMf``, joint Jacobians and (``with_dJ``) their time variation.
+
+    M, C and g may be live views of ``data.M``, ``data.C``, ``data.g`` (where eigenpy provides
+    them; checked once at construction): ``data`` belongs to this snapshot, and a Pinocchio
+    algorithm run on it by other code would change them too.
     """
 
     def __init__(self, robot: Robot):

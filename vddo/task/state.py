@@ -101,7 +101,7 @@ class TaskState:
         robot_state: share an existing :class:`RobotState` (default: a new one).
         backend: ``"compiled"`` (the C kernel ``vddo.task._kernel``: built-in constraint rows
             and all null-space quantities in one call), ``"numpy"`` (the reference
-            implementation below, about 10× slower) or ``"auto"`` (compiled where built and
+            implementation below, about 8× slower) or ``"auto"`` (compiled where built and
             n ≤ its size limit). Both agree to round-off (tested).
 
     Raises:
@@ -206,11 +206,17 @@ class TaskState:
         bound cond(J)² ≤ |J|_F^{2m} / det(JJᵀ) failed, or ``certain`` the rank is lost)."""
         cm, J = self.cmap, self.J
         sv = np.linalg.svd(J, compute_uv=False)
-        if certain or not sv[-1] > sv[0] / cm.cond_max:
+        cond = sv[0] / max(sv[-1], 1e-300)
+        where = f"at q = {np.round(self.rs.q, 6)}"
+        if not sv[-1] > sv[0] / cm.cond_max:
             raise SingularityError(
-                f"constraint Jacobian lost rank at q = {np.round(self.rs.q, 6)}: cond(J) = "
-                f"{sv[0] / max(sv[-1], 1e-300):.3g} > {cm.cond_max:g} (singular "
-                f"configuration for constraints {cm.names()})"
+                f"constraint Jacobian lost rank {where}: cond(J) = {cond:.3g} > "
+                f"{cm.cond_max:g} (singular configuration for constraints {cm.names()})"
+            )
+        if certain:  # the factorisation failed although the SVD accepts J: say so
+            raise SingularityError(
+                f"constraint Jacobian numerically rank-deficient {where}: det(J Jᵀ) or "
+                f"J M⁻¹ Jᵀ not positive (cond(J) = {cond:.3g}; constraints {cm.names()})"
             )
 
     def _null_space(self) -> None:
