@@ -57,11 +57,13 @@ class Friction:
                 f"friction needs viscous ≥ 0, coulomb ≥ 0, eps > 0; got {self.viscous}, "
                 f"{self.coulomb}, {self.eps}"
             )
+        self._active = bool(self._bv.any() or self._bc.any())
         return self
 
     @property
     def active(self) -> bool:
-        return bool(np.any(self._bv) or np.any(self._bc))
+        """Whether any friction coefficient is non-zero (fixed by :meth:`bind`)."""
+        return self._active
 
 
 @dataclass
@@ -268,6 +270,27 @@ class Plant:
         return pin.aba(self.model, self.data, q, v, tt)
 
 
+_VECTOR_JOINTS = {
+    "JointModelRX",
+    "JointModelRY",
+    "JointModelRZ",
+    "JointModelPX",
+    "JointModelPY",
+    "JointModelPZ",
+    "JointModelRevoluteUnaligned",
+    "JointModelPrismaticUnaligned",
+}
+
+
+def integrator(model: pin.Model):
+    """q ⊕ dq for ``model``: ``np.add`` where all joints are revolute or prismatic (their
+    configurations form a vector space, and :func:`rk4_step` then takes its fast path),
+    ``pin.integrate`` otherwise (continuous joints, free flyers, spherical joints)."""
+    if model.nq == model.nv and all(j.shortname() in _VECTOR_JOINTS for j in model.joints[1:]):
+        return np.add
+    return partial(pin.integrate, model)
+
+
 class _RK4Workspace:
     """Storage of one RK4 step in C (see ``vddo/_rk4.c``): qs, vs are the stage state handed to
     the torque and to aba, overwritten stage by stage."""
@@ -326,22 +349,7 @@ class Simulator:
         self.seed = seed
         self.incomputable = incomputable
         m = plant.model
-        self._vector_space = m.nq == m.nv and all(
-            j.shortname()
-            in (
-                "JointModelRX",
-                "JointModelRY",
-                "JointModelRZ",
-                "JointModelPX",
-                "JointModelPY",
-                "JointModelPZ",
-                "JointModelRevoluteUnaligned",
-                "JointModelPrismaticUnaligned",
-            )
-            for j in m.joints[1:]
-        )
-        # positions of revolute/prismatic-only models are a vector space: q ⊕ dq = q + dq
-        self._integrate = np.add if self._vector_space else partial(pin.integrate, m)
+        self._integrate = integrator(m)
 
     def run(
         self,
@@ -418,7 +426,7 @@ class Simulator:
                             val = np.asarray(val, float)
                             arr = logs[name] = np.full((K, *val.shape), np.nan)
                         arr[k] = val
-                    if not np.all(np.isfinite(tau)):
+                    if not np.isfinite(tau).all():
                         raise DivergenceError(
                             f"non-finite torque {tau} at t = {t:.4f} s, q = {q}, v = {v}"
                         )
@@ -437,7 +445,7 @@ class Simulator:
                             tau1=tau_app if s == 0 else None,
                         )
                     # NaN fails both comparisons; 1e6 rad/s is no physical state either
-                    if not (np.abs(v).max() < 1e6 and np.all(np.isfinite(q))):
+                    if not (np.abs(v).max() < 1e6 and np.isfinite(q).all()):
                         raise DivergenceError(
                             f"simulation diverged at t = {T[k + 1]:.4f} s: q = {q}, v = {v} "
                             f"(last torque {tau})"

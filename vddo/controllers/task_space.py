@@ -22,7 +22,7 @@ from vddo.controllers.base import Controller
 from vddo.controllers.vddo import PhaseLaw
 from vddo.exceptions import ConfigError, IncomputableError
 from vddo.model import Robot
-from vddo.sim import Plant, rk4_step
+from vddo.sim import Plant, integrator, rk4_step
 from vddo.task.state import ConstraintMap, TaskState
 from vddo.task.terms import ConstraintTerm
 
@@ -277,7 +277,7 @@ class TaskController(Controller):
             )
         # the controller's model as a frictionless, unsaturated plant, for the prediction
         self._model_plant = Plant(robot, saturate=False)
-        self._integrate = lambda q_, dq: pin.integrate(robot.model, q_, dq)
+        self._integrate = integrator(robot.model)
         self.reset()
 
     def reset(self):
