@@ -1,3 +1,5 @@
+import json
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -269,16 +271,32 @@ def test_backend_choice_errors(robots):
     assert TaskState(cm).backend == "compiled"
 
 
-def test_bench_task_snapshot_ratio():
-    """`vddo bench`'s task figures in a short run: the compiled snapshot is used and stays
-    well inside the issue's aim (≤ 6 × computeAllTerms; asserted ≤ 12 for a loaded CI
-    machine); the NumPy reference is several times slower than it."""
-    from vddo.bench import run_bench
+def test_bench_reports_budgets(tmp_path, capsys):
+    """`vddo bench` prints each budgeted figure with its budget and verdict and writes them to
+    the JSON (the budgets themselves are checked by `vddo bench --check`, not here: timings
+    are not unit-test assertions)."""
+    from vddo.cli import main
 
-    figs = run_bench(quick=True, only=("task",))
+    out = tmp_path / "b.json"
+    assert main(["bench", "--quick", "--only", "task", "--json", str(out)]) == 0
+    figs = json.loads(out.read_text())["figures"]
     assert figs["task_backend_compiled"]["value"] == 1.0
+    b = figs["task_update_over_computeAllTerms"]["budget"]
+    assert b["kind"] == "max" and b["bound"] == 6.0 and isinstance(b["met"], bool)
+    assert "budget ≤ 6" in capsys.readouterr().out
+    assert "rk4_step_over_4_aba" not in figs  # --only task
+
+
+@pytest.mark.slow
+def test_speed_budgets_of_the_compiled_paths():
+    """The task snapshot and the RK4 step within their budgets (≤ 6 and ≤ 1.5 bare Pinocchio
+    calls), and the NumPy reference several times slower than the compiled snapshot."""
+    from vddo.bench import run_bench, within_budget
+
+    figs = run_bench(only=("task", "rk4"))
+    for k in ("task_update_over_computeAllTerms", "rk4_step_over_4_aba"):
+        assert within_budget(k, figs[k]["value"]), (k, figs[k]["value"])
     ratio = figs["task_update_over_computeAllTerms"]["value"]
-    assert 1.0 < ratio <= 12.0
     assert figs["task_update_numpy_over_computeAllTerms"]["value"] > 3 * ratio
 
 
@@ -307,3 +325,13 @@ def test_kernel_checks_its_spec_and_reports_bad_mass_matrix(robots):
         kernel.update(bound)
     status, Ln, nu, Gn = kernel.update(kernel.bind(*args), *frames)
     assert status == 0 and Ln > 0 and np.isfinite([nu, Gn]).all()
+
+
+def test_bench_check_fails_on_a_missed_budget(monkeypatch, capsys):
+    from vddo import bench
+    from vddo.cli import main
+
+    monkeypatch.setitem(bench.BUDGETS, "task_update_over_computeAllTerms", ("max", 1e-3))
+    assert main(["bench", "--quick", "--only", "task", "--check"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["vddo: error: budget missed: task_update_over_computeAllTerms"]

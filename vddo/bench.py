@@ -32,6 +32,21 @@ def _ratio(fn, ref, reps: int, rounds: int = 7) -> tuple[float, float]:
 
 GROUPS = ("rk4", "task", "zda")
 
+# the issues' speed budgets: (figure, "max" or "min", bound)
+BUDGETS = {
+    "rk4_step_over_4_aba": ("max", 1.5),
+    "task_update_over_computeAllTerms": ("max", 6.0),
+    "zda_letter_batch_speedup": ("min", 30.0),
+}
+
+
+def within_budget(name: str, value: float) -> bool | None:
+    """True/False against the figure's budget, None where it has none."""
+    if name not in BUDGETS:
+        return None
+    kind, bound = BUDGETS[name]
+    return value <= bound if kind == "max" else value >= bound
+
 
 def run_bench(quick: bool = False, only: tuple[str, ...] = GROUPS) -> dict:
     """Speed figures {name: {"value", "unit"}}; ``only`` picks groups of them from GROUPS."""

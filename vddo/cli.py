@@ -178,14 +178,28 @@ def cmd_reproduce(a) -> int:
 
 
 def cmd_bench(a) -> int:
-    from vddo.bench import run_bench
+    from vddo.bench import BUDGETS, GROUPS, run_bench, within_budget
 
-    figs = run_bench(quick=a.quick)
+    figs = run_bench(quick=a.quick, only=tuple(a.only) if a.only else GROUPS)
     w = max(len(k) for k in figs)
+    missed = []
     for k, f in figs.items():
-        print(f"{k:{w}s}  {f['value']:12.4g}  {f['unit']}")
+        ok = within_budget(k, f["value"])
+        budget = ""
+        if ok is not None:
+            kind, bound = BUDGETS[k]
+            f["budget"] = {"kind": kind, "bound": bound, "met": ok}
+            budget = (
+                f"  budget {'≤' if kind == 'max' else '≥'} {bound:g}: {'met' if ok else 'MISSED'}"
+            )
+            if not ok:
+                missed.append(k)
+        print(f"{k:{w}s}  {f['value']:12.4g}  {f['unit']:5s}{budget}".rstrip())
     if a.json:
         Path(a.json).write_text(json.dumps({"figures": figs}, indent=2) + "\n")
+    if a.check and missed:
+        print(f"vddo: error: budget missed: {', '.join(missed)}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -229,6 +243,10 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="speed figures (ratios against bare Pinocchio calls)")
     b.add_argument("--json")
     b.add_argument("--quick", action="store_true", help="fewer repetitions")
+    b.add_argument(
+        "--only", nargs="+", choices=["rk4", "task", "zda"], help="figure groups (default all)"
+    )
+    b.add_argument("--check", action="store_true", help="exit 1 if a budget is missed")
     b.set_defaults(fn=cmd_bench)
     return p
 
