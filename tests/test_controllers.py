@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from vddo import ConfigError, Plant, Simulator
+from vddo import ConfigError, Plant, Simulator, scenario
 from vddo.controllers.task_space import (
     ConstraintPD,
     EnergyLaw,
@@ -174,3 +174,22 @@ def test_user_potential_matches_builtin(robots, rng):
     for _ in range(5):
         q, v = r.random_state(rng)
         np.testing.assert_allclose(a.compute(0.0, q, v), b.compute(0.0, q, v), rtol=1e-12)
+
+
+def test_controllers_never_return_a_non_finite_torque():
+    """A non-finite state is a named DivergenceError (the task layer refuses it before an SVD
+    could fail to converge); a non-finite torque at a finite state is an IncomputableError."""
+    from vddo import DivergenceError, IncomputableError
+    from vddo.controllers.base import ensure_finite
+
+    sc = scenario.load("ur5_line_energy")
+    c, q, n = sc.controller, sc.q0.copy(), sc.robot.nv
+    assert np.isfinite(c.compute(0.0, q, np.zeros(n))).all()
+    with pytest.raises(DivergenceError, match="state is not finite"):
+        c.compute(0.0, np.full_like(q, np.nan), np.zeros(n))
+    with pytest.raises(DivergenceError, match="not finite"):  # via the prediction: q too
+        c.compute(0.0, q, np.full(n, np.nan))
+    tau = np.ones(3)
+    assert ensure_finite(tau, np.zeros(3), np.zeros(3), "law") is tau
+    with pytest.raises(IncomputableError, match="law: torque"):
+        ensure_finite(np.array([1.0, np.inf]), np.zeros(2), np.zeros(2), "law")

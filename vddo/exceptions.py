@@ -34,7 +34,8 @@ class IncomputableError(VddoError):
 
 
 class DivergenceError(VddoError):
-    """A simulation produced a non-finite state or torque."""
+    """A non-finite state or torque: a simulation diverged, or a controller was handed a
+    non-finite state."""
 
 
 class NotSupportedError(VddoError):

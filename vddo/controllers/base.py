@@ -6,6 +6,8 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from vddo.exceptions import DivergenceError, IncomputableError
+
 
 class Controller(ABC):
     """A torque law τ(t, q, v) ∈ R^n [N·m].
@@ -34,3 +36,15 @@ class Controller(ABC):
 
     def commit(self) -> None:  # noqa: B027
         """Called once per control tick after the tick's torque is accepted (memory update)."""
+
+
+def ensure_finite(tau: np.ndarray, q: np.ndarray, v: np.ndarray, law: str) -> np.ndarray:
+    """``tau`` if finite; otherwise the error a non-finite torque calls for: DivergenceError when
+    the state itself is not finite, IncomputableError naming the law otherwise.
+    One ``isfinite`` on the torque per call; the state is looked at only on failure."""
+    if np.isfinite(tau).all():
+        return tau
+    for name, x in (("q", q), ("v", v)):
+        if not np.isfinite(x).all():
+            raise DivergenceError(f"{law}: state {name} is not finite: {np.asarray(x)}")
+    raise IncomputableError(f"{law}: torque {tau} is not finite at q = {q}, v = {v}")

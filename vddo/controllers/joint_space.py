@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from vddo.controllers.base import Controller
+from vddo.controllers.base import Controller, ensure_finite
 from vddo.controllers.vddo import PhaseLaw
 from vddo.exceptions import ConfigError, IncomputableError
 from vddo.model import Robot
@@ -82,7 +82,7 @@ class JointPhaseController(Controller):
         tau = s.M @ a + s.h
         if self.fc is not None and self.fc.active:
             tau -= self.fc.torque(v, self._tf)
-        return tau
+        return ensure_finite(tau, q, v, "joint-space phase controller")
 
     def log(self):
         return {

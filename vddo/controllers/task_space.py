@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import pinocchio as pin
 
-from vddo.controllers.base import Controller
+from vddo.controllers.base import Controller, ensure_finite
 from vddo.controllers.vddo import PhaseLaw
 from vddo.exceptions import ConfigError, IncomputableError
 from vddo.model import Robot
@@ -303,7 +303,7 @@ class TaskController(Controller):
         tau = ts.J.T @ tau_x + ts.N * tau_n
         for f in self.additive:
             tau = tau + f(q, v)
-        self._tau_prev = tau
+        self._tau_prev = ensure_finite(tau, q, v, "task-space controller")
         return tau
 
     def log(self):

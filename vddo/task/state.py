@@ -19,7 +19,13 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from vddo.exceptions import ConfigError, NotSupportedError, RobotError, SingularityError
+from vddo.exceptions import (
+    ConfigError,
+    DivergenceError,
+    NotSupportedError,
+    RobotError,
+    SingularityError,
+)
 from vddo.model import Robot, RobotState
 from vddo.task.terms import ConstraintTerm
 
@@ -205,6 +211,11 @@ class TaskState:
         """Raise SingularityError if cond(J) > cond_max (an SVD; only called when the cheap
         bound cond(J)² ≤ |J|_F^{2m} / det(JJᵀ) failed, or ``certain`` the rank is lost)."""
         cm, J = self.cmap, self.J
+        if not np.isfinite(J).all():  # before the SVD, which would fail to converge
+            what = "state" if not np.isfinite(self.rs.q).all() else "constraint Jacobian"
+            raise DivergenceError(
+                f"{what} is not finite at q = {self.rs.q} (constraints {cm.names()})"
+            )
         sv = np.linalg.svd(J, compute_uv=False)
         cond = sv[0] / max(sv[-1], 1e-300)
         where = f"at q = {np.round(self.rs.q, 6)}"
