@@ -335,3 +335,16 @@ def test_bench_check_fails_on_a_missed_budget(monkeypatch, capsys):
     assert main(["bench", "--quick", "--only", "task", "--check"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["vddo: error: budget missed: task_update_over_computeAllTerms"]
+
+
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+def test_planar_angle_undefined_is_a_singularity(robots, backend):
+    """The tool axis along the rotation axis leaves the planar angle undefined: a named
+    SingularityError on both backends, not a division by zero."""
+    r = robots["planar_3dof"]
+    # angle about world y of the tool's y axis, which is the joints' axis: always ∥
+    cm = ConstraintMap(
+        r, [FramePosition(r, "ee", "x", 0.85), FramePlanarAngle(r, "ee", 0.0, "y", "z", "y")]
+    )
+    with pytest.raises(SingularityError, match="planar angle is undefined"):
+        TaskState(cm, backend=backend).update(np.array([0.3, 0.5, -0.4]), np.zeros(3))

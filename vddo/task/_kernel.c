@@ -16,7 +16,8 @@
  *     H_k     4×4 homogeneous placement of frame k; J_k, Jd_k 6×n LOCAL_WORLD_ALIGNED
  *   returns (status, Lambda_n, nu, Gamma_n); status 0 ok, 1 the cheap condition bound on J
  *   exceeded cond_max (everything computed; the caller decides with an SVD), 2 det(JJᵀ) ≤ 0
- *   or J M⁻¹ Jᵀ not positive definite (nothing after Z computed), 3 M not positive definite.
+ *   or J M⁻¹ Jᵀ not positive definite (nothing after Z computed), 3 M not positive definite,
+ *   4 a planar angle is undefined (frame axis ∥ rotation axis; nothing computed).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -28,6 +29,7 @@
 #endif
 
 #define NMAX 40
+#define RHO_MIN 1e-12 /* terms.RHO_MIN: 1 − (a·d)² below which a planar angle is undefined */
 #define MAXFRAMES 16
 #define HDR 16 /* n, m, n_terms, n_frames, 12 offsets */
 #define TI 8   /* ints per term */
@@ -305,6 +307,10 @@ static PyObject *kernel_update(PyObject *self, PyObject *const *args, Py_ssize_t
             dd[1] = o[2] * d[0] - o[0] * d[2];
             dd[2] = o[0] * d[1] - o[1] * d[0];
             const double al = d[ia], rho = 1.0 - al * al, ald = dd[ia];
+            if (rho <= RHO_MIN) { /* d ∥ a: the angle is undefined (NaN goes on) */
+                ret = result(4, NAN, NAN, NAN);
+                goto rel_frames;
+            }
             const double kk = 2.0 * al * ald / rho;
             for (int i = 0; i < 3; i++) w[i] = -al * d[i] / rho;
             w[ia] += 1.0 / rho;

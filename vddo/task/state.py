@@ -202,6 +202,10 @@ class TaskState:
             t.fill(rs, x[sl], J[sl], Jd[sl])
         status, self.Lambda_n, self.nu, self.Gamma_n = _kernel.update(*args)
         if status:
+            if status == 4:  # the Python rows raise the precise error
+                for t, sl in zip(self.cmap.terms, self.cmap.slices, strict=True):
+                    t.fill(rs, x[sl], J[sl], Jd[sl])
+                raise SingularityError(f"a planar angle is undefined at q = {rs.q}")
             if status == 3:
                 raise RobotError(f"mass matrix not positive definite at q = {np.round(rs.q, 6)}")
             self._check_rank(certain=status == 2)

@@ -14,10 +14,13 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from vddo.exceptions import ConfigError, RobotError
+from vddo.exceptions import ConfigError, RobotError, SingularityError
 from vddo.model import Robot, RobotState
 
 AXES = {"x": 0, "y": 1, "z": 2}
+
+# 1 − (a·d)² below which a planar angle counts as undefined (d ∥ a); _kernel.c uses the same
+RHO_MIN = 1e-12
 
 
 def axis_vector(axis) -> np.ndarray:
@@ -152,6 +155,12 @@ class FramePlanarAngle(ConstraintTerm):
         ia = self._ia
         al = d[ia]
         rho = 1.0 - al * al
+        if rho <= RHO_MIN:  # (NaN, from a non-finite state, is left to the finiteness checks)
+            raise SingularityError(
+                f"constraint {self.name!r}: the planar angle is undefined at q = "
+                f"{np.round(s.q, 6)}, the frame axis is parallel to the rotation axis "
+                f"(1 − (a·d)² = {rho:.1e})"
+            )
         Ja = s.frame_jacobian(self.fid)[3:]
         Jda = s.frame_jacobian_dot(self.fid)[3:]
         o0, o1, o2 = (Ja @ s.v).tolist()
