@@ -1,8 +1,8 @@
-"""Only the two C extensions live here; everything else is in pyproject.toml.
+"""Only the C extensions live here; everything else is in pyproject.toml.
 
-Both are optional: without a C compiler the install still succeeds, ``vddo.task.TaskState``
-uses its NumPy reference path (slower, same results to round-off) and ``vddo.sim.rk4_step``
-its NumPy stage arithmetic (same results bit for bit).
+All are optional: without a C compiler the install still succeeds, ``vddo.task.TaskState``
+uses its NumPy reference path (slower, same results to round-off), and ``vddo.sim.rk4_step``
+and ``simulate_phase_batch`` their NumPy arithmetic (same results bit for bit).
 """
 
 from setuptools import Extension, setup
@@ -19,6 +19,12 @@ setup(
         Extension(
             "vddo._rk4",
             ["vddo/_rk4.c"],
+            extra_compile_args=["-O2", "-std=c99", "-ffp-contract=off"],
+            optional=True,
+        ),
+        Extension(
+            "vddo._phase",
+            ["vddo/_phase.c"],
             extra_compile_args=["-O2", "-std=c99", "-ffp-contract=off"],
             optional=True,
         ),

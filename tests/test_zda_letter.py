@@ -3,6 +3,7 @@ import json
 import numpy as np
 import pytest
 
+from vddo import NotSupportedError, Robot
 from vddo.reproduce import zda_letter as z
 
 
@@ -69,3 +70,53 @@ def test_batch_equals_per_trial_loop(results, orbit, controller):
     assert np.array_equal(ok, b.computable)
     np.testing.assert_allclose(b.theta[-1, ok], th[ok], rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(b.omega[-1, ok], om[ok], rtol=1e-9, atol=1e-9)
+
+
+def _batch_arrays(batches):
+    return [
+        np.concatenate([getattr(b, k).ravel() for b in batches])
+        for k in ("theta", "omega", "u", "incomputable_at")
+    ]
+
+
+def test_compiled_batch_equals_numpy_bit_for_bit():
+    """vddo/_phase.c runs the exact-step batch with the NumPy branch's arithmetic: identical
+    bits on the letter's 375 trials and on variants (constant gain, shifted centre, a ≠ b,
+    a cubic super-ellipse); a fractional exponent takes the NumPy branch."""
+    import vddo.sim as sim
+    from vddo.controllers.vddo import VDDO, VDDOIR, ZDAVDDO, Gain
+    from vddo.orbits import Ellipse, Normalisation, SpiricSection, SuperEllipse
+
+    assert sim._phase is not None, "vddo._phase was not built (is gcc there?)"
+    robot = Robot.load("vertical_1dof")
+    th0, om0 = z.initial_states()
+    orb = z.orbits()
+    letter = [z.make_law(c, *orb[o]) for o in z.ORBIT_NAMES for c in z.CONTROLLERS]
+    norm = Normalisation(alpha_theta=0.8, alpha_omega=0.3, theta_c=0.2, omega_c=-0.1)
+    g = Gain(5.0, "constant")
+    variants = [
+        ZDAVDDO(Ellipse(1.2, 0.7, norm), g, w_F=0.02, u0=1.0),
+        VDDOIR(SuperEllipse(3.0, norm), Gain(8.0), w_u=0.05),
+        VDDO(SpiricSection(1.3, 1.0, 1.0, norm), g),
+    ]
+    for laws in (letter, variants):
+        out = {
+            be: _batch_arrays(
+                sim.simulate_phase_batch(laws, th0, om0, robot, z.DT, 2.0, backend=be)
+            )
+            for be in ("compiled", "numpy")
+        }
+        for a, b in zip(out["compiled"], out["numpy"], strict=True):
+            assert np.array_equal(a, b, equal_nan=True)
+    fractional = VDDOIR(SuperEllipse(2.5), Gain(8.0), w_u=0.05)
+    with pytest.raises(NotSupportedError, match="whole super-ellipse exponent"):
+        sim.simulate_phase_batch(fractional, th0, om0, robot, backend="compiled")
+    assert sim.simulate_phase_batch(fractional, th0, om0, robot, t_final=0.1).theta.shape[1] == 25
+
+
+@pytest.mark.parametrize("e", [0.0, 1.0, 2.0, 3.0, 4.0, 7.0, 2.5])
+def test_power_is_x_to_the_e(e, rng):
+    from vddo.orbits import power
+
+    x = np.abs(rng.normal(size=200)) * 3
+    np.testing.assert_allclose(power(x, e), x**e, rtol=4e-16 * max(e, 1))

@@ -114,8 +114,11 @@ def _task_figures(figs: dict, reps: int, quick: bool) -> None:
 def _zda_figures(figs: dict, reps: int, quick: bool) -> None:
     from vddo.reproduce import zda_letter
 
-    t_batch = min(zda_letter.timed_run()[1] for _ in range(2 if quick else 5))
     t_loop_one = min(zda_letter.loop_reference()[0] for _ in range(1 if quick else 3))
-    figs["zda_letter_seconds"] = {"value": t_batch, "unit": "s"}
-    # the loop baseline runs one set of 25 trials; the reproduction has 15 such sets
-    figs["zda_letter_batch_speedup"] = {"value": 15 * t_loop_one / t_batch, "unit": "ratio"}
+    # the default (compiled where built) and the NumPy array loop
+    for suffix, backend in (("", "auto"), ("_numpy", "numpy")):
+        t_batch = min(zda_letter.timed_run(backend)[1] for _ in range(2 if quick else 5))
+        figs[f"zda_letter{suffix}_seconds"] = {"value": t_batch, "unit": "s"}
+        # the loop baseline runs one set of 25 trials; the reproduction has 15 such sets
+        speedup = 15 * t_loop_one / t_batch
+        figs[f"zda_letter{suffix}_batch_speedup"] = {"value": speedup, "unit": "ratio"}

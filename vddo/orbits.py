@@ -48,6 +48,25 @@ class Normalisation:
         return np.asarray(omega_bar) / self.alpha_omega + self.omega_c
 
 
+INT_POWER_MAX = 64
+
+
+def power(x, e: float):
+    """x^e; for a whole e in [0, INT_POWER_MAX] by binary powering (left-to-right products
+    fixed below, so ``vddo/_phase.c`` reproduces it bit for bit; NumPy's own ``**`` differs
+    from libm's pow in the last bit for ~5 % of arguments), else ``x ** e``."""
+    if not (e == int(e) and 0 <= e <= INT_POWER_MAX):
+        return np.asarray(x) ** e
+    k, base, out = int(e), np.asarray(x, float), None
+    while k:
+        if k & 1:
+            out = base if out is None else out * base
+        k >>= 1
+        if k:
+            base = base * base
+    return np.ones_like(base) if out is None else out
+
+
 class Orbit(ABC):
     """A closed curve ξ(θ̄, ω̄) = 0 in the normalised phase plane."""
 
@@ -136,15 +155,18 @@ class SuperEllipse(Orbit):
         self.n = float(n)
 
     def xi_bar(self, tb, wb):
-        return np.abs(tb) ** self.n + np.abs(wb) ** self.n - 1.0
+        return power(np.abs(tb), self.n) + power(np.abs(wb), self.n) - 1.0
 
     def grad_bar(self, tb, wb):
         n = self.n
-        return (n * np.abs(tb) ** (n - 1) * np.sign(tb), n * np.abs(wb) ** (n - 1) * np.sign(wb))
+        return (
+            n * power(np.abs(tb), n - 1) * np.sign(tb),
+            n * power(np.abs(wb), n - 1) * np.sign(wb),
+        )
 
     def dxi_domega_sq(self, tb, wb):
         # |ω̄|ⁿ = (ω̄²)^{n/2}
-        return 0.5 * self.n * np.abs(wb) ** (self.n - 2.0)
+        return 0.5 * self.n * power(np.abs(wb), self.n - 2.0)
 
     def curve_bar(self, samples: int = 400):
         s = np.linspace(0, 2 * np.pi, samples)

@@ -20,13 +20,17 @@ import numpy as np
 import pinocchio as pin
 
 from vddo.controllers.base import Controller
-from vddo.exceptions import ConfigError, DivergenceError, IncomputableError
+from vddo.exceptions import ConfigError, DivergenceError, IncomputableError, NotSupportedError
 from vddo.model import Robot
 
-try:  # optional C extension (setup.py); rk4_step falls back to NumPy without it
+try:  # optional C extensions (setup.py); without them the NumPy branches run
     from vddo import _rk4
 except ImportError:  # pragma: no cover - depends on the install
     _rk4 = None
+try:
+    from vddo import _phase
+except ImportError:  # pragma: no cover
+    _phase = None
 
 
 @dataclass
@@ -534,6 +538,50 @@ def _constant(tau: np.ndarray):
     return held
 
 
+def _phase_columns_known(laws) -> bool:
+    """Whether ``vddo/_phase.c`` evaluates every law's orbit (the built-in ones, not
+    subclasses or formulas)."""
+    from vddo.orbits import INT_POWER_MAX, Ellipse, SpiricSection, SuperEllipse
+
+    def known(o) -> bool:
+        if type(o) is SuperEllipse:  # whole exponents n, n − 1, n − 2: orbits.power's products
+            return o.n == int(o.n) and 2 <= o.n <= INT_POWER_MAX
+        return type(o) in (Ellipse, SpiricSection)
+
+    return all(known(law.orbit) for law in laws)
+
+
+def _phase_columns(laws, col_of: dict, B: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per-column parameters of ``_phase.run`` (layout in its header), with the Python-side
+    constants computed exactly as the NumPy branch computes them."""
+    from vddo.controllers.vddo import VDDO, VDDOIR, ZDAVDDO
+    from vddo.orbits import Ellipse, SuperEllipse
+
+    ci, cf = np.zeros((B, 4), np.int64), np.zeros((B, 16))
+    for i, law in enumerate(laws):
+        o, g, nm = law.orbit, law.gain, law.orbit.norm
+        if isinstance(o, Ellipse):
+            kind, consts = 0, [o.a, o.b, o.a**2, o.b**2, 1.0 / o.b**2]
+        elif isinstance(o, SuperEllipse):
+            n = o.n
+            kind, consts = 1, [n, n - 1, 0.5 * o.n, o.n - 2.0]
+        else:
+            kind, consts = 2, [o.C1, o.C2, o.C3, 2 * o.C1, 2 * o.C2]
+        w = law.w_F if isinstance(law, ZDAVDDO) else law.w_u if isinstance(law, VDDOIR) else 0.0
+        wm = law.w_F if isinstance(law, ZDAVDDO) else 0.0
+        is_div = isinstance(law, VDDO)
+        sl = col_of[i]
+        ci[sl] = [
+            kind,
+            0 if g.kind == "omega_squared" else 1,
+            int(is_div),
+            int(is_div and law.cancelled),
+        ]
+        row = [nm.alpha_theta, nm.alpha_omega, nm.theta_c, nm.omega_c, g.K_omega, w, wm]
+        cf[sl, : 8 + len(consts)] = [*row, 2.0 * nm.alpha_omega, *consts]
+    return ci, cf
+
+
 @dataclass
 class PhaseBatch:
     """Result of :func:`simulate_phase_batch`: B trials, K ticks.
@@ -598,6 +646,7 @@ def simulate_phase_batch(
     I_hat: float | None = None,
     friction: Friction | None = None,
     b_hat=None,
+    backend: str = "auto",
 ):
     """Vectorised closed loop of VDDO-family laws on a 1-DOF robot, one column per trial.
 
@@ -613,9 +662,18 @@ def simulate_phase_batch(
     and no friction this is the letter's ideal plant M1. A trial whose law becomes incomputable
     is frozen from that tick.
 
+    ``backend``: ``"numpy"`` (the per-tick array loop below), ``"compiled"`` (``vddo/_phase.c``,
+    the same arithmetic bit for bit; for the exact step, no b̂, built-in orbits with a whole
+    super-ellipse exponent) or ``"auto"`` (compiled where it applies).
+
     Returns a :class:`PhaseBatch` (one law) or a list of them in the order of ``laws``.
     """
     from vddo.controllers.vddo import VDDO, VDDOIR, ZDAVDDO, cancelled_from, normalised_terms
+
+    if backend not in ("auto", "compiled", "numpy"):
+        raise ConfigError(
+            f"unknown batch backend {backend!r}; choices: 'auto', 'compiled', 'numpy'"
+        )
 
     single = not isinstance(laws, list | tuple)
     laws = [laws] if single else list(laws)
@@ -670,7 +728,20 @@ def simulate_phase_batch(
     def acc(wv, tau):
         return (tau - fr._bv[0] * wv - fr._bc[0] * np.tanh(wv / fr.eps)) / I
 
-    for k in range(K):
+    applies = exact and b_hat is None and _phase is not None and _phase_columns_known(laws)
+    if backend == "compiled" and not applies:
+        raise NotSupportedError(
+            "the compiled phase batch needs vddo._phase built, no friction, no b̂ and built-in "
+            "orbits with a whole super-ellipse exponent; use backend='numpy'"
+        )
+    if applies and backend != "numpy":
+        ci, cf = _phase_columns(laws, col_of, B)
+        c2 = 0.5 * dt * dt
+        _phase.run(ci, cf, th, om, u_prev, TH, OM, U, inc, K, float(dt), c2, I, float(I_hat))
+        K_loop = 0  # done in C, bit for bit the loop below (tested)
+    else:
+        K_loop = K
+    for k in range(K_loop):
         for orbit, gain, sl, canc in groups:
             tb, wb, xi, gt, a[sl], b[sl] = normalised_terms(orbit, gain, th[sl], om[sl])
             for vs in canc:  # column ranges relative to the group

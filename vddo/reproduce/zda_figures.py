@@ -41,7 +41,10 @@ def letter_figures(results, out: Path) -> list[Path]:
                     ax.plot(tb[0, i], wb[0, i], "o", color=col, ms=5)
                 else:
                     ax.plot(tb[ok, i], wb[ok, i], color=col, lw=0.7)
-                ax2.semilogy(b.t[ok], np.maximum(np.abs(cell.xi[ok, i]), 1e-12), color=col, lw=0.6)
+                # clipped to [1e-12, 1e12]: diverging VDDO trials reach 1e300, which the log
+                # axis cannot transform (the axis shows up to ~1e3 anyway)
+                xi_abs = np.clip(np.abs(cell.xi[ok, i]), 1e-12, 1e12)
+                ax2.semilogy(b.t[ok], xi_abs, color=col, lw=0.6)
             for c in orbit.curve_bar():
                 ax.plot(c[:, 0], c[:, 1], "k", lw=1.5)
             ax.set_xlim(-3, 3)

@@ -82,14 +82,15 @@ def _num(x):
     return None if not np.isfinite(x) else float(x)
 
 
-def run(robot: Robot | None = None) -> dict[str, dict[str, Cell]]:
-    """All 375 trials, advanced together in one vectorised batch."""
+def run(robot: Robot | None = None, backend: str = "auto") -> dict[str, dict[str, Cell]]:
+    """All 375 trials, advanced together in one batch (``backend`` of
+    :func:`~vddo.sim.simulate_phase_batch`)."""
     robot = robot or Robot.load("vertical_1dof")
     th0, om0 = initial_states()
     pairs = [(o, c) for o in ORBIT_NAMES for c in CONTROLLERS]
     orb = orbits()
     laws = [make_law(c, *orb[o]) for o, c in pairs]
-    batches = simulate_phase_batch(laws, th0, om0, robot, dt=DT, t_final=T_FINAL)
+    batches = simulate_phase_batch(laws, th0, om0, robot, dt=DT, t_final=T_FINAL, backend=backend)
     out: dict[str, dict[str, Cell]] = {o: {} for o in ORBIT_NAMES}
     for (oname, cname), b in zip(pairs, batches, strict=True):
         with np.errstate(over="ignore", invalid="ignore"):  # the diverged VDDO trials
@@ -133,9 +134,9 @@ def as_json(results) -> dict:
     return {o: {c: results[o][c].as_json() for c in CONTROLLERS} for o in ORBIT_NAMES}
 
 
-def timed_run() -> tuple[dict, float]:
+def timed_run(backend: str = "auto") -> tuple[dict, float]:
     t0 = time.perf_counter()
-    res = run()
+    res = run(backend=backend)
     return res, time.perf_counter() - t0
 
 
