@@ -193,3 +193,14 @@ def test_controllers_never_return_a_non_finite_torque():
     assert ensure_finite(tau, np.zeros(3), np.zeros(3), "law") is tau
     with pytest.raises(IncomputableError, match="law: torque"):
         ensure_finite(np.array([1.0, np.inf]), np.zeros(2), np.zeros(2), "law")
+
+
+def test_joint_phase_controller_names_a_non_finite_state():
+    from vddo import DivergenceError
+
+    sc = scenario.load("double_pendulum_per_joint")
+    c, q, n = sc.controller, sc.q0.copy(), sc.robot.nv
+    with pytest.raises(DivergenceError, match="state v is not finite"):
+        c.compute(0.0, q, np.full(n, np.nan))
+    with pytest.raises(DivergenceError, match="state q is not finite"):
+        c.compute(0.0, np.full_like(q, np.nan), np.zeros(n))

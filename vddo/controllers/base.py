@@ -44,7 +44,12 @@ def ensure_finite(tau: np.ndarray, q: np.ndarray, v: np.ndarray, law: str) -> np
     One ``isfinite`` on the torque per call; the state is looked at only on failure."""
     if np.isfinite(tau).all():
         return tau
+    ensure_finite_state(q, v, law)
+    raise IncomputableError(f"{law}: torque {tau} is not finite at q = {q}, v = {v}")
+
+
+def ensure_finite_state(q: np.ndarray, v: np.ndarray, law: str) -> None:
+    """Raise DivergenceError naming q or v if it is not finite (for a law's failure path)."""
     for name, x in (("q", q), ("v", v)):
         if not np.isfinite(x).all():
             raise DivergenceError(f"{law}: state {name} is not finite: {np.asarray(x)}")
-    raise IncomputableError(f"{law}: torque {tau} is not finite at q = {q}, v = {v}")

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from vddo.controllers.base import Controller, ensure_finite
+from vddo.controllers.base import Controller, ensure_finite, ensure_finite_state
 from vddo.controllers.vddo import PhaseLaw
 from vddo.exceptions import ConfigError, IncomputableError
 from vddo.model import Robot
@@ -71,6 +71,7 @@ class JointPhaseController(Controller):
             th, om = q[self.iq[i]], v[self.iv[i]]
             u, ok = law.u(th, om, self.u_prev[i])
             if not ok:
+                ensure_finite_state(q, v, "joint-space phase controller")
                 raise IncomputableError(
                     f"{law.name} on joint {self.names[i]!r} is incomputable at θ = {th:.6g}, "
                     f"ω = {om:.6g}"
