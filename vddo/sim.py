@@ -569,7 +569,8 @@ def _phase_columns(laws, col_of: dict, B: int) -> tuple[np.ndarray, np.ndarray]:
             kind, consts = 2, [o.C1, o.C2, o.C3, 2 * o.C1, 2 * o.C2]
         w = law.w_F if isinstance(law, ZDAVDDO) else law.w_u if isinstance(law, VDDOIR) else 0.0
         wm = law.w_F if isinstance(law, ZDAVDDO) else 0.0
-        is_div = isinstance(law, VDDO)
+        # the same precedence as the NumPy branch's set-up above
+        is_div = not isinstance(law, ZDAVDDO | VDDOIR) and isinstance(law, VDDO)
         sl = col_of[i]
         ci[sl] = [
             kind,
