@@ -27,7 +27,7 @@ def test_scenarios_reach_orbit(name):
     assert s["constraint_error_final"] <= 1e-3, s
 
 
-def test_holds_restart(tmp_path):
+def test_holds_restart():
     sc = scenario.load("planar3_joint_spiric_holds")
     tr = sc.run()
     t, xi = tr.t_ticks, np.abs(tr.logs["xi"])
@@ -73,7 +73,7 @@ def test_sigma_and_nullspace_resolution(robots, rng):
     e = 1e-6
     s_of = lambda qq: r.update(qq, np.zeros(3)).frame_position(r.frame_id("ee"))[2]  # noqa: E731
     np.testing.assert_allclose(sig, (s_of(q + e * ts.Z) - s_of(q - e * ts.Z)) / (2 * e), rtol=1e-6)
-    tau = ts.J.T @ np.zeros(2) + ts.N * tau_n
+    tau = ts.N * tau_n
     # with τ_x = 0 the null-space torque alone must give s̈ = u (ẋ = 0 here)
     a = pin.aba(r.model, d, q, v, tau + ts.J.T @ (ts.J_pinv_M.T @ ts.g + ts.Gamma_xn * ts.nu))
     pin.forwardKinematics(r.model, d, q, v, a)

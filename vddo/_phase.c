@@ -41,13 +41,16 @@ static double int_power(double x, int k) {
 
 static double npy_sign(double x) { return x > 0 ? 1.0 : x < 0 ? -1.0 : x == 0 ? 0.0 : x; }
 
-static int get(PyObject *o, Py_buffer *b, int writable, Py_ssize_t n, const char *fmt,
+/* a C-contiguous buffer of n 8-byte items: float64 ('d') or int64 ('l' or 'q', by platform) */
+static int get(PyObject *o, Py_buffer *b, int writable, Py_ssize_t n, int integer,
                const char *what) {
     int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
     if (PyObject_GetBuffer(o, b, flags) < 0) return -1;
-    if (b->len != n * 8 || b->itemsize != 8 || b->format[0] != fmt[0]) {
+    const char c = b->format[0];
+    const int ok = integer ? (c == 'l' || c == 'q') : c == 'd';
+    if (b->len != n * 8 || b->itemsize != 8 || !ok) {
         PyErr_Format(PyExc_ValueError, "_phase.run: %s must be C-contiguous %s with %zd entries",
-                     what, fmt[0] == 'd' ? "float64" : "int64", n);
+                     what, integer ? "int64" : "float64", n);
         PyBuffer_Release(b);
         return -1;
     }
@@ -73,26 +76,10 @@ static PyObject *phase_run(PyObject *self, PyObject *const *args, Py_ssize_t nar
     const Py_ssize_t B = probe.len / 8;
     PyBuffer_Release(&probe);
     const Py_ssize_t sizes[9] = {B * NI, B * NF, B, B, B, (K + 1) * B, (K + 1) * B, K * B, B};
-    const char *fmts[9] = {"q", "d", "d", "d", "d", "d", "d", "d", "q"};
     const char *names[9] = {"ci", "cf", "th", "om", "u_prev", "TH", "OM", "U", "inc"};
-    for (; nb < 9; nb++) {
-        /* int64 is 'l' or 'q' depending on the platform; accept either */
-        const char *f = fmts[nb];
-        if (f[0] == 'q') {
-            if (PyObject_GetBuffer(args[nb], &b[nb], PyBUF_C_CONTIGUOUS | PyBUF_FORMAT |
-                                                         (nb == 8 ? PyBUF_WRITABLE : 0)) < 0)
-                goto done;
-            char c = b[nb].format[0];
-            if (b[nb].len != sizes[nb] * 8 || b[nb].itemsize != 8 || (c != 'q' && c != 'l')) {
-                PyErr_Format(PyExc_ValueError, "_phase.run: %s must be int64 with %zd entries",
-                             names[nb], sizes[nb]);
-                PyBuffer_Release(&b[nb]);
-                goto done;
-            }
-        } else if (get(args[nb], &b[nb], nb >= 5, sizes[nb], f, names[nb]) < 0) {
+    for (; nb < 9; nb++) /* ci and inc are int64; TH, OM, U, inc are written */
+        if (get(args[nb], &b[nb], nb >= 5, sizes[nb], nb == 0 || nb == 8, names[nb]) < 0)
             goto done;
-        }
-    }
     const long long *ci = b[0].buf;
     const double *cf = b[1].buf, *th0 = b[2].buf, *om0 = b[3].buf, *up0 = b[4].buf;
     double *TH = b[5].buf, *OM = b[6].buf, *U = b[7].buf;

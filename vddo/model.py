@@ -371,14 +371,12 @@ def _live_views(model: pin.Model, data: pin.Data) -> bool:
     M_ref = pin.crba(model, data, q).copy()
     C_ref = pin.computeCoriolisMatrix(model, data, q, v).copy()
     g_ref = pin.computeGeneralizedGravity(model, data, q).copy()
-    live = (
+    return bool(
         np.shares_memory(M, data.M)
         and np.array_equal(M, M_ref)
         and np.array_equal(C, C_ref)
         and np.array_equal(g, g_ref)
     )
-    pin.crba(model, data, pin.neutral(model))
-    return bool(live)
 
 
 def _read_description(path: Path) -> dict:

@@ -218,6 +218,8 @@ class Plant:
             self._hold_sel.append(sel)
         self._tau = np.zeros(n)
         self._tf = np.zeros(n)
+        # the C RK4 stages' storage (vector-space models only take that path; nq = nv there)
+        self._rk4_ws = _RK4Workspace(n) if _rk4 is not None else None
         self.reset()
 
     def reset(self) -> None:
@@ -250,12 +252,6 @@ class Plant:
                     self._anchor[i] = (sel, q.copy(), h.omega**2 * Lh, 2.0 * h.omega * Lh)
                 self._holds_now.append(self._anchor[i])
         self._quiet = not (self.friction.active or ext is not None or self._holds_now)
-
-    def _rk4_workspace(self, n: int) -> _RK4Workspace:
-        ws = getattr(self, "_rk4_ws", None)
-        if ws is None or ws.n != n:
-            ws = self._rk4_ws = _RK4Workspace(n)
-        return ws
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """q̈ ∈ R^n of the plant under the actuator torque ``tau`` (already saturated, see
@@ -300,7 +296,6 @@ class _RK4Workspace:
     the torque and to aba, overwritten stage by stage."""
 
     def __init__(self, n: int):
-        self.n = n
         self.buf = np.zeros(14 * n)
         self.qs, self.vs = self.buf[2 * n : 3 * n], self.buf[3 * n : 4 * n]
         self.bound = _rk4.bind(self.buf, n)
@@ -352,8 +347,7 @@ class Simulator:
         self.noise_std = float(noise_std)
         self.seed = seed
         self.incomputable = incomputable
-        m = plant.model
-        self._integrate = integrator(m)
+        self._integrate = integrator(plant.model)
 
     def run(
         self,
@@ -495,7 +489,7 @@ def rk4_step(plant: Plant, t, q, v, h, torque, integrate, tau1=None):
     acc = plant.acceleration
     if integrate is np.add and _rk4 is not None:
         # the stage arithmetic in C (vddo/_rk4.c), bit for bit the NumPy branch below
-        ws = plant._rk4_workspace(q.size)
+        ws = plant._rk4_ws
         bound, qs, vs, th = ws.bound, ws.qs, ws.vs, t + 0.5 * h
         _rk4.begin(bound, q, v)
         _rk4.stage(bound, 0, acc(t, qs, vs, torque(t, qs, vs) if tau1 is None else tau1), h)
@@ -551,10 +545,10 @@ def _phase_columns_known(laws) -> bool:
     return all(known(law.orbit) for law in laws)
 
 
-def _phase_columns(laws, col_of: dict, B: int) -> tuple[np.ndarray, np.ndarray]:
+def _phase_columns(laws, col_of: dict, B: int, w, wm, div, canc) -> tuple[np.ndarray, np.ndarray]:
     """Per-column parameters of ``_phase.run`` (layout in its header), with the Python-side
-    constants computed exactly as the NumPy branch computes them."""
-    from vddo.controllers.vddo import VDDO, VDDOIR, ZDAVDDO
+    constants computed exactly as the NumPy branch computes them; w, w_m and the VDDO and
+    cancelled-form masks are the set-up's per-column arrays."""
     from vddo.orbits import Ellipse, SuperEllipse
 
     ci, cf = np.zeros((B, 4), np.int64), np.zeros((B, 16))
@@ -567,19 +561,13 @@ def _phase_columns(laws, col_of: dict, B: int) -> tuple[np.ndarray, np.ndarray]:
             kind, consts = 1, [n, n - 1, 0.5 * o.n, o.n - 2.0]
         else:
             kind, consts = 2, [o.C1, o.C2, o.C3, 2 * o.C1, 2 * o.C2]
-        w = law.w_F if isinstance(law, ZDAVDDO) else law.w_u if isinstance(law, VDDOIR) else 0.0
-        wm = law.w_F if isinstance(law, ZDAVDDO) else 0.0
-        # the same precedence as the NumPy branch's set-up above
-        is_div = not isinstance(law, ZDAVDDO | VDDOIR) and isinstance(law, VDDO)
         sl = col_of[i]
-        ci[sl] = [
-            kind,
-            0 if g.kind == "omega_squared" else 1,
-            int(is_div),
-            int(is_div and law.cancelled),
-        ]
-        row = [nm.alpha_theta, nm.alpha_omega, nm.theta_c, nm.omega_c, g.K_omega, w, wm]
-        cf[sl, : 8 + len(consts)] = [*row, 2.0 * nm.alpha_omega, *consts]
+        ci[sl, :2] = [kind, 0 if g.kind == "omega_squared" else 1]
+        row = [nm.alpha_theta, nm.alpha_omega, nm.theta_c, nm.omega_c, g.K_omega]
+        cf[sl, :5] = row
+        cf[sl, 7 : 8 + len(consts)] = [2.0 * nm.alpha_omega, *consts]
+    # the laws' weights and forms, as the NumPy branch's set-up encoded them
+    ci[:, 2], ci[:, 3], cf[:, 5], cf[:, 6] = div, canc, w, wm
     return ci, cf
 
 
@@ -691,7 +679,7 @@ def simulate_phase_batch(
             keys.append(key)
     order = sorted(range(L), key=lambda i: keys.index((id(laws[i].orbit), laws[i].gain)))
     B = n0 * L
-    w, wm, div = np.zeros(B), np.zeros(B), np.zeros(B, bool)
+    w, wm, div, canc_col = np.zeros(B), np.zeros(B), np.zeros(B, bool), np.zeros(B, bool)
     u_prev = np.zeros(B)
     groups: list[tuple] = []
     col_of = {}
@@ -708,6 +696,7 @@ def simulate_phase_batch(
         else:
             raise ConfigError(f"simulate_phase_batch does not know the law {type(law).__name__}")
         cancelled = isinstance(law, VDDO) and law.cancelled
+        canc_col[sl] = cancelled
         if groups and groups[-1][0] is law.orbit and groups[-1][1] == law.gain:
             o, g, gsl, canc = groups[-1]
             groups[-1] = (o, g, slice(gsl.start, sl.stop), canc + ([sl] if cancelled else []))
@@ -736,7 +725,7 @@ def simulate_phase_batch(
             "orbits with a whole super-ellipse exponent; use backend='numpy'"
         )
     if applies and backend != "numpy":
-        ci, cf = _phase_columns(laws, col_of, B)
+        ci, cf = _phase_columns(laws, col_of, B, w, wm, div, canc_col)
         c2 = 0.5 * dt * dt
         _phase.run(ci, cf, th, om, u_prev, TH, OM, U, inc, K, float(dt), c2, I, float(I_hat))
         K_loop = 0  # done in C, bit for bit the loop below (tested)

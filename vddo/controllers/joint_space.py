@@ -49,6 +49,7 @@ class JointPhaseController(Controller):
         self.kp, self.kd = hold_gains
         self.q_hold = robot.q_default.copy() if q_hold is None else robot.check_q(q_hold)
         self._tf = np.zeros(robot.nv)
+        self._a, self._xi = np.zeros(robot.nv), np.zeros(len(self.laws))
         self.reset()
 
     def reset(self):
@@ -62,11 +63,10 @@ class JointPhaseController(Controller):
 
     def compute(self, t, q, v):
         s = self.robot.update(q, v, with_dJ=False)
-        a = np.zeros(self.robot.nv)
+        a, xi = self._a, self._xi
         if self.free.size:
             dq = pin.difference(self.robot.model, self.q_hold, q)
             a[self.free] = -self.kp * dq[self.free] - self.kd * v[self.free]
-        xi = np.zeros(len(self.laws))
         for i, law in enumerate(self.laws):
             th, om = q[self.iq[i]], v[self.iv[i]]
             u, ok = law.u(th, om, self.u_prev[i])
@@ -79,7 +79,6 @@ class JointPhaseController(Controller):
             self._u[i] = float(u)
             a[self.iv[i]] = u
             xi[i] = law.orbit.xi(th, om)
-        self._xi = xi
         tau = s.M @ a + s.h
         if self.fc is not None and self.fc.active:
             tau -= self.fc.torque(v, self._tf)
@@ -89,6 +88,6 @@ class JointPhaseController(Controller):
         return {
             "xi": self._xi.copy(),
             "u": np.array(self._u, float),
-            "s": np.array([self.robot.state.q[i] for i in self.iq]),
+            "s": self.robot.state.q[self.iq],  # fancy indexing copies
             "s_dot": self.robot.state.v[self.iv].copy(),
         }
