@@ -9,6 +9,11 @@ import pytest
 
 from vddo import scenario
 from vddo.cli import main
+from vddo.outputs import dumps
+
+
+def _refuse(name):
+    raise ValueError(f"non-standard JSON constant {name}")
 
 GOOD = (scenario.examples_dir() / "planar3_joint_spiric.toml").read_text()
 
@@ -76,7 +81,11 @@ def test_run_writes_outputs_and_view(tmp_path, capsys):
         "sim_seconds",
         "wall_seconds",
     }
-    assert all(np.isfinite(v) for v in summ.values())
+    assert summ["verdict"] == "not_converged" and summ["converged"] is False  # 2.5 s is short
+    assert any("constraint error" in r for r in summ["reasons"]), summ["reasons"]
+    json.loads((out / "summary.json").read_text(), parse_constant=_refuse)
+    for k in ("orbit_rmse", "orbit_distance_rms", "constraint_error_final", "max_effort_ratio"):
+        assert np.isfinite(summ[k]), k
     for name in (
         "trajectory.npz",
         "summary.json",
@@ -101,10 +110,9 @@ def test_every_example_runs_shortened(name):
     sc = scenario.load(name)
     tr = sc.run(t_final=0.5)
     assert np.all(np.isfinite(tr.q)) and np.all(np.isfinite(tr.tau))
-    from vddo.cli import summary_of
-
-    s = summary_of(tr, sc.cmap is not None)
-    assert all(v is None or np.isfinite(v) for v in s.values())
+    s = sc.summarize(tr)
+    assert s["verdict"] in ("converged", "not_converged")
+    json.loads(dumps(s), parse_constant=_refuse)  # strict JSON
 
 
 def _chromium():
@@ -217,7 +225,7 @@ def test_live_streams_to_a_real_meshcat_server():
         (["view", "{tmp}/garbage.npz"], "cannot read trajectory"),
         (["bench", "--json", "{tmp}/no/such/dir/b.json"], "does not exist"),
         (["reproduce", "zda-letter", "--json", "{tmp}/no/such/dir/z.json"], "does not exist"),
-        (["run", "planar3_joint_spiric", "--t-final", "-1", "--out", "{tmp}/o"], "t_final"),
+        (["run", "planar3_joint_spiric", "--t-final", "-1", "--out", "{tmp}/o"], "--t-final"),
     ],
 )
 def test_bad_command_lines_one_line_error(tmp_path, capsys, argv, needle):

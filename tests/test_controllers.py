@@ -149,11 +149,10 @@ def test_energy_controller_on_ur5_and_panda(name):
     """The paper's laws on 6- and 7-DOF arms (tool on a vertical line, orientation fixed),
     sampled at 1 ms with the mid-interval prediction: a vertical limit cycle at H = H_d."""
     from vddo import scenario
-    from vddo.cli import summary_of
-
     sc = scenario.load(name)
     tr = sc.run()
-    s = summary_of(tr, True)
+    s = sc.summarize(tr)
+    assert s["verdict"] == "converged", s
     H_d = sc.controller.nullspace.H_d
     assert s["constraint_error_final"] < 1e-5, s
     assert s["energy_error_final"] / H_d < 1e-4, s

@@ -3,7 +3,6 @@ import pinocchio as pin
 import pytest
 
 from vddo import scenario
-from vddo.cli import summary_of
 from vddo.controllers.task_space import PhaseNullSpaceLaw
 from vddo.controllers.vddo import VDDO, Gain
 from vddo.orbits import SuperEllipse
@@ -21,10 +20,11 @@ SCEN = [
 def test_scenarios_reach_orbit(name):
     sc = scenario.load(name)
     tr = sc.run()
-    s = summary_of(tr, sc.cmap is not None)
+    s = sc.summarize(tr)
+    assert s["verdict"] == "converged", s
     assert s["incomputable_ticks"] == 0
     assert s["orbit_rmse"] <= 0.01, s
-    assert s["constraint_error_final"] <= 1e-3, s
+    assert s["constraint_error_final"] is None or s["constraint_error_final"] <= 1e-3, s
 
 
 def test_holds_restart():

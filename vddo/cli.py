@@ -1,112 +1,129 @@
 """The ``vddo`` command: run, list, reproduce, view, bench.
 
-Errors print one line on stderr and exit 2 (no traceback unless ``--debug``); outputs are written
-into a temporary folder renamed in place, so a failed run leaves nothing half-written.
+Errors print one line on stderr and exit 2 (no traceback unless ``--debug``); every option and
+output path is checked before any work; outputs are written into a staging folder renamed in
+place (:mod:`vddo.outputs`), which never replaces a folder or file vddo did not write.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import shutil
+import math
 import sys
-import tempfile
 from pathlib import Path
 
-from vddo.exceptions import ConfigError, VddoError
+from vddo.exceptions import ConfigError, DivergenceError, VddoError
+from vddo.outputs import GENERATOR, dumps, write_json
+
+EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_NOT_CONVERGED, EXIT_INTERRUPTED = 0, 2, 3, 4, 130
 
 
-def summary_of(tr, has_constraint: bool) -> dict:
-    from vddo.metrics import orbit_rmse, window_max_abs, window_mean_abs
+def write_run(sc, tr, summary: dict, out: Path, figures=True, record=True, light=False) -> Path:
+    """Write a run folder atomically (:class:`vddo.outputs.RunDir`): trajectory.npz,
+    summary.json (strict JSON), the figures and the recorded page."""
+    from vddo.outputs import RunDir, write_text_atomic
 
-    t = tr.t_ticks
-    out = {
-        "orbit_rmse": orbit_rmse(t, tr.logs["xi"]) if "xi" in tr.logs and len(t) else None,
-        "constraint_error_final": (
-            window_max_abs(t, tr.logs["x"], 2.0) if has_constraint and "x" in tr.logs else 0.0
-        ),
-        "incomputable_ticks": int(tr.incomputable_ticks),
-        "sim_seconds": float(tr.t[-1]),
-        "wall_seconds": float(tr.wall_seconds),
-    }
-    if "H_tilde" in tr.logs:
-        out["energy_error_final"] = window_mean_abs(t, tr.logs["H_tilde"], 2.0)
-    return out
+    with RunDir(out) as rd:
+        tr.save(rd.tmp / "trajectory.npz")
+        write_text_atomic(rd.tmp / "summary.json", dumps({"generator": GENERATOR, **summary}))
+        if figures and len(tr.t_ticks):
+            from vddo.viz.figures import run_figures
 
-
-def _atomic_dir(out: Path):
-    out.parent.mkdir(parents=True, exist_ok=True)
-    return Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-
-
-def _finish_dir(tmp: Path, out: Path):
-    if out.exists():
-        shutil.rmtree(out)
-    tmp.rename(out)
-
-
-def write_outputs(
-    sc, tr, out: Path, figures=True, record=True, summary_path=None, light=False
-) -> dict:
-    from vddo.viz.figures import run_figures
-
-    summ = summary_of(tr, sc.cmap is not None)
-    tmp = _atomic_dir(out)
-    try:
-        tr.save(tmp / "trajectory.npz")
-        (tmp / "summary.json").write_text(json.dumps(summ, indent=2) + "\n")
-        holds = [(h.t_start, h.t_end) for h in sc.simulator.plant.holds]
-        if figures:
-            run_figures(tr, tmp, sc.orbits, sc.orbit_coordinates, holds)
-        if record:
+            holds = [(h.t_start, h.t_end) for h in sc.simulator.plant.holds]
+            run_figures(tr, rd.tmp, sc.orbits, sc.orbit_coordinates, holds)
+        if record and len(tr.q) > 1:
             from vddo.viz.meshcat_viz import record_html
 
-            record_html(sc.robot, tr, tmp / "recording.html", cmap=sc.cmap, light=light)
-        _finish_dir(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if summary_path:
-        p = Path(summary_path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(summ, indent=2) + "\n")
-    return summ
+            record_html(sc.robot, tr, rd.tmp / "recording.html", cmap=sc.cmap, light=light)
+        return rd.commit()
+
+
+def _positive_option(a, name: str, flag: str) -> None:
+    x = getattr(a, name, None)
+    if x is not None and not (math.isfinite(x) and x > 0):
+        raise ConfigError(f"{flag} must be a positive number, got {x!r}")
+
+
+def _print_summary(name: str, summ: dict, out: Path) -> None:
+    print(f"{name}: {summ['sim_seconds']:.2f} s simulated in {summ['wall_seconds']:.2f} s")
+    shown = (
+        "orbit_rmse",
+        "orbit_distance_rms",
+        "constraint_error_final",
+        "energy_error_relative",
+        "max_effort_ratio",
+        "saturated_fraction",
+        "joint_limit_excursion_max",
+        "incomputable_ticks",
+    )
+    for k in shown:
+        if k in summ:
+            v = summ[k]
+            print(f"  {k:26s} {v if v is None or isinstance(v, int) else f'{v:.3e}'}")
+    print(f"  {'verdict':26s} {summ['verdict']}")
+    print(f"  {'outputs':26s} {out}/")
 
 
 def cmd_run(a) -> int:
     from vddo import scenario
+    from vddo.outputs import check_output_file, check_run_dir
 
+    # every option and output path is checked before the robot is even loaded
+    _positive_option(a, "t_final", "--t-final")
+    _positive_option(a, "fps", "--fps")
+    _positive_option(a, "speed", "--speed")
+    if a.out:
+        check_run_dir(a.out)
+    if a.summary:
+        check_output_file(a.summary, "--summary")
     sc = scenario.load(a.scenario)
     out = Path(a.out) if a.out else Path("results") / sc.name
+    out = check_run_dir(out)
+    if a.summary and Path(a.summary).resolve().is_relative_to(out):
+        raise ConfigError(f"--summary {a.summary!r} lies inside the run folder {str(out)!r}")
     t_final = a.t_final or sc.t_final
-    tr = sc.run(progress=not a.quiet and t_final > 1.0, t_final=t_final)
-    summ = write_outputs(
-        sc,
-        tr,
-        out,
-        figures=not a.no_figures,
-        record=not a.no_record,
-        summary_path=a.summary,
-        light=a.light,
-    )
-    print(f"{sc.name}: {summ['sim_seconds']:.2f} s simulated in {summ['wall_seconds']:.2f} s")
-    for k, v in summ.items():
-        if k not in ("sim_seconds", "wall_seconds"):
-            print(f"  {k:24s} {v if v is None or isinstance(v, int) else f'{v:.3e}'}")
-    print(f"  outputs                  {out}/")
+    sc.simulator.ticks(t_final)  # length and memory, before anything is allocated
+    live = None
     if a.live:
-        from vddo.viz.meshcat_viz import play_live
+        from vddo.viz.meshcat_viz import LiveViewer
 
-        def hold_viewer(url):
-            print(f"meshcat: {url} (replayed; press Enter to close)", flush=True)
+        live = LiveViewer(sc.robot, sc.q0, sc.simulator.dt, a.fps, a.speed, sc.cmap, light=a.light)
+        print(f"meshcat: {live.url} (streaming while the run goes on)", flush=True)
+    divergence = None
+    try:
+        try:
+            tr = sc.run(
+                progress=not a.quiet and t_final > 1.0,
+                t_final=t_final,
+                observer=live.observe if live else None,
+                observe_every=live.every if live else 1,
+            )
+        except DivergenceError as e:
+            if e.trajectory is None:
+                raise
+            divergence, tr = e, e.trajectory
+        summ = sc.summarize(tr, divergence)
+        write_run(sc, tr, summ, out, not a.no_figures, not a.no_record, a.light)
+        if a.summary:
+            write_json(a.summary, summ, "--summary")
+        _print_summary(sc.name, summ, out)
+        if summ["verdict"] != "converged":
+            why = "; ".join(summ["reasons"]) or summ["verdict"]
+            print(f"vddo: warning: {summ['verdict']}: {why}", file=sys.stderr)
+        if live is not None:
+            live.show_trace(tr)
+            print(f"  streamed {live.frames} frames in {live.seconds:.2f} s")
             if sys.stdin.isatty():
+                print(f"meshcat: {live.url} (press Enter to close)", flush=True)
                 input()
-
-        info = play_live(
-            sc.robot, tr, fps=a.fps, speed=a.speed, cmap=sc.cmap, light=a.light, on_done=hold_viewer
-        )
-        print(f"  streamed {info['frames']} frames in {info['seconds']:.2f} s")
-    return 0
+    finally:
+        if live is not None:
+            live.close()
+    if divergence is not None:
+        return EXIT_DIVERGED
+    if a.strict and summ["verdict"] != "converged":
+        return EXIT_NOT_CONVERGED
+    return EXIT_OK
 
 
 def cmd_list(a) -> int:
@@ -121,11 +138,17 @@ def cmd_list(a) -> int:
 
 def cmd_view(a) -> int:
     from vddo import scenario
+    from vddo.outputs import prepare_files_dir
     from vddo.sim import Trajectory
 
     tr = Trajectory.load(a.run)
-    sc = scenario.load(tr.meta.get("file"))
     out = Path(a.out) if a.out else Path(a.run).resolve().parent
+    out = prepare_files_dir(out, "--out")
+    text = tr.meta.get("scenario_text")
+    if text:  # the run carries its scenario: no path is re-read
+        sc = scenario.loads(text, tr.meta.get("file", "<scenario>"), tr.meta.get("overrides"))
+    else:  # written by an older vddo: its file, as it was then
+        sc = scenario.load(tr.meta.get("file"))
     from vddo.viz.figures import run_figures
     from vddo.viz.meshcat_viz import record_html
 
@@ -139,6 +162,8 @@ def cmd_view(a) -> int:
 
 
 def cmd_reproduce(a) -> int:
+    from vddo.outputs import prepare_files_dir
+
     if a.name == "zda-letter":
         from vddo.reproduce import zda_letter as z
 
@@ -146,11 +171,11 @@ def cmd_reproduce(a) -> int:
         print(z.table(res))
         print(f"(375 trials in {sec:.2f} s)")
         if a.json:
-            Path(a.json).write_text(json.dumps(z.as_json(res), indent=2) + "\n")
+            write_json(a.json, z.as_json(res), "--json")
         if a.figures:
             from vddo.reproduce.zda_figures import letter_figures
 
-            for p in letter_figures(res, Path(a.figures)):
+            for p in letter_figures(res, prepare_files_dir(a.figures, "--figures")):
                 print(p)
     elif a.name == "zda-interaction":
         from vddo.reproduce import zda_interaction as zi
@@ -158,11 +183,9 @@ def cmd_reproduce(a) -> int:
         res = zi.run()
         print(zi.table(res))
         if a.json:
-            Path(a.json).write_text(
-                json.dumps({k: zi.after_release(r) for k, r in res.items()}, indent=2) + "\n"
-            )
+            write_json(a.json, {k: zi.after_release(r) for k, r in res.items()}, "--json")
         if a.figures:
-            for p in zi.figures(res, Path(a.figures)):
+            for p in zi.figures(res, prepare_files_dir(a.figures, "--figures")):
                 print(p)
     else:
         from vddo.reproduce import garofalo as g
@@ -170,9 +193,9 @@ def cmd_reproduce(a) -> int:
         res = g.run_all(progress=not a.quiet)
         print(g.table(res))
         if a.json:
-            Path(a.json).write_text(json.dumps(g.as_json(res), indent=2) + "\n")
+            write_json(a.json, g.as_json(res), "--json")
         if a.figures:
-            for p in g.figures(res, Path(a.figures)):
+            for p in g.figures(res, prepare_files_dir(a.figures, "--figures")):
                 print(p)
     return 0
 
@@ -196,7 +219,7 @@ def cmd_bench(a) -> int:
                 missed.append(k)
         print(f"{k:{w}s}  {f['value']:12.4g}  {f['unit']:5s}{budget}".rstrip())
     if a.json:
-        Path(a.json).write_text(json.dumps({"figures": figs}, indent=2) + "\n")
+        write_json(a.json, {"figures": figs}, "--json")
     if a.check and missed:
         print(f"vddo: error: budget missed: {', '.join(missed)}", file=sys.stderr)
         return 1
@@ -225,6 +248,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-figures", action="store_true")
     r.add_argument("--no-record", action="store_true")
     r.add_argument("--quiet", action="store_true")
+    r.add_argument(
+        "--strict", action="store_true", help="exit 4 when the verdict is not 'converged'"
+    )
     r.set_defaults(fn=cmd_run)
     s = sub.add_parser("list", help="robots and scenarios")
     s.set_defaults(fn=cmd_list)
@@ -252,16 +278,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _check_output_paths(a) -> None:
-    """Refuse unwritable output files before any work is done."""
-    for attr in ("json", "summary"):
-        p = getattr(a, attr, None)
-        if p and not Path(p).resolve().parent.is_dir():
-            raise ConfigError(
-                f"--{attr} {p!r}: folder {str(Path(p).resolve().parent)!r} does not exist"
-            )
+    """Refuse output paths vddo must not or cannot write, before any work is done."""
+    from vddo.outputs import check_files_dir, check_output_file
+
+    if getattr(a, "json", None):
+        check_output_file(a.json, "--json")
+    if getattr(a, "figures", None):
+        check_files_dir(a.figures, "--figures")
 
 
 def main(argv=None) -> int:
+    """The ``vddo`` command. Exit codes: 0 done (whatever the verdict), 2 bad input (one
+    ``vddo: error:`` line, nothing written), 3 the run diverged (its folder is written), 4 not
+    converged under ``--strict``, 130 interrupted."""
     a = build_parser().parse_args(argv)
     try:
         _check_output_paths(a)
@@ -269,17 +298,25 @@ def main(argv=None) -> int:
     except VddoError as e:
         if a.debug:
             raise
-        msg = " ".join(str(e).split())
-        print(f"vddo: error: {msg}", file=sys.stderr)
-        return 2
+        _error(" ".join(str(e).split()))
+        return EXIT_BAD_INPUT
     except OSError as e:  # a file the user named could not be read or written
         if a.debug:
             raise
-        print(f"vddo: error: {e}", file=sys.stderr)
-        return 2
+        _error(" ".join(str(e).split()))
+        return EXIT_BAD_INPUT
+    except MemoryError:
+        _error("out of memory (use a larger dt or a shorter t_final)")
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print("vddo: interrupted", file=sys.stderr)
-        return 130
+        _error("interrupted (nothing written)", "")
+        return EXIT_INTERRUPTED
+
+
+def _error(msg: str, kind: str = "error: ") -> None:
+    # a progress bar may hold the line: the message starts on a fresh one
+    sys.stdout.flush()
+    print(f"vddo: {kind}{msg}", file=sys.stderr)
 
 
 if __name__ == "__main__":

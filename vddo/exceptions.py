@@ -25,6 +25,15 @@ class ScenarioError(ConfigError):
     """A TOML scenario file is malformed (names the file and the key path)."""
 
 
+class OutputError(ConfigError):
+    """An output path vddo must not or cannot write (``path`` is the path as the user gave it).
+    Nothing has been written when it is raised."""
+
+    def __init__(self, message: str, path: str | None = None):
+        super().__init__(message)
+        self.path = path
+
+
 class SingularityError(VddoError):
     """The constraint Jacobian lost rank (a singular configuration)."""
 
@@ -35,7 +44,16 @@ class IncomputableError(VddoError):
 
 class DivergenceError(VddoError):
     """A non-finite state or torque: a simulation diverged, or a controller was handed a
-    non-finite state."""
+    non-finite state.
+
+    Fields (None where not known): ``t`` [s] the time of the divergence, ``q``/``v`` the last
+    finite state, and ``trajectory`` the run simulated up to the divergence (a
+    :class:`vddo.sim.Trajectory`, set by the simulator) so that it can be written and looked at.
+    """
+
+    def __init__(self, message: str, t: float | None = None, q=None, v=None, trajectory=None):
+        super().__init__(message)
+        self.t, self.q, self.v, self.trajectory = t, q, v, trajectory
 
 
 class NotSupportedError(VddoError):

@@ -1,8 +1,46 @@
-"""Metrics: orbit RMSE (M10), energy and constraint errors over a final window."""
+"""Metrics of a run and its verdict: orbit RMSE (M10), orbit distance, energy and constraint errors
+over a final window, effort and joint-limit excursions.
+
+Logged quantities are NaN at the ticks where the law was incomputable; every windowed metric
+ignores those samples (they are counted in ``incomputable_ticks``) and is None when no sample is
+left. :func:`summarize` gathers everything into one strict-JSON-ready dict with a ``verdict``:
+
+- ``"diverged"``    the simulation blew up (the summary holds the time and the state);
+- ``"incomputable"`` the law could not be computed at any tick, or the metrics the verdict needs
+  are undefined;
+- ``"not_converged"`` a criterion of :class:`Criteria` failed (each failure is a reason);
+- ``"converged"``   every criterion held.
+"""
 
 from __future__ import annotations
 
+from dataclasses import asdict, dataclass
+
 import numpy as np
+
+VERDICTS = ("converged", "not_converged", "diverged", "incomputable")
+
+
+@dataclass(frozen=True)
+class Criteria:
+    """What "converged" means (all must hold, over the final ``window`` of the run).
+
+    Attributes:
+        window: length of the final window [s].
+        constraint_tol: max over the window and the rows of |x_i| [m or rad].
+        orbit_tol: RMS distance of the normalised phase point (θ̄, ω̄) to the desired curve.
+        energy_tol: mean |H − H_d| / H_d.
+        effort_tol: max over ticks (outside holds) and joints of |τ_i| / effort limit_i (1: the
+            commanded torque never exceeded a limit).
+        joint_limit_tol: largest excursion beyond a URDF position limit [m or rad].
+    """
+
+    window: float = 2.0
+    constraint_tol: float = 1e-3
+    orbit_tol: float = 0.05
+    energy_tol: float = 0.01
+    effort_tol: float = 1.0
+    joint_limit_tol: float = 1e-6
 
 
 def final_window(t: np.ndarray, window: float) -> np.ndarray:
@@ -23,18 +61,209 @@ def orbit_rmse_batch(t, xi, mask, window: float = 2.0) -> float:
     return float(np.sqrt(per_trial.mean()))
 
 
-def orbit_rmse(t, xi, window: float = 2.0) -> float:
-    """M10 for one trajectory: sqrt(mean ξ² over the last ``window`` seconds)."""
-    w = final_window(t, window)
-    return float(np.sqrt(np.mean(np.asarray(xi)[w] ** 2)))
+def _window(t, x, window):
+    """The finite rows of x (K or K×m) in the final window (rows with any NaN dropped)."""
+    if len(t) == 0:
+        return np.empty((0,))
+    x = np.asarray(x, float)
+    xw = x[final_window(t, window)]
+    rows = xw.reshape(len(xw), -1)
+    return xw[np.isfinite(rows).all(axis=1)]
 
 
-def window_max_abs(t, x, window: float) -> float:
-    """max |x| over the last ``window`` seconds (x is K or K×m)."""
-    w = final_window(t, window)
-    return float(np.max(np.abs(np.asarray(x)[w]))) if np.any(w) else float("nan")
+def orbit_rmse(t, xi, window: float = 2.0) -> float | None:
+    """M10 for one trajectory: sqrt(mean ξ² over the last ``window`` seconds); None if no
+    computable tick lies in the window."""
+    w = _window(t, xi, window)
+    return float(np.sqrt(np.mean(w**2))) if w.size else None
 
 
-def window_mean_abs(t, x, window: float) -> float:
-    w = final_window(t, window)
-    return float(np.mean(np.abs(np.asarray(x)[w])))
+def window_max_abs(t, x, window: float) -> float | None:
+    """max |x| over the last ``window`` seconds (x is K or K×m); None if no computable tick."""
+    w = _window(t, x, window)
+    return float(np.max(np.abs(w))) if w.size else None
+
+
+def window_mean_abs(t, x, window: float) -> float | None:
+    w = _window(t, x, window)
+    return float(np.mean(np.abs(w))) if w.size else None
+
+
+def distance_to_curve(points: np.ndarray, polylines: list[np.ndarray]) -> np.ndarray:
+    """Euclidean distance of each point (P×2) to the nearest segment of the polylines."""
+    P = np.asarray(points, float).reshape(-1, 2)
+    best = np.full(len(P), np.inf)
+    for c in polylines:
+        a, b = c[:-1], c[1:]
+        ab = b - a
+        L2 = np.maximum((ab**2).sum(axis=1), 1e-300)
+        for i0 in range(0, len(P), 512):  # chunks keep the P×S temporaries small
+            p = P[i0 : i0 + 512, None, :]
+            s = np.clip(((p - a) * ab).sum(axis=2) / L2, 0.0, 1.0)
+            d = np.sqrt((((a + s[..., None] * ab) - p) ** 2).sum(axis=2)).min(axis=1)
+            best[i0 : i0 + 512] = np.minimum(best[i0 : i0 + 512], d)
+    return best
+
+
+def orbit_distance_rms(t, s, s_dot, orbit, window: float = 2.0) -> float | None:
+    """RMS over the final window of the distance of (θ̄, ω̄) = (α_θ(s − θ_c), α_ω(ṡ − ω_c)) to
+    the desired curve ξ̄ = 0 (normalised units, the same meaning for every orbit)."""
+    P = _window(t, np.c_[orbit.norm.theta_bar(s), orbit.norm.omega_bar(s_dot)], window)
+    if not P.size:
+        return None
+    d = distance_to_curve(P, orbit.curve_bar(2000))
+    return float(np.sqrt(np.mean(d**2)))
+
+
+def effort(tau: np.ndarray, limit: np.ndarray) -> tuple[float | None, float | None]:
+    """(max over ticks and joints of |τ_i|/limit_i, fraction of ticks with any |τ_i| > limit_i);
+    joints without a limit do not count; None when no joint has one or no tick ran."""
+    lim = np.asarray(limit, float)
+    has = np.isfinite(lim) & (lim > 0)
+    if not has.any() or len(tau) == 0:
+        return None, None
+    r = np.abs(np.asarray(tau)[:, has]) / lim[has]
+    return float(r.max()), float(np.mean((r > 1.0 + 1e-12).any(axis=1)))
+
+
+def joint_limit_excursions(robot, q: np.ndarray) -> dict[str, float]:
+    """Per 1-DOF joint with finite position limits: max over the run of how far q went beyond
+    [lower, upper] [m or rad] (0 when it stayed within)."""
+    m = robot.model
+    lo, hi = np.asarray(m.lowerPositionLimit), np.asarray(m.upperPositionLimit)
+    out = {}
+    for j in range(1, m.njoints):
+        if m.nqs[j] != 1 or m.nvs[j] != 1:  # continuous and multi-DOF joints have no bounds here
+            continue
+        i = m.idx_qs[j]
+        if not (np.isfinite(lo[i]) and np.isfinite(hi[i]) and hi[i] > lo[i]):
+            continue
+        qi = q[:, i]
+        out[m.names[j]] = float(max(0.0, np.max(lo[i] - qi), np.max(qi - hi[i])))
+    return out
+
+
+def summarize(
+    tr,
+    robot,
+    cmap=None,
+    orbits=(),
+    H_d: float | None = None,
+    criteria: Criteria | None = None,
+    divergence=None,
+    holds=(),
+) -> dict:
+    """The summary of a run with its verdict (see the module docstring).
+
+    Args:
+        tr: the trajectory (for a diverged run, the part simulated before the divergence).
+        robot: the plant's robot (effort and position limits).
+        cmap: the constraint map, or None for per-joint controllers (no constraint error).
+        orbits: the desired orbits, one per phase coordinate (logs "s", "s_dot" columns).
+        H_d: the desired energy of an energy null-space law.
+        criteria: the thresholds (defaults of :class:`Criteria`).
+        divergence: the :class:`~vddo.exceptions.DivergenceError` that ended the run, if any.
+        holds: (t_start, t_end) [s] of the holds; their ticks do not count for the effort
+            criterion (``max_effort_ratio`` still covers every tick).
+    """
+    c = criteria or Criteria()
+    t, L, w = tr.t_ticks, tr.logs, c.window
+    K = len(t)
+    out: dict = {"verdict": None, "converged": None, "reasons": []}
+    reasons = out["reasons"]
+    if "xi" in L and K:
+        out["orbit_rmse"] = orbit_rmse(t, L["xi"], w)
+        S = L["s"].reshape(K, -1)
+        Sd = L["s_dot"].reshape(K, -1)
+        d = [orbit_distance_rms(t, S[:, i], Sd[:, i], o, w) for i, o in enumerate(orbits)]
+        out["orbit_distance_rms"] = None if any(x is None for x in d) or not d else max(d)
+    else:
+        out["orbit_rmse"] = None
+        if orbits:
+            out["orbit_distance_rms"] = None
+    if cmap is not None:
+        x = L.get("x")
+        xw = x.reshape(K, -1) if x is not None and K else np.empty((0, cmap.m))
+        rows, units = [], []
+        for term, sl in zip(cmap.terms, cmap.slices, strict=True):
+            for r in range(sl.start, sl.stop):
+                rows.append(window_max_abs(t, xw[:, r], w) if K else None)
+                units.append(term.unit)
+        out["constraint_error_final"] = None if any(r is None for r in rows) else max(rows)
+        out["constraint_errors"] = [
+            {"row": nm, "unit": u, "final": e}
+            for nm, u, e in zip(_row_names(cmap), units, rows, strict=True)
+        ]
+    else:
+        out["constraint_error_final"] = None
+    if "H_tilde" in L:
+        e = window_mean_abs(t, L["H_tilde"], w)
+        out["energy_error_final"] = e
+        out["energy_error_relative"] = None if e is None or not H_d else e / H_d
+    ratio, frac = effort(tr.tau, robot.effort_limit)
+    out["max_effort_ratio"], out["saturated_fraction"] = ratio, frac
+    free = np.ones(K, bool)
+    for t0, t1 in holds:  # a person holding the robot is not the controller's effort to judge
+        free &= ~((t >= t0 - 1e-9) & (t < t1 - 1e-9))
+    ratio_free, frac_free = effort(tr.tau[free], robot.effort_limit)
+    if holds:
+        out["max_effort_ratio_outside_holds"] = ratio_free
+    exc = joint_limit_excursions(robot, tr.q)
+    out["joint_limit_excursion_max"] = max(exc.values(), default=0.0)
+    out["joint_limit_excursions"] = exc
+    out["incomputable_ticks"] = int(tr.incomputable_ticks)
+    out["stopped_incomputable_at"] = tr.stopped_incomputable_at
+    out["sim_seconds"] = float(tr.t[-1])
+    out["wall_seconds"] = float(tr.wall_seconds)
+
+    if divergence is not None:
+        verdict = "diverged"
+        out["divergence"] = {
+            "t": divergence.t,
+            "q": None if divergence.q is None else np.asarray(divergence.q).tolist(),
+            "v": None if divergence.v is None else np.asarray(divergence.v).tolist(),
+            "message": " ".join(str(divergence).split()),
+        }
+        reasons.append(f"the simulation diverged at t = {divergence.t:.4g} s")
+    elif K == 0 or tr.incomputable_ticks >= K:
+        verdict = "incomputable"
+        reasons.append("the law was incomputable at every tick")
+    else:
+        needed = []
+        if "orbit_distance_rms" in out:
+            needed.append(("orbit_distance_rms", c.orbit_tol, "orbit distance (RMS, normalised)"))
+        if "energy_error_relative" in out:
+            needed.append(("energy_error_relative", c.energy_tol, "energy error |H − H_d|/H_d"))
+        if cmap is not None:
+            needed.append(("constraint_error_final", c.constraint_tol, "constraint error [m/rad]"))
+        undefined = [k for k, _, _ in needed if out[k] is None]
+        if undefined:
+            verdict = "incomputable"
+            reasons.append(f"undefined over the last {w:g} s: {', '.join(undefined)}")
+        else:
+            for k, tol, what in needed:
+                if not out[k] <= tol:
+                    reasons.append(f"{what} {out[k]:.3g} over the last {w:g} s > {tol:g}")
+            if tr.stopped_incomputable_at is not None:
+                reasons.append(f"the run stopped at an incomputable tick, t = {tr.t[-1]:.4g} s")
+            if ratio_free is not None and ratio_free > c.effort_tol:
+                reasons.append(
+                    f"commanded torque reached {ratio_free:.3g}× the effort limit "
+                    f"({100 * frac_free:.2g} % of ticks saturated"
+                    f"{' outside the holds' if holds else ''})"
+                )
+            if out["joint_limit_excursion_max"] > c.joint_limit_tol:
+                j = max(exc, key=exc.get)
+                reasons.append(f"joint {j!r} went {exc[j]:.3g} beyond its position limits")
+            verdict = "not_converged" if reasons else "converged"
+    out["verdict"] = verdict
+    out["converged"] = verdict == "converged"
+    out["criteria"] = asdict(c)
+    return out
+
+
+def _row_names(cmap) -> list[str]:
+    names = []
+    for term in cmap.terms:
+        names += [term.name] if term.dim == 1 else [f"{term.name}[{i}]" for i in range(term.dim)]
+    return names

@@ -188,7 +188,14 @@ class Robot:
             raise RobotError(
                 f"robot {self.name!r} has no frame {name!r}; frames: {choices(self.frame_names)}"
             )
-        return self.model.getFrameId(name)
+        ids = [i for i, f in enumerate(self.model.frames) if f.name == name]
+        if len(ids) > 1:
+            kinds = ", ".join(f"#{i} {self.model.frames[i].type.name}" for i in ids)
+            raise RobotError(
+                f"robot {self.name!r} has {len(ids)} frames named {name!r} ({kinds}); a "
+                "constraint needs a name that is unique (rename one in the URDF)"
+            )
+        return ids[0]
 
     @cached_property
     def effort_limit(self) -> np.ndarray:

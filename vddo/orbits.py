@@ -269,7 +269,31 @@ def parse_formula(text: str):
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as e:
         raise ConfigError(f"orbit formula {text!r} is not valid syntax: {e.msg}") from None
-    return _convert(tree.body, text)
+    try:
+        expr = _convert(tree.body, text)
+        with np.errstate(all="ignore"):
+            folded = simplify(expr)
+    except RecursionError:
+        raise ConfigError(f"orbit formula {text[:60]!r}... is nested too deeply") from None
+    bad = _nonfinite_constant(folded)
+    if bad is not None:
+        raise ConfigError(
+            f"orbit formula {text!r}: a constant part evaluates to {bad} (overflow or an "
+            "undefined operation)"
+        )
+    return expr
+
+
+def _nonfinite_constant(e):
+    """The first non-finite folded constant of an expression tree, or None."""
+    if e[0] == "num":
+        return None if math.isfinite(e[1]) else e[1]
+    for sub in e[1:]:
+        if isinstance(sub, tuple):
+            bad = _nonfinite_constant(sub)
+            if bad is not None:
+                return bad
+    return None
 
 
 def _convert(node, text):
@@ -441,6 +465,51 @@ def evaluate(e, tb, wb):
         if k == "/":
             return a / b
         return np.power(a, b)
+
+
+def closed_orbit_problem(orbit: Orbit, samples: int = 241, rays: int = 64) -> str | None:
+    """Why ξ̄ = 0 is not a usable orbit (None if it is), checked on samples of the square
+    |θ̄|, |ω̄| ≤ L = 1.3·extent: ξ̄ is finite there; it keeps one sign on the square's edge (the
+    zero set is bounded); every ray from the normalised origin meets the zero set before the
+    edge (the curve goes around the origin; the spiric section's ring, whose inner and outer
+    loops touch, passes); and ξ̄ changes sign along ω = 0 of the raw phase plane (θ̇ = ω turns
+    back there, or the motion could not close)."""
+    L = 1.3 * orbit.extent_bar()
+    g = np.linspace(-L, L, samples)
+    T, W = np.meshgrid(g, g)
+    ang = (np.arange(rays) + 0.5) * (2 * np.pi / rays)  # off the axes, where pinch points sit
+    r = np.linspace(0.0, L, 2001)
+    RT, RW = np.outer(np.cos(ang), r), np.outer(np.sin(ang), r)
+    wb0 = float(orbit.norm.omega_bar(0.0))
+    with np.errstate(all="ignore"):
+        Z = np.asarray(orbit.xi_bar(T, W), float) + np.zeros_like(T)
+        ZR = np.asarray(orbit.xi_bar(RT, RW), float) + np.zeros_like(RT)
+        Z0 = np.asarray(orbit.xi_bar(r * 0 + np.linspace(-L, L, r.size), r * 0 + wb0), float)
+    bad = ~np.isfinite(Z)
+    if bad.any() or not np.isfinite(ZR).all():
+        i = np.argwhere(bad)[0] if bad.any() else None
+        at = "" if i is None else f" at (θ̄, ω̄) = ({T[tuple(i)]:.3g}, {W[tuple(i)]:.3g})"
+        return f"ξ is not finite{at} (within |θ̄|, |ω̄| ≤ {L:.3g})"
+    edge = np.concatenate((Z[0], Z[-1], Z[:, 0], Z[:, -1]))
+    if not (np.all(edge > 0) or np.all(edge < 0)):
+        return (
+            f"its zero set is not bounded within |θ̄|, |ω̄| ≤ {L:.3g} (ξ changes sign on that "
+            "square's edge; for a formula, a larger 'extent' if the curve is bigger)"
+        )
+    s_out = np.sign(edge[0])
+    if np.all(np.sign(Z) == s_out):
+        return "ξ = 0 has no solution (ξ has one sign everywhere sampled)"
+    s0 = np.sign(ZR[0, 0])
+    if s0 == 0:
+        return "the curve passes through the normalised origin (θ̄, ω̄) = (0, 0)"
+    if not (np.sign(ZR) != s0).any(axis=1).all():
+        return "the curve ξ = 0 does not go around the normalised origin (θ̄, ω̄) = (0, 0)"
+    if not (np.sign(Z0) != np.sign(Z0[0])).any():
+        return (
+            f"the curve does not cross ω = 0 (ω̄ = {wb0:.3g}), so θ cannot turn back on it "
+            "(check omega_c)"
+        )
+    return None
 
 
 def _contour_polylines(orbit: Orbit, samples: int) -> list[np.ndarray]:

@@ -37,9 +37,11 @@ from vddo.controllers.task_space import (
     TaskCoordinatePotential,
 )
 from vddo.controllers.vddo import LAWS, VDDO, VDDOIR, ZDAVDDO, Gain, PhaseLaw
-from vddo.exceptions import ScenarioError, VddoError
+from vddo.exceptions import DivergenceError, ScenarioError, VddoError
+from vddo.metrics import Criteria, summarize
 from vddo.model import Robot
-from vddo.orbits import ORBITS, Normalisation, Orbit
+from vddo.orbits import ORBITS, Normalisation, Orbit, closed_orbit_problem
+from vddo.outputs import check_name
 from vddo.sim import ExternalTorque, Friction, Hold, Plant, Simulator, Trajectory
 from vddo.task.state import ConstraintMap
 from vddo.task.terms import ConstraintTerm, FramePlanarAngle, FramePosition, JointOffset
@@ -82,12 +84,24 @@ class _Table:
             val = np.array(val, float) if ok else val
         elif kind == "num_or_vector":
             if isinstance(val, _NUM) and not isinstance(val, bool):
-                ok, val = np.isfinite(val), float(val)
+                ok, val = bool(np.isfinite(val)), float(val)
             else:
-                ok = isinstance(val, list) and all(
-                    isinstance(x, _NUM) and not isinstance(x, bool) for x in val
-                )
+                ok = isinstance(val, list) and all(_finite_num(x) for x in val)
                 val = np.array(val, float) if ok else val
+        elif kind == "gain":  # a number, diagonal entries, or a square matrix (rows)
+            if _finite_num(val):
+                ok, val = True, float(val)
+            elif isinstance(val, list) and val and all(_finite_num(x) for x in val):
+                ok, val = True, np.array(val, float)
+            elif (
+                isinstance(val, list)
+                and val
+                and all(isinstance(r, list) and len(r) == len(val) for r in val)
+                and all(_finite_num(x) for r in val for x in r)
+            ):
+                ok, val = True, np.array(val, float)
+            else:
+                ok = False
         else:
             ok = isinstance(val, kind)
         if not ok:
@@ -127,8 +141,13 @@ class _Table:
             self.fail(unknown[0], f"unknown key; allowed here: {', '.join(sorted(self.used))}")
 
 
+def _finite_num(x) -> bool:
+    return isinstance(x, _NUM) and not isinstance(x, bool) and bool(np.isfinite(x))
+
+
 def _kind_name(kind):
     return {
+        "gain": "a number, an array of diagonal entries or a square matrix (array of rows)",
         float: "a number",
         int: "an integer",
         str: "a string",
@@ -163,11 +182,66 @@ class Scenario:
     orbit_coordinates: list[str] = field(default_factory=list)
     description: str = ""
     raw: dict = field(default_factory=dict)
+    text: str = ""
+    robot_source: str = ""
+    overrides: dict = field(default_factory=dict)
 
-    def run(self, progress: bool = False, t_final: float | None = None) -> Trajectory:
-        tr = self.simulator.run(self.q0, self.v0, t_final or self.t_final, progress=progress)
-        tr.meta.update(scenario=self.name, file=self.file)
+    def run(
+        self,
+        progress: bool = False,
+        t_final: float | None = None,
+        observer=None,
+        observe_every: int = 1,
+    ) -> Trajectory:
+        """Simulate the scenario (``t_final`` overrides its length).
+
+        Raises:
+            DivergenceError: the run diverged; its ``trajectory`` (with this scenario's
+                metadata) is the part simulated before.
+        """
+        try:
+            tr = self.simulator.run(
+                self.q0,
+                self.v0,
+                t_final or self.t_final,
+                progress=progress,
+                observer=observer,
+                observe_every=observe_every,
+            )
+        except DivergenceError as e:
+            if e.trajectory is not None:
+                self._tag(e.trajectory)
+            raise
+        return self._tag(tr)
+
+    def _tag(self, tr: Trajectory) -> Trajectory:
+        # the full text and the resolved robot, so the run can be re-rendered from anywhere
+        tr.meta.update(
+            scenario=self.name,
+            file=str(Path(self.file).resolve()),
+            scenario_text=self.text,
+            overrides=self.overrides,
+            robot_source=self.robot_source,
+        )
         return tr
+
+    @property
+    def H_d(self) -> float | None:
+        law = getattr(self.controller, "nullspace", None)
+        return law.H_d if isinstance(law, EnergyLaw) else None
+
+    def summarize(self, tr: Trajectory, divergence=None, criteria: Criteria | None = None) -> dict:
+        """The run's summary and verdict (:func:`vddo.metrics.summarize`)."""
+        return summarize(
+            tr,
+            self.simulator.plant.robot,
+            self.cmap,
+            self.orbits,
+            self.H_d,
+            criteria,
+            divergence,
+            [(h.t_start, h.t_end) for h in self.simulator.plant.holds],
+        )
 
 
 def default_scenario_path() -> Path:
@@ -204,17 +278,31 @@ def load(spec: str | Path | None = None, overrides: dict | None = None) -> Scena
     """Read and validate a scenario file (path, example name or None for the default)."""
     path = resolve_path(None if spec is None else str(spec))
     try:
-        raw = tomllib.loads(path.read_text())
+        text = path.read_text()
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{path}: not a text file (a TOML scenario is UTF-8 text)") from None
+    return loads(text, str(path), overrides)
+
+
+def loads(text: str, file: str = "<scenario>", overrides: dict | None = None) -> Scenario:
+    """Validate a scenario given as TOML text; ``file`` names it in errors and anchors its
+    relative paths (a ``urdf`` path is relative to the file's folder)."""
+    try:
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"{path}: not valid TOML: {e}") from None
+        raise ScenarioError(f"{file}: not valid TOML: {e}") from None
     if overrides:
         raw = _merge(raw, overrides)
     try:
-        return _build(raw, str(path))
+        sc = _build(raw, file)
     except ScenarioError:
         raise
     except VddoError as e:  # a robot/config error raised while building: name the file
-        raise ScenarioError(f"{path}: {e}") from None
+        raise ScenarioError(f"{file}: {' '.join(str(e).split())}") from None
+    except RecursionError:
+        raise ScenarioError(f"{file}: nested too deeply") from None
+    sc.text, sc.overrides = text, dict(overrides or {})
+    return sc
 
 
 def _merge(a, b):
@@ -226,7 +314,7 @@ def _merge(a, b):
 
 def _build(raw: dict, file: str) -> Scenario:
     top = _Table(raw, "", file)
-    name = top.get("name", str, default=Path(file).stem)
+    name = top.get("name", str, default=Path(file).stem, check=check_name)
     desc = top.get("description", str, default="")
     rt = top.table("robot")
     robot_spec = None
@@ -326,8 +414,8 @@ def _build(raw: dict, file: str) -> Scenario:
             )
         cmap = ConstraintMap(ctrl_robot, terms)
         cc = top.table("constraint_controller")
-        K_x = cc.get("K_x", "num_or_vector")
-        D_x = cc.get("D_x", "num_or_vector")
+        K_x = cc.get("K_x", "gain")
+        D_x = cc.get("D_x", "gain")
         cc.done()
         constraint = ConstraintPD(cmap.m, K_x, D_x)
         nt = top.table("nullspace")
@@ -380,7 +468,20 @@ def _build(raw: dict, file: str) -> Scenario:
         incomputable=incomputable,
     )
     return Scenario(
-        name, file, robot, controller, sim, q0, v0, t_final, cmap, orbits, coords, desc, raw
+        name,
+        file,
+        robot,
+        controller,
+        sim,
+        q0,
+        v0,
+        t_final,
+        cmap,
+        orbits,
+        coords,
+        desc,
+        raw,
+        robot_source=robot_spec,
     )
 
 
@@ -469,6 +570,9 @@ def _orbit(t: _Table) -> Orbit:
         except VddoError as e:
             t.fail("formula", str(e))
     t.done()
+    problem = closed_orbit_problem(o)
+    if problem:
+        t.fail("", f"{problem} (a {kind} orbit must be a bounded closed curve around its centre)")
     return o
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -306,6 +306,11 @@ def _within(t: float, t0: float, t1: float) -> bool:
     return t0 - 1e-9 <= t < t1 - 1e-9
 
 
+MAX_RUN_BYTES = 4 * 2**30
+"""Memory a run's arrays may take [bytes]; longer runs are refused before anything is allocated."""
+_LOG_COLUMNS_PER_DOF, _LOG_COLUMNS_FIXED = 4, 32  # allowance for the controllers' logs
+
+
 class Simulator:
     """Closed loop of a :class:`Controller` and a :class:`Plant`.
 
@@ -355,18 +360,24 @@ class Simulator:
         v0: np.ndarray | None,
         t_final: float,
         progress: bool = False,
+        observer: Callable[[float, np.ndarray], None] | None = None,
+        observe_every: int = 1,
     ) -> Trajectory:
         """Simulate from (q0, v0) for ``t_final`` seconds.
 
+        ``observer(t, q)``, if given, is called with the state at t = 0 and after every
+        ``observe_every``-th tick (a live viewer streams from it while the run goes on).
+
         Raises:
-            DivergenceError: the state or torque became non-finite (names time and state).
+            ConfigError: t_final is not a positive number of control periods, or the run's
+                arrays would not fit in :data:`MAX_RUN_BYTES`.
+            DivergenceError: the state or torque became non-finite (names time and state; its
+                ``trajectory`` is the run up to the last finite state).
         """
         robot = self.plant.robot
         q = robot.check_q(q0, "q0").copy()
         v = np.zeros(robot.nv) if v0 is None else robot.check_v(v0, "v0").copy()
-        if not (np.isfinite(t_final) and t_final > 0):
-            raise ConfigError(f"t_final must be > 0 s, got {t_final!r}")
-        K = int(round(t_final / self.dt))
+        K = self.ticks(t_final)
         n, nq = robot.nv, robot.nq
         T = np.arange(K + 1) * self.dt
         Q = np.empty((K + 1, nq))
@@ -398,6 +409,28 @@ class Simulator:
 
         k = 0
         t = T[0]
+        if observer is not None:
+            observer(0.0, q)
+
+        def partial_run(k_last: int) -> Trajectory:
+            """The run up to tick k_last's start (its state is the last finite one)."""
+            return Trajectory(
+                t=T[: k_last + 1],
+                q=Q[: k_last + 1],
+                v=V[: k_last + 1],
+                tau=TAU[:k_last],
+                logs={name: arr[:k_last] for name, arr in logs.items()},
+                meta=meta,
+                incomputable_ticks=n_incomp,
+                wall_seconds=time.perf_counter() - start,
+            )
+
+        meta = {
+            "robot": robot.name,
+            "dt": self.dt,
+            "substeps": self.substeps,
+            "sampled": ctrl.sampled,
+        }
         try:
             # overflow/invalid arithmetic anywhere in the loop means the run diverged
             with np.errstate(over="raise", invalid="raise"):
@@ -413,20 +446,20 @@ class Simulator:
                         if self.incomputable == "stop":
                             stopped = float(t)
                             break
-                        tau_k = tau  # previous torque, held
+                        tau_k = tau  # previous torque, held; the law's logs stay NaN here
                     else:
                         ctrl.commit()
+                        for name, val in ctrl.log().items():
+                            arr = logs.get(name)
+                            if arr is None:
+                                val = np.asarray(val, float)
+                                arr = logs[name] = np.full((K, *val.shape), np.nan)
+                            arr[k] = val
                     tau = np.array(tau_k, float)
                     TAU[k] = tau
-                    for name, val in ctrl.log().items():
-                        arr = logs.get(name)
-                        if arr is None:
-                            val = np.asarray(val, float)
-                            arr = logs[name] = np.full((K, *val.shape), np.nan)
-                        arr[k] = val
                     if not np.isfinite(tau).all():
                         raise DivergenceError(
-                            f"non-finite torque {tau} at t = {t:.4f} s, q = {q}, v = {v}"
+                            f"non-finite torque {tau} at t = {t:.4f} s, q = {q}, v = {v}", t, q, v
                         )
                     # saturation is the actuator's: once per tick for a held torque, per stage otherwise
                     tau_app = plant.saturated(tau)
@@ -446,17 +479,33 @@ class Simulator:
                     if not (np.abs(v).max() < 1e6 and np.isfinite(q).all()):
                         raise DivergenceError(
                             f"simulation diverged at t = {T[k + 1]:.4f} s: q = {q}, v = {v} "
-                            f"(last torque {tau})"
+                            f"(last torque {tau})",
+                            float(T[k + 1]),
+                            q,
+                            v,
                         )
                     Q[k + 1], V[k + 1] = q, v
+                    if observer is not None and (k + 1) % observe_every == 0:
+                        observer(float(T[k + 1]), q)
                     if bar is not None:
                         bar.update(1)
         except (OverflowError, FloatingPointError, np.linalg.LinAlgError) as e:
-            raise DivergenceError(
-                f"simulation diverged at t = {t:.4f} s ({type(e).__name__}: {e}); q = {q}, v = {v}"
-            ) from None
-        if bar is not None:
-            bar.close()
+            err = DivergenceError(
+                f"simulation diverged at t = {t:.4f} s ({type(e).__name__}: {e}); q = {q}, v = {v}",
+                float(t),
+                q,
+                v,
+            )
+            err.trajectory = partial_run(k)
+            raise err from None
+        except DivergenceError as e:
+            if e.t is None:
+                e.t = float(t)
+            e.trajectory = partial_run(k)
+            raise
+        finally:
+            if bar is not None:  # a cleared bar: an error message then starts on a fresh line
+                bar.close()
         if stopped is not None:
             T, Q, V, TAU = T[: k + 1], Q[: k + 1], V[: k + 1], TAU[:k]
             logs = {name: arr[:k] for name, arr in logs.items()}
@@ -466,16 +515,37 @@ class Simulator:
             v=V,
             tau=TAU,
             logs=logs,
-            meta={
-                "robot": robot.name,
-                "dt": self.dt,
-                "substeps": self.substeps,
-                "sampled": ctrl.sampled,
-            },
+            meta=meta,
             incomputable_ticks=n_incomp,
             stopped_incomputable_at=stopped,
             wall_seconds=time.perf_counter() - start,
         )
+
+    def ticks(self, t_final: float) -> int:
+        """The number K of control ticks of a run of ``t_final`` seconds, checked: at least one
+        control period, and the run's arrays (state, torque and a generous allowance for the
+        logs) within :data:`MAX_RUN_BYTES`.
+
+        Raises:
+            ConfigError: t_final is not finite, shorter than dt, or the run would not fit.
+        """
+        if not (isinstance(t_final, int | float) and np.isfinite(t_final) and t_final > 0):
+            raise ConfigError(f"t_final must be a positive number of seconds, got {t_final!r}")
+        if t_final < self.dt * (1.0 - 1e-9):
+            raise ConfigError(
+                f"t_final = {t_final:g} s is shorter than one control period dt = {self.dt:g} s"
+            )
+        K = int(round(t_final / self.dt))
+        m = self.plant.robot
+        columns = m.nq + 2 * m.nv + _LOG_COLUMNS_PER_DOF * m.nv + _LOG_COLUMNS_FIXED
+        need = 8.0 * (K + 1) * columns
+        if need > MAX_RUN_BYTES:
+            raise ConfigError(
+                f"a run of {t_final:g} s at dt = {self.dt:g} s is {K:.3g} ticks and needs about "
+                f"{need / 2**30:.3g} GiB for its arrays (limit {MAX_RUN_BYTES / 2**30:g} GiB): "
+                "use a larger dt or a shorter t_final"
+            )
+        return K
 
 
 def rk4_step(plant: Plant, t, q, v, h, torque, integrate, tau1=None):

@@ -136,6 +136,12 @@ class NullSpaceLaw(ABC):
     def tau_n(self, ts: TaskState) -> float: ...
 
     def log(self, ts: TaskState) -> dict:
+        """The law's own quantities at its last :meth:`tau_n` (its output and what it used)."""
+        return {}
+
+    def measure(self, ts: TaskState) -> dict:
+        """The state quantities the law logs (H, ξ, …), evaluated at ``ts``: the controller
+        calls it at the measured state when the law itself was evaluated at a predicted one."""
         return {}
 
     def reset(self) -> None:  # noqa: B027
@@ -168,6 +174,10 @@ class EnergyLaw(NullSpaceLaw):
 
     def log(self, ts):
         return {"H": self._H, "H_tilde": self._H - self.H_d}
+
+    def measure(self, ts):
+        H = self.energy(ts)[0]
+        return {"H": H, "H_tilde": H - self.H_d}
 
 
 class PhaseNullSpaceLaw(NullSpaceLaw):
@@ -235,6 +245,15 @@ class PhaseNullSpaceLaw(NullSpaceLaw):
     def log(self, ts):
         return self._log
 
+    def measure(self, ts):
+        theta, omega = self.phase(ts)
+        return {
+            "s": theta,
+            "s_dot": omega,
+            "sigma": float(self._S[0] @ ts.Z),
+            "xi": float(self.law.orbit.xi(theta, omega)),
+        }
+
 
 # ---------------------------------------------------------------------- composition
 class TaskController(Controller):
@@ -278,11 +297,13 @@ class TaskController(Controller):
         # the controller's model as a frictionless, unsaturated plant, for the prediction
         self._model_plant = Plant(robot, saturate=False)
         self._integrate = integrator(robot.model)
+        self._ts_measured: TaskState | None = None
         self.reset()
 
     def reset(self):
         self.nullspace.reset()
         self._tau_prev = None
+        self._measured = None  # (q, v) of the tick when the law ran at a predicted state
 
     def commit(self):
         self.nullspace.commit()
@@ -295,7 +316,9 @@ class TaskController(Controller):
         )
 
     def compute(self, t, q, v):
+        self._measured = None
         if self.predict_dt > 0 and self._tau_prev is not None:
+            self._measured = (q, v)
             q, v = self._predict(q, v)
         ts = self.ts.update(q, v)
         tau_x = self.constraint.tau_x(ts)
@@ -307,8 +330,17 @@ class TaskController(Controller):
         return tau
 
     def log(self):
+        """x, ẋ, ν, the constraint law's V_x and the null-space law's quantities, all at the
+        *measured* state of the tick: with prediction the law ran at the predicted state, so the
+        state quantities are evaluated again at the measured one (the law's output u stays)."""
+        law_log = self.nullspace.log(self.ts)
         ts = self.ts
+        if self._measured is not None:
+            if self._ts_measured is None:
+                self._ts_measured = TaskState(self.cmap)
+            ts = self._ts_measured.update(*self._measured)
+            law_log = {**law_log, **self.nullspace.measure(ts)}
         out = {"x": ts.x.copy(), "x_dot": ts.xd.copy(), "nu": ts.nu}
         out.update(self.constraint.log(ts))
-        out.update(self.nullspace.log(ts))
+        out.update(law_log)
         return out

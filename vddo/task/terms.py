@@ -46,6 +46,8 @@ class ConstraintTerm(ABC):
 
     dim: int = 1
     name: str = "term"
+    unit: str = ""
+    """Unit of the rows ("m", "rad", or "" when the term does not say)."""
 
     @abstractmethod
     def fill(self, s: RobotState, x: np.ndarray, J: np.ndarray, Jd: np.ndarray) -> None:
@@ -69,6 +71,9 @@ class JointOffset(ConstraintTerm):
         self.iv = robot.model.idx_vs[j]
         self.iq = robot.model.idx_qs[j]
         self.continuous = robot.model.nqs[j] == 2
+        self.unit = (
+            "m" if "P" in robot.model.joints[j].shortname().replace("JointModel", "") else "rad"
+        )
         self.target = float(target)
         self.name = f"joint {joint} - {target:g}"
         self._c, self._s = np.cos(self.target), np.sin(self.target)
@@ -92,6 +97,8 @@ class JointOffset(ConstraintTerm):
 
 class FramePosition(ConstraintTerm):
     """x = p_axis(q) − target [m]: one world-axis component of a frame's origin."""
+
+    unit = "m"
 
     def __init__(self, robot: Robot, frame: str, axis, target: float = 0.0):
         self.fid = robot.frame_id(frame)
@@ -123,6 +130,8 @@ class FramePlanarAngle(ConstraintTerm):
     on the plane ⊥ a), so J = wᵀ J_ω and J̇ = ẇᵀ J_ω + wᵀ J̇_ω (J_ω: the frame's angular rows,
     LOCAL_WORLD_ALIGNED). Undefined where d ∥ a.
     """
+
+    unit = "rad"
 
     def __init__(
         self, robot: Robot, frame: str, target: float = 0.0, axis="y", zero="z", frame_axis="z"

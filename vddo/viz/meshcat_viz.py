@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import contextlib
 import io
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -121,6 +123,14 @@ def ee_trace(robot: Robot, tr: Trajectory, stride: int) -> np.ndarray | None:
     return np.array(pts)
 
 
+def _setup(robot: Robot, vis, light: bool, q0: np.ndarray, trace, cmap):
+    """The robot, its overlays and the camera in ``vis`` (shared by recordings and live views)."""
+    viz, geom = _viewer(robot, vis, light)
+    _overlays(vis, trace, geometric_set(cmap, robot.ee_frame))
+    _camera(vis, np.vstack([p for p in (trace, frame_points(robot, q0)) if p is not None]))
+    return viz, geom
+
+
 def record_html(
     robot: Robot,
     tr: Trajectory,
@@ -139,14 +149,12 @@ def record_html(
     with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL; a recording has none
         vis = meshcat.Visualizer()
     try:
-        viz, geom = _viewer(robot, vis, light)
-        dt = float(tr.t[1] - tr.t[0])
+        dt = float(tr.meta.get("dt") or (tr.t[1] - tr.t[0] if len(tr.t) > 1 else 1.0))
         stride = max(1, int(round(1.0 / (fps * dt))), -(-len(tr.q) // max_frames))
         fps = 1.0 / (stride * dt)  # real time
         idx = np.arange(0, len(tr.q), stride)
         trace = ee_trace(robot, tr, stride)
-        _overlays(vis, trace, geometric_set(cmap, robot.ee_frame))
-        _camera(vis, np.vstack([p for p in (trace, frame_points(robot, tr.q[0])) if p is not None]))
+        viz, geom = _setup(robot, vis, light, tr.q[0], trace, cmap)
         anim = Animation(default_framerate=fps)
         for f, k in enumerate(idx):
             with anim.at_frame(vis, f) as frame:
@@ -159,10 +167,91 @@ def record_html(
         html = vis.static_html()
     finally:
         _close(vis)
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(html)
     tmp.replace(path)
     return path
+
+
+def start_server() -> tuple[subprocess.Popen, str, str]:
+    """Start meshcat's server bound to 127.0.0.1 (:mod:`vddo.viz.meshcat_server`); returns the
+    process, its ZeroMQ URL and its web URL."""
+    proc = subprocess.Popen(
+        [sys.executable, "-u", "-m", "vddo.viz.meshcat_server"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    urls = {}
+    while len(urls) < 2:
+        line = proc.stdout.readline().decode("utf-8", "replace").strip()
+        if not line and proc.poll() is not None:
+            raise ConfigError(f"the meshcat server exited with code {proc.returncode}")
+        key, _, val = line.partition("=")
+        if key in ("zmq_url", "web_url"):
+            urls[key] = val
+    return proc, urls["zmq_url"], urls["web_url"]
+
+
+class LiveViewer:
+    """A meshcat view fed while the simulation runs: :meth:`observe` is the simulator's
+    observer, called every :attr:`every` ticks; frames are paced at ``speed`` × real time (the
+    run waits for the clock when it is ahead, and never otherwise).
+
+    Without ``zmq_url`` a server is started on 127.0.0.1 (:func:`start_server`) and stopped by
+    :meth:`close`.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        q0: np.ndarray,
+        dt: float,
+        fps: float = 30.0,
+        speed: float = 1.0,
+        cmap: ConstraintMap | None = None,
+        zmq_url: str | None = None,
+        light: bool = False,
+    ):
+        import meshcat
+
+        if not (np.isfinite(fps) and fps > 0 and np.isfinite(speed) and speed > 0):
+            raise ConfigError(f"live playback needs fps > 0 and speed > 0, got {fps!r}, {speed!r}")
+        self.robot, self.speed, self.fps = robot, float(speed), float(fps)
+        self.every = max(1, int(round(speed / (fps * dt))))
+        self.proc = None
+        if zmq_url is None:
+            self.proc, zmq_url, _ = start_server()
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.vis = meshcat.Visualizer(zmq_url=zmq_url)
+        self.url = self.vis.url()
+        self.viz, self.geom = _setup(robot, self.vis, light, q0, None, cmap)
+        self.frames, self._t0 = 0, None
+
+    def observe(self, t: float, q: np.ndarray) -> None:
+        now = time.perf_counter()
+        if self._t0 is None:
+            self._t0 = now - t / self.speed
+        wait = self._t0 + t / self.speed - now
+        if wait > 0:
+            time.sleep(wait)
+        for name, T in _transforms(self.robot, self.viz, self.geom, q):
+            self.vis[name].set_transform(T)
+        self.frames += 1
+
+    def show_trace(self, tr: Trajectory) -> None:
+        """Draw the end-effector trace of the finished run."""
+        _overlays(self.vis, ee_trace(self.robot, tr, self.every), None)
+
+    @property
+    def seconds(self) -> float:
+        return 0.0 if self._t0 is None else time.perf_counter() - self._t0
+
+    def close(self) -> None:
+        _close(self.vis)
+        if self.proc is not None:
+            self.proc.kill()
+            self.proc.wait()
 
 
 def play_live(
@@ -175,40 +264,21 @@ def play_live(
     light: bool = False,
     on_done=None,
 ) -> dict:
-    """Stream ``tr`` to a meshcat server at ``speed`` × real time and ``fps`` frames per second.
-
-    Without ``zmq_url`` a server is started on 127.0.0.1 and stopped at the end, after
-    ``on_done(url)`` returns (the CLI waits there for the user). Returns the URL, the number of
-    frames sent and the wall time of the playback [s].
-    """
-    import meshcat
-
-    if not (fps > 0 and speed > 0):
-        raise ConfigError(f"live playback needs fps > 0 and speed > 0, got {fps!r}, {speed!r}")
-    vis = meshcat.Visualizer(zmq_url=zmq_url)
+    """Replay a finished ``tr`` to a meshcat server at ``speed`` × real time and ``fps`` frames
+    per second (:class:`LiveViewer`); ``on_done(url)`` is called before the server stops.
+    Returns the URL, the number of frames sent and the wall time of the playback [s]."""
+    dt = float(tr.meta.get("dt") or (tr.t[1] - tr.t[0]))
+    lv = LiveViewer(robot, tr.q[0], dt, fps, speed, cmap, zmq_url, light)
     try:
-        url = vis.url()
-        viz, geom = _viewer(robot, vis, light)
-        dt = float(tr.t[1] - tr.t[0])
-        stride = max(1, int(round(speed / (fps * dt))))
-        trace = ee_trace(robot, tr, stride)
-        _overlays(vis, trace, geometric_set(cmap, robot.ee_frame))
-        _camera(vis, np.vstack([p for p in (trace, frame_points(robot, tr.q[0])) if p is not None]))
-        frames = range(0, len(tr.q), stride)
-        t0 = time.perf_counter()
-        for f, k in enumerate(frames):
-            for name, T in _transforms(robot, viz, geom, tr.q[k]):
-                vis[name].set_transform(T)
-            wait = t0 + f / fps - time.perf_counter()
-            if wait > 0:
-                time.sleep(wait)
-        played = time.perf_counter() - t0
+        lv.show_trace(tr)
+        for k in range(0, len(tr.q), lv.every):
+            lv.observe(float(tr.t[k]), tr.q[k])
+        played = lv.seconds
         if on_done is not None:
-            on_done(url)
+            on_done(lv.url)
     finally:
-        if zmq_url is None:
-            _close(vis)
-    return {"url": url, "frames": len(frames), "seconds": played}
+        lv.close()
+    return {"url": lv.url, "frames": lv.frames, "seconds": played}
 
 
 def _close(vis):
