@@ -15,6 +15,7 @@ from vddo.outputs import dumps
 def _refuse(name):
     raise ValueError(f"non-standard JSON constant {name}")
 
+
 GOOD = (scenario.examples_dir() / "planar3_joint_spiric.toml").read_text()
 
 BAD = {

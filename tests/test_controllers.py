@@ -149,6 +149,7 @@ def test_energy_controller_on_ur5_and_panda(name):
     """The paper's laws on 6- and 7-DOF arms (tool on a vertical line, orientation fixed),
     sampled at 1 ms with the mid-interval prediction: a vertical limit cycle at H = H_d."""
     from vddo import scenario
+
     sc = scenario.load(name)
     tr = sc.run()
     s = sc.summarize(tr)

@@ -93,7 +93,7 @@ def cmd_run(a) -> int:
     try:
         try:
             tr = sc.run(
-                progress=not a.quiet and t_final > 1.0,
+                progress=not a.quiet and t_final > 1.0 and sys.stderr.isatty(),
                 t_final=t_final,
                 observer=live.observe if live else None,
                 observe_every=live.every if live else 1,

@@ -182,8 +182,8 @@ def summarize(
         if orbits:
             out["orbit_distance_rms"] = None
     if cmap is not None:
-        x = L.get("x")
-        xw = x.reshape(K, -1) if x is not None and K else np.empty((0, cmap.m))
+        x = L.get("x")  # absent when no tick was computable
+        xw = x.reshape(K, -1) if x is not None else np.full((K, cmap.m), np.nan)
         rows, units = [], []
         for term, sl in zip(cmap.terms, cmap.slices, strict=True):
             for r in range(sl.start, sl.stop):

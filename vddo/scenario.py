@@ -398,6 +398,8 @@ def _build(raw: dict, file: str) -> Scenario:
         laws = {}
         for jt in top.tables("joint_orbit"):
             j = jt.get("joint", str, choices=robot.joint_names)
+            if j in laws:
+                jt.fail("joint", f"joint {j!r} already has a [[joint_orbit]] (one per joint)")
             orbit = _orbit(jt.table("orbit"))
             law = _law(jt.table("law"), orbit)
             jt.done()

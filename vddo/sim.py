@@ -535,7 +535,10 @@ class Simulator:
             raise ConfigError(
                 f"t_final = {t_final:g} s is shorter than one control period dt = {self.dt:g} s"
             )
-        K = int(round(t_final / self.dt))
+        ratio = t_final / self.dt
+        if not ratio < 1e15:
+            raise ConfigError(f"t_final = {t_final:g} s is {ratio:.3g} control periods; too long")
+        K = int(round(ratio))
         m = self.plant.robot
         columns = m.nq + 2 * m.nv + _LOG_COLUMNS_PER_DOF * m.nv + _LOG_COLUMNS_FIXED
         need = 8.0 * (K + 1) * columns
