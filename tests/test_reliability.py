@@ -355,7 +355,7 @@ def test_ctrl_c_is_exit_130_and_writes_nothing(tmp_path):
     )
     time.sleep(4.0)  # robot loaded, simulating
     p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=60)
+    _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
     assert b"interrupted" in err and b"Traceback" not in err
     assert list(tmp_path.iterdir()) == []

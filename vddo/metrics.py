@@ -183,7 +183,7 @@ def summarize(
             out["orbit_distance_rms"] = None
     if cmap is not None:
         x = L.get("x")  # absent when no tick was computable
-        xw = x.reshape(K, -1) if x is not None else np.full((K, cmap.m), np.nan)
+        xw = x.reshape(K, cmap.m) if x is not None else np.full((K, cmap.m), np.nan)
         rows, units = [], []
         for term, sl in zip(cmap.terms, cmap.slices, strict=True):
             for r in range(sl.start, sl.stop):
