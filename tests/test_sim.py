@@ -53,13 +53,18 @@ class Counting(Controller):
 
 @pytest.mark.parametrize("substeps", [1, 3])
 def test_zoh_call_counts(robots, substeps):
+    """Sampled laws run once per tick, continuous ones at every RK4 stage; the step-doubling
+    check (one tick in check_every) re-runs a continuous law at the 2 × substeps half steps."""
     r = robots["planar_3dof"]
-    c = Counting(3, sampled=True)
-    Simulator(Plant(r), c, dt=0.002, substeps=substeps).run(r.q_default, None, 0.2)
-    assert c.calls == 100
-    c = Counting(3, sampled=False)
-    Simulator(Plant(r), c, dt=0.002, substeps=substeps).run(r.q_default, None, 0.2)
-    assert c.calls == 100 * 4 * substeps
+    for sampled, per_tick in ((True, 1), (False, 4 * substeps)):
+        c = Counting(3, sampled=sampled)
+        sim = Simulator(Plant(r), c, dt=0.002, substeps=substeps)
+        analysis = sim.analyse(r.q_default, None)  # probes the law; not part of the run
+        c.calls = 0
+        sim.run(r.q_default, None, 0.2, analysis=analysis)
+        checks = len(range(0, 100, sim.check_every))
+        # the first stage of each reuses the torque of the tick start
+        assert c.calls == 100 * per_tick + (0 if sampled else checks * (8 * substeps - 1))
 
 
 def test_vertical_1dof_double_integrator(robots):

@@ -30,7 +30,7 @@ def _ratio(fn, ref, reps: int, rounds: int = 7) -> tuple[float, float]:
     return t_fn, t_ref
 
 
-GROUPS = ("rk4", "task", "zda")
+GROUPS = ("rk4", "task", "zda", "monitor")
 
 # the issues' speed budgets: (figure, "max" or "min", bound)
 BUDGETS = {
@@ -57,7 +57,12 @@ def run_bench(quick: bool = False, only: tuple[str, ...] = GROUPS) -> dict:
         raise ConfigError(f"unknown bench groups {bad}; choices: {list(GROUPS)}")
     reps = 300 if quick else 2000
     figs: dict[str, dict] = {}
-    for group, fn in (("rk4", _rk4_figures), ("task", _task_figures), ("zda", _zda_figures)):
+    for group, fn in (
+        ("rk4", _rk4_figures),
+        ("task", _task_figures),
+        ("zda", _zda_figures),
+        ("monitor", _monitor_figures),
+    ):
         if group in only:
             fn(figs, reps, quick)
     return figs
@@ -122,3 +127,45 @@ def _zda_figures(figs: dict, reps: int, quick: bool) -> None:
         # the loop baseline runs one set of 25 trials; the reproduction has 15 such sets
         speedup = 15 * t_loop_one / t_batch
         figs[f"zda_letter{suffix}_batch_speedup"] = {"value": speedup, "unit": "ratio"}
+
+
+def _monitor_figures(figs: dict, reps: int, quick: bool) -> None:
+    """Cost of the integration monitor on the default scenario: the step-doubling check (2 ×
+    substeps RK4 steps of half the length, on one tick in CHECK_EVERY) amortised per tick, over
+    the whole closed-loop tick; and the start-state analysis."""
+    from vddo import scenario
+    from vddo.sim import integrator, rk4_step
+
+    sc = scenario.load(None)
+    sim, plant = sc.simulator, sc.simulator.plant
+    analysis = sim.analyse(sc.q0, sc.v0)
+    ticks = 1000 if quick else 3000
+    t_final = ticks * sim.dt
+    tau = np.zeros(plant.model.nv)
+    integrate = integrator(plant.model)
+    q, v, h = sc.q0.copy(), np.zeros(plant.model.nv), sim.dt / analysis.substeps
+
+    def check():
+        qq, vv = q, v
+        for s in range(2 * analysis.substeps):
+            qq, vv = rk4_step(plant, 0.5 * s * h, qq, vv, 0.5 * h, lambda *_: tau, integrate)
+
+    def tick():
+        sim.run(sc.q0, sc.v0, t_final, analysis=analysis)
+
+    plant.reset()
+    t_check = _per_call(check, reps)
+    t_run = min(_time(tick) for _ in range(2 if quick else 3)) / ticks
+    per_tick = t_check / sim.check_every
+    t0 = time.perf_counter()
+    sim.analyse(sc.q0, sc.v0)
+    t_analysis = time.perf_counter() - t0
+    figs["monitor_overhead_per_tick_us"] = {"value": 1e6 * per_tick, "unit": "us"}
+    figs["monitor_overhead_fraction"] = {"value": per_tick / t_run, "unit": "ratio"}
+    figs["stability_analysis_ms"] = {"value": 1e3 * t_analysis, "unit": "ms"}
+
+
+def _time(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0

@@ -83,6 +83,11 @@ def cmd_run(a) -> int:
         raise ConfigError(f"--summary {a.summary!r} lies inside the run folder {str(out)!r}")
     t_final = a.t_final or sc.t_final
     sc.simulator.ticks(t_final)  # length and memory, before anything is allocated
+    analysis = sc.simulator.analyse(sc.q0, sc.v0)  # step margins, before the run
+    if analysis.warnings and a.strict:
+        raise ConfigError(f"--strict: {analysis.warnings[0]}")
+    for w in analysis.warnings:
+        print(f"vddo: warning: {w}", file=sys.stderr)
     live = None
     if a.live:
         from vddo.viz.meshcat_viz import LiveViewer
@@ -97,6 +102,7 @@ def cmd_run(a) -> int:
                 t_final=t_final,
                 observer=live.observe if live else None,
                 observe_every=live.every if live else 1,
+                analysis=analysis,
             )
         except DivergenceError as e:
             if e.trajectory is None:
@@ -270,7 +276,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json")
     b.add_argument("--quick", action="store_true", help="fewer repetitions")
     b.add_argument(
-        "--only", nargs="+", choices=["rk4", "task", "zda"], help="figure groups (default all)"
+        "--only",
+        nargs="+",
+        choices=["rk4", "task", "zda", "monitor"],
+        help="figure groups (default all)",
     )
     b.add_argument("--check", action="store_true", help="exit 1 if a budget is missed")
     b.set_defaults(fn=cmd_bench)

@@ -8,6 +8,9 @@ left. :func:`summarize` gathers everything into one strict-JSON-ready dict with 
 - ``"diverged"``    the simulation blew up (the summary holds the time and the state);
 - ``"incomputable"`` the law could not be computed at any tick, or the metrics the verdict needs
   are undefined;
+- ``"unresolved"``  the integration step was too coarse for the run's dynamics: the step-doubling
+  error or the q–v trapezoid inconsistency exceeds :data:`vddo.stability.TOLERANCE` (what is
+  stored is not the model's motion, so no convergence claim is made);
 - ``"not_converged"`` a criterion of :class:`Criteria` failed (each failure is a reason);
 - ``"converged"``   every criterion held.
 """
@@ -18,7 +21,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-VERDICTS = ("converged", "not_converged", "diverged", "incomputable")
+from vddo.stability import TOLERANCE, consistency
+
+VERDICTS = ("converged", "not_converged", "unresolved", "diverged", "incomputable")
 
 
 @dataclass(frozen=True)
@@ -211,6 +216,21 @@ def summarize(
     exc = joint_limit_excursions(robot, tr.q)
     out["joint_limit_excursion_max"] = max(exc.values(), default=0.0)
     out["joint_limit_excursions"] = exc
+    err, qv = consistency(tr, robot.model, w)
+    out["integration_error_max"], out["qv_consistency_max"] = err, qv
+    integ = tr.meta.get("integration") or {}
+    out["integration"] = {
+        k: integ.get(k)
+        for k in (
+            "substeps",
+            "substeps_auto",
+            "h_lambda",
+            "rk4_safe",
+            "zoh_spectral_radius",
+            "zoh_dt_limit",
+            "warnings",
+        )
+    }
     out["incomputable_ticks"] = int(tr.incomputable_ticks)
     out["stopped_incomputable_at"] = tr.stopped_incomputable_at
     out["sim_seconds"] = float(tr.t[-1])
@@ -228,6 +248,13 @@ def summarize(
     elif K == 0 or tr.incomputable_ticks >= K:
         verdict = "incomputable"
         reasons.append("the law was incomputable at every tick")
+    elif (err is not None and err > TOLERANCE) or (qv is not None and qv > TOLERANCE):
+        verdict = "unresolved"
+        reasons.append(
+            f"the step is too coarse for the dynamics (step-doubling error {_g(err)}, q–v "
+            f"inconsistency {_g(qv)} > {TOLERANCE:g}): raise substeps (or 'auto'), or lower "
+            "the gains or dt"
+        )
     else:
         needed = []
         if "orbit_distance_rms" in out:
@@ -260,6 +287,10 @@ def summarize(
     out["converged"] = verdict == "converged"
     out["criteria"] = asdict(c)
     return out
+
+
+def _g(x) -> str:
+    return "n/a" if x is None else f"{x:.3g}"
 
 
 def _row_names(cmap) -> list[str]:

@@ -192,6 +192,7 @@ class Scenario:
         t_final: float | None = None,
         observer=None,
         observe_every: int = 1,
+        analysis=None,
     ) -> Trajectory:
         """Simulate the scenario (``t_final`` overrides its length).
 
@@ -207,6 +208,7 @@ class Scenario:
                 progress=progress,
                 observer=observer,
                 observe_every=observe_every,
+                analysis=analysis,
             )
         except DivergenceError as e:
             if e.trajectory is not None:
@@ -339,7 +341,17 @@ def _build(raw: dict, file: str) -> Scenario:
 
     st = top.table("simulation")
     dt = st.get("dt", float, default=0.002, check=_pos)
-    substeps = st.get("substeps", int, default=1, check=lambda x: None if x >= 1 else "must be ≥ 1")
+    substeps = st.get(
+        "substeps",
+        (int, str),
+        default="auto",
+        check=lambda x: (
+            None
+            if x == "auto" or (isinstance(x, int) and not isinstance(x, bool) and x >= 1)
+            else "must be an integer ≥ 1 or 'auto'"
+        ),
+        desc="an integer ≥ 1 or 'auto'",
+    )
     t_final = st.get("t_final", float, check=_pos, desc="the run length [s]")
     q0 = st.get("q0", "vector", default=robot.q_default.copy())
     v0 = st.get("v0", "vector", default=np.zeros(robot.nv))

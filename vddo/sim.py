@@ -22,6 +22,7 @@ import pinocchio as pin
 from vddo.controllers.base import Controller
 from vddo.exceptions import ConfigError, DivergenceError, IncomputableError, NotSupportedError
 from vddo.model import Robot
+from vddo.stability import CHECK_EVERY, Analysis, analyse
 
 try:  # optional C extensions (setup.py); without them the NumPy branches run
     from vddo import _rk4
@@ -106,6 +107,7 @@ class Trajectory:
     commanded at tick k, before saturation); logs: name → array with K rows (controller
     quantities at t[k]). ``incomputable_ticks`` counts ticks the law could not compute;
     ``stopped_incomputable_at`` is the time the run stopped because of one (None if it did not).
+    ``step_errors`` ∈ R^{C×3}: (t [s], |δq|∞, |δv|∞) of the simulator's step-doubling checks.
     """
 
     t: np.ndarray
@@ -117,6 +119,7 @@ class Trajectory:
     incomputable_ticks: int = 0
     stopped_incomputable_at: float | None = None
     wall_seconds: float = 0.0
+    step_errors: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     @property
     def t_ticks(self) -> np.ndarray:
@@ -134,7 +137,14 @@ class Trajectory:
         )
         arrays = {f"log__{k}": v for k, v in self.logs.items()}
         np.savez_compressed(
-            tmp, t=self.t, q=self.q, v=self.v, tau=self.tau, meta=json.dumps(meta), **arrays
+            tmp,
+            t=self.t,
+            q=self.q,
+            v=self.v,
+            tau=self.tau,
+            step_errors=self.step_errors,
+            meta=json.dumps(meta),
+            **arrays,
         )
         tmp.replace(path)
         return path
@@ -169,6 +179,7 @@ class Trajectory:
                 incomputable_ticks=int(meta.pop("incomputable_ticks", 0)),
                 stopped_incomputable_at=meta.pop("stopped_incomputable_at", None),
                 wall_seconds=float(meta.pop("wall_seconds", 0.0)),
+                step_errors=f["step_errors"] if "step_errors" in f.files else np.zeros((0, 3)),
             )
 
 
@@ -319,7 +330,9 @@ class Simulator:
         controller: the torque law; sampled ones run once per ``dt`` with zero-order hold,
             continuous ones at each RK4 stage.
         dt: control period ΔT [s] (> 0).
-        substeps: RK4 steps per control period (≥ 1).
+        substeps: RK4 steps per control period: an integer ≥ 1, or ``"auto"`` (the default):
+            the fewest that keep h·λ within the margin of RK4's stability region for the
+            closed loop's fastest rates at the start state (:mod:`vddo.stability`).
         noise_std: standard deviation of the velocity-measurement noise [rad/s] the controller
             sees (drawn once per tick, seeded).
         seed: seed of the noise generator.
@@ -332,15 +345,17 @@ class Simulator:
         plant: Plant,
         controller: Controller,
         dt: float = 0.002,
-        substeps: int = 1,
+        substeps: int | str = "auto",
         noise_std: float = 0.0,
         seed: int = 0,
         incomputable: str = "stop",
     ):
         if not (isinstance(dt, int | float) and np.isfinite(dt) and dt > 0):
             raise ConfigError(f"dt must be a positive number of seconds, got {dt!r}")
-        if not (isinstance(substeps, int) and substeps >= 1):
-            raise ConfigError(f"substeps must be an integer ≥ 1, got {substeps!r}")
+        if substeps != "auto" and not (
+            isinstance(substeps, int) and not isinstance(substeps, bool) and substeps >= 1
+        ):
+            raise ConfigError(f"substeps must be an integer ≥ 1 or 'auto', got {substeps!r}")
         if not noise_std >= 0:
             raise ConfigError(f"noise_std must be ≥ 0, got {noise_std!r}")
         if incomputable not in ("stop", "hold"):
@@ -348,7 +363,9 @@ class Simulator:
         self.plant = plant
         self.controller = controller
         self.dt = float(dt)
-        self.substeps = substeps
+        self.substeps_requested = substeps
+        self.substeps = 1 if substeps == "auto" else substeps  # "auto" is resolved per run
+        self.check_every = CHECK_EVERY
         self.noise_std = float(noise_std)
         self.seed = seed
         self.incomputable = incomputable
@@ -362,11 +379,15 @@ class Simulator:
         progress: bool = False,
         observer: Callable[[float, np.ndarray], None] | None = None,
         observe_every: int = 1,
+        analysis: Analysis | None = None,
     ) -> Trajectory:
         """Simulate from (q0, v0) for ``t_final`` seconds.
 
         ``observer(t, q)``, if given, is called with the state at t = 0 and after every
         ``observe_every``-th tick (a live viewer streams from it while the run goes on).
+        ``analysis`` is :meth:`analyse` of (q0, v0) if already done (it fixes the substeps).
+        One tick in :attr:`check_every` is integrated again with twice the substeps; the
+        differences go to the trajectory's ``step_errors`` (step doubling).
 
         Raises:
             ConfigError: t_final is not a positive number of control periods, or the run's
@@ -379,6 +400,10 @@ class Simulator:
         v = np.zeros(robot.nv) if v0 is None else robot.check_v(v0, "v0").copy()
         K = self.ticks(t_final)
         n, nq = robot.nv, robot.nq
+        if analysis is None:
+            analysis = self.analyse(q, v)
+        self.substeps = analysis.substeps
+        checks: list[tuple[float, float, float]] = []
         T = np.arange(K + 1) * self.dt
         Q = np.empty((K + 1, nq))
         V = np.empty((K + 1, n))
@@ -423,6 +448,7 @@ class Simulator:
                 meta=meta,
                 incomputable_ticks=n_incomp,
                 wall_seconds=time.perf_counter() - start,
+                step_errors=np.array(checks, float).reshape(-1, 3),
             )
 
         meta = {
@@ -430,6 +456,7 @@ class Simulator:
             "dt": self.dt,
             "substeps": self.substeps,
             "sampled": ctrl.sampled,
+            "integration": analysis.as_dict(),
         }
         try:
             # overflow/invalid arithmetic anywhere in the loop means the run diverged
@@ -464,6 +491,7 @@ class Simulator:
                     # saturation is the actuator's: once per tick for a held torque, per stage otherwise
                     tau_app = plant.saturated(tau)
                     held = _constant(tau_app) if ctrl.sampled else actuated
+                    q_k, v_k = q, v
                     for s in range(self.substeps):
                         q, v = rk4_step(
                             plant,
@@ -475,6 +503,25 @@ class Simulator:
                             self._integrate,
                             tau1=tau_app if s == 0 else None,
                         )
+                    if k % self.check_every == 0:  # step doubling: the same tick at h/2
+                        q2, v2 = q_k, v_k
+                        for s in range(2 * self.substeps):
+                            q2, v2 = rk4_step(
+                                plant,
+                                t + 0.5 * s * h,
+                                q2,
+                                v2,
+                                0.5 * h,
+                                held,
+                                self._integrate,
+                                tau1=tau_app if s == 0 else None,
+                            )
+                        dq = (
+                            q - q2
+                            if self._integrate is np.add
+                            else pin.difference(plant.model, q2, q)
+                        )
+                        checks.append((t, float(np.abs(dq).max()), float(np.abs(v - v2).max())))
                     # NaN fails both comparisons; 1e6 rad/s is no physical state either
                     if not (np.abs(v).max() < 1e6 and np.isfinite(q).all()):
                         raise DivergenceError(
@@ -519,7 +566,13 @@ class Simulator:
             incomputable_ticks=n_incomp,
             stopped_incomputable_at=stopped,
             wall_seconds=time.perf_counter() - start,
+            step_errors=np.array(checks, float).reshape(-1, 3),
         )
+
+    def analyse(self, q0: np.ndarray, v0: np.ndarray | None = None) -> Analysis:
+        """Stability margins of this simulator's steps at (q0, v0), the substeps to use, and
+        warnings (:func:`vddo.stability.analyse`)."""
+        return analyse(self, q0, v0)
 
     def ticks(self, t_final: float) -> int:
         """The number K of control ticks of a run of ``t_final`` seconds, checked: at least one
