@@ -455,3 +455,18 @@ def test_default_and_interaction_example_earn_converged(name):
     s = sc.summarize(sc.run())
     assert s["verdict"] == "converged", s["reasons"]
     assert s["max_effort_ratio"] <= 1.0
+
+
+def test_readme_shows_the_literal_output_of_vddo_run(tmp_path, monkeypatch, capsys):
+    import re
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    block = readme.split("and prints the run's verdict:\n\n```\n", 1)[1].split("```", 1)[0]
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "--no-record", "--no-figures"]) == 0
+    out = capsys.readouterr().out
+
+    def mask(s):  # the wall time is the machine's
+        return re.sub(r"simulated in [0-9.]+ s", "simulated in … s", s).strip()
+
+    assert mask(out) == mask(block)

@@ -77,8 +77,8 @@ def cmd_run(a) -> int:
     if a.summary:
         check_output_file(a.summary, "--summary")
     sc = scenario.load(a.scenario)
-    out = Path(a.out) if a.out else Path("results") / sc.name
-    out = check_run_dir(out)
+    shown = Path(a.out) if a.out else Path("results") / sc.name  # as the user would type it
+    out = check_run_dir(shown)
     if a.summary and Path(a.summary).resolve().is_relative_to(out):
         raise ConfigError(f"--summary {a.summary!r} lies inside the run folder {str(out)!r}")
     t_final = a.t_final or sc.t_final
@@ -112,7 +112,7 @@ def cmd_run(a) -> int:
         write_run(sc, tr, summ, out, not a.no_figures, not a.no_record, a.light)
         if a.summary:
             write_json(a.summary, summ, "--summary")
-        _print_summary(sc.name, summ, out)
+        _print_summary(sc.name, summ, shown)
         if summ["verdict"] != "converged":
             why = "; ".join(summ["reasons"]) or summ["verdict"]
             print(f"vddo: warning: {summ['verdict']}: {why}", file=sys.stderr)

@@ -174,6 +174,7 @@ def summarize(
     c = criteria or Criteria()
     t, L, w = tr.t_ticks, tr.logs, c.window
     K = len(t)
+    span = min(w, float(tr.t[-1]))  # what "the last w seconds" covers in a shorter run
     out: dict = {"verdict": None, "converged": None, "reasons": []}
     reasons = out["reasons"]
     if "xi" in L and K:
@@ -266,11 +267,11 @@ def summarize(
         undefined = [k for k, _, _ in needed if out[k] is None]
         if undefined:
             verdict = "incomputable"
-            reasons.append(f"undefined over the last {w:g} s: {', '.join(undefined)}")
+            reasons.append(f"undefined over the last {span:.3g} s: {', '.join(undefined)}")
         else:
             for k, tol, what in needed:
                 if not out[k] <= tol:
-                    reasons.append(f"{what} {out[k]:.3g} over the last {w:g} s > {tol:g}")
+                    reasons.append(f"{what} {out[k]:.3g} over the last {span:.3g} s > {tol:g}")
             if tr.stopped_incomputable_at is not None:
                 reasons.append(f"the run stopped at an incomputable tick, t = {tr.t[-1]:.4g} s")
             if ratio_free is not None and ratio_free > c.effort_tol:
