@@ -1,8 +1,8 @@
 """Only the C extensions live here; everything else is in pyproject.toml.
 
 All are optional: without a C compiler the install still succeeds, ``vddo.task.TaskState``
-uses its NumPy reference path (slower, same results to round-off), and ``vddo.sim.rk4_step``
-and ``simulate_phase_batch`` their NumPy arithmetic (same results bit for bit).
+uses its NumPy reference path (slower, same results to round-off), and ``vddo.dynamics.rk4_step``
+and ``vddo.sim.simulate_phase_batch`` their NumPy arithmetic (same results bit for bit).
 """
 
 from setuptools import Extension, setup
@@ -17,14 +17,14 @@ setup(
         ),
         # no fused multiply-add: the C stages must equal rk4_step's NumPy branch bit for bit
         Extension(
-            "vddo._rk4",
-            ["vddo/_rk4.c"],
+            "vddo.dynamics._rk4",
+            ["vddo/dynamics/_rk4.c"],
             extra_compile_args=["-O2", "-std=c99", "-ffp-contract=off"],
             optional=True,
         ),
         Extension(
-            "vddo._phase",
-            ["vddo/_phase.c"],
+            "vddo.sim._phase",
+            ["vddo/sim/_phase.c"],
             extra_compile_args=["-O2", "-std=c99", "-ffp-contract=off"],
             optional=True,
         ),

@@ -1,7 +1,10 @@
 import numpy as np
 
 from vddo import Plant, Robot, Simulator
-from vddo.controllers.task_space import ConstraintPD, EnergyLaw, JointPotential, TaskController
+from vddo.control.constraint import ConstraintPD
+from vddo.control.nullspace import EnergyLaw
+from vddo.control.potentials import JointPotential
+from vddo.control.task_controller import TaskController
 from vddo.task import ConstraintMap, JointOffset
 
 robot = Robot.load("planar_3dof")

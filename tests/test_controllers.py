@@ -2,12 +2,9 @@ import numpy as np
 import pytest
 
 from vddo import ConfigError, Plant, Simulator, scenario
-from vddo.controllers.task_space import (
-    ConstraintPD,
-    EnergyLaw,
-    JointPotential,
-    TaskCoordinatePotential,
-)
+from vddo.control.constraint import ConstraintPD
+from vddo.control.nullspace import EnergyLaw
+from vddo.control.potentials import JointPotential, TaskCoordinatePotential
 from vddo.reproduce import garofalo as g
 from vddo.task import ConstraintMap, FramePlanarAngle, FramePosition, TaskState
 
@@ -163,7 +160,7 @@ def test_energy_controller_on_ur5_and_panda(name):
 
 def test_user_potential_matches_builtin(robots, rng):
     """A user potential given as callables drives the energy law exactly like the built-in one."""
-    from vddo.controllers.task_space import UserPotential
+    from vddo.control.potentials import UserPotential
 
     r = robots["planar_3dof"]
     k_n = 5.0
@@ -180,7 +177,7 @@ def test_controllers_never_return_a_non_finite_torque():
     """A non-finite state is a named DivergenceError (the task layer refuses it before an SVD
     could fail to converge); a non-finite torque at a finite state is an IncomputableError."""
     from vddo import DivergenceError, IncomputableError
-    from vddo.controllers.base import ensure_finite
+    from vddo.control.base import ensure_finite
 
     sc = scenario.load("ur5_line_energy")
     c, q, n = sc.controller, sc.q0.copy(), sc.robot.nv

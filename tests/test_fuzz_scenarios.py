@@ -24,7 +24,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from vddo import scenario
-from vddo.cli import main
+from vddo.cli.main import main
 
 BASES = [
     "planar3_joint_spiric",

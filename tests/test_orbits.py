@@ -4,9 +4,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vddo import ConfigError
-from vddo.controllers.vddo import VDDO, VDDOIR, ZDAVDDO, Gain
-from vddo.orbits import Ellipse, FormulaOrbit, Normalisation, SpiricSection, SuperEllipse
-from vddo.smoother import ZDASmoother, zda_step
+from vddo.phase.laws import VDDO, VDDOIR, ZDAVDDO, Gain
+from vddo.phase.orbits import Ellipse, FormulaOrbit, Normalisation, SpiricSection, SuperEllipse
+from vddo.phase.smoother import ZDASmoother, zda_step
 
 NORM = Normalisation(1.3, 0.2, 0.1, 0.0)
 ORBITS = [

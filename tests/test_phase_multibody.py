@@ -3,9 +3,9 @@ import pinocchio as pin
 import pytest
 
 from vddo import scenario
-from vddo.controllers.task_space import PhaseNullSpaceLaw
-from vddo.controllers.vddo import VDDO, Gain
-from vddo.orbits import SuperEllipse
+from vddo.control.nullspace import PhaseNullSpaceLaw
+from vddo.phase.laws import VDDO, Gain
+from vddo.phase.orbits import SuperEllipse
 from vddo.task import ConstraintMap, FramePlanarAngle, FramePosition, TaskState
 
 SCEN = [

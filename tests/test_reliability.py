@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from vddo import scenario
-from vddo.cli import main
+from vddo.cli.main import main
 from vddo.model import urdf_dir
 
 GOOD = (scenario.examples_dir() / "planar3_joint_spiric.toml").read_text()
@@ -238,7 +238,7 @@ def test_diverged_run_is_exit_3_with_its_folder(user_folder, capsys):
     s = strict_load(user_folder / "div" / "summary.json")
     assert s["verdict"] == "diverged" and s["converged"] is False
     assert s["divergence"]["t"] > 0 and len(s["divergence"]["q"]) == 3
-    from vddo.sim import Trajectory
+    from vddo.sim.trajectory import Trajectory
 
     tr = Trajectory.load(user_folder / "div" / "trajectory.npz")
     assert np.isfinite(tr.q).all() and tr.t[-1] == pytest.approx(s["sim_seconds"])

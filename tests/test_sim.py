@@ -3,9 +3,9 @@ import pinocchio as pin
 import pytest
 
 from vddo import ConfigError, DivergenceError, Friction, Hold, Plant, Robot, Simulator, Trajectory
-from vddo.controllers.base import Controller
-from vddo.controllers.simple import ConstantTorque, ZeroTorque
-from vddo.sim import ExternalTorque
+from vddo.control.base import Controller
+from vddo.control.simple import ConstantTorque, ZeroTorque
+from vddo.plant.interaction import ExternalTorque
 
 
 def _energy(r, q, v):
@@ -175,13 +175,13 @@ def test_viscous_friction_decay(robots):
 def test_compiled_rk4_stages_equal_numpy_bit_for_bit(robots, monkeypatch):
     """rk4_step's C stage arithmetic (vddo/_rk4.c) and its NumPy branch give identical bits,
     on a whole closed-loop run with a state-dependent torque, friction and a hold."""
-    import vddo.sim as sim
+    import vddo.dynamics.rk4 as rk4
 
-    assert sim._rk4 is not None, "vddo._rk4 was not built (is gcc there?)"
+    assert rk4._rk4 is not None, "vddo.dynamics._rk4 was not built (is gcc there?)"
     runs = {}
     for label in ("compiled", "numpy"):
         if label == "numpy":
-            monkeypatch.setattr(sim, "_rk4", None)
+            monkeypatch.setattr(rk4, "_rk4", None)
         for name in ("planar_3dof", "panda"):
             r = robots[name]
             n = r.nv

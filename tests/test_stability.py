@@ -7,11 +7,13 @@ import numpy as np
 import pytest
 
 from vddo import scenario
-from vddo.cli import main
-from vddo.controllers.base import Controller
+from vddo.cli.main import main
+from vddo.control.base import Controller
+from vddo.dynamics.rk4 import integrator, rk4_step
 from vddo.model import Robot
-from vddo.sim import Plant, Simulator, integrator, rk4_step
-from vddo.stability import (
+from vddo.plant.plant import Plant
+from vddo.sim.simulator import Simulator
+from vddo.sim.stability import (
     RK4_REAL_LIMIT,
     auto_substeps,
     rk4_real_limit,

@@ -275,7 +275,7 @@ def test_bench_reports_budgets(tmp_path, capsys):
     """`vddo bench` prints each budgeted figure with its budget and verdict and writes them to
     the JSON (the budgets themselves are checked by `vddo bench --check`, not here: timings
     are not unit-test assertions)."""
-    from vddo.cli import main
+    from vddo.cli.main import main
 
     out = tmp_path / "b.json"
     assert main(["bench", "--quick", "--only", "task", "--json", str(out)]) == 0
@@ -291,7 +291,7 @@ def test_bench_reports_budgets(tmp_path, capsys):
 def test_speed_budgets_of_the_compiled_paths():
     """The task snapshot and the RK4 step within their budgets (≤ 6 and ≤ 1.5 bare Pinocchio
     calls), and the NumPy reference several times slower than the compiled snapshot."""
-    from vddo.bench import run_bench, within_budget
+    from vddo.cli.bench import run_bench, within_budget
 
     figs = run_bench(only=("task", "rk4"))
     for k in ("task_update_over_computeAllTerms", "rk4_step_over_4_aba"):
@@ -328,8 +328,8 @@ def test_kernel_checks_its_spec_and_reports_bad_mass_matrix(robots):
 
 
 def test_bench_check_fails_on_a_missed_budget(monkeypatch, capsys):
-    from vddo import bench
-    from vddo.cli import main
+    from vddo.cli import bench
+    from vddo.cli.main import main
 
     monkeypatch.setitem(bench.BUDGETS, "task_update_over_computeAllTerms", ("max", 1e-3))
     assert main(["bench", "--quick", "--only", "task", "--check"]) == 1

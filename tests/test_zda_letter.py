@@ -83,11 +83,11 @@ def test_compiled_batch_equals_numpy_bit_for_bit():
     """vddo/_phase.c runs the exact-step batch with the NumPy branch's arithmetic: identical
     bits on the letter's 375 trials and on variants (constant gain, shifted centre, a ≠ b,
     a cubic super-ellipse); a fractional exponent takes the NumPy branch."""
-    import vddo.sim as sim
-    from vddo.controllers.vddo import VDDO, VDDOIR, ZDAVDDO, Gain
-    from vddo.orbits import Ellipse, Normalisation, SpiricSection, SuperEllipse
+    import vddo.sim.phase_batch as sim
+    from vddo.phase.laws import VDDO, VDDOIR, ZDAVDDO, Gain
+    from vddo.phase.orbits import Ellipse, Normalisation, SpiricSection, SuperEllipse
 
-    assert sim._phase is not None, "vddo._phase was not built (is gcc there?)"
+    assert sim._phase is not None, "vddo.sim._phase was not built (is gcc there?)"
     robot = Robot.load("vertical_1dof")
     th0, om0 = z.initial_states()
     orb = z.orbits()
@@ -116,7 +116,7 @@ def test_compiled_batch_equals_numpy_bit_for_bit():
 
 @pytest.mark.parametrize("e", [0.0, 1.0, 2.0, 3.0, 4.0, 7.0, 2.5])
 def test_power_is_x_to_the_e(e, rng):
-    from vddo.orbits import power
+    from vddo.phase.orbits import power
 
     x = np.abs(rng.normal(size=200)) * 3
     np.testing.assert_allclose(power(x, e), x**e, rtol=4e-16 * max(e, 1))

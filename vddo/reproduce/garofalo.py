@@ -11,16 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
-from vddo.controllers.task_space import (
-    ConstraintPD,
-    EnergyLaw,
-    JointPotential,
-    TaskController,
-    TaskCoordinatePotential,
-)
-from vddo.metrics import window_max_abs, window_mean_abs
+from vddo.control.constraint import ConstraintPD
+from vddo.control.nullspace import EnergyLaw
+from vddo.control.potentials import JointPotential, TaskCoordinatePotential
+from vddo.control.task_controller import TaskController
 from vddo.model import Robot
-from vddo.sim import Plant, Simulator, Trajectory
+from vddo.plant.plant import Plant
+from vddo.sim.metrics import window_max_abs, window_mean_abs
+from vddo.sim.simulator import Simulator
+from vddo.sim.trajectory import Trajectory
 from vddo.task.state import ConstraintMap
 from vddo.task.terms import FramePlanarAngle, FramePosition, JointOffset
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from vddo import scenario
-from vddo.sim import Trajectory
+from vddo.sim.trajectory import Trajectory
 
 NAME = "vertical1_human_interaction"
 RECOVERED = 0.05  # |ξ| below which the robot is back on the orbit

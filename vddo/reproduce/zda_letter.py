@@ -17,11 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vddo.controllers.vddo import VDDO, VDDOIR, ZDAVDDO, Gain, PhaseLaw
-from vddo.metrics import orbit_rmse_batch
 from vddo.model import Robot
-from vddo.orbits import Ellipse, Normalisation, Orbit, SpiricSection, SuperEllipse
-from vddo.sim import PhaseBatch, one_dof_inertia, simulate_phase_batch
+from vddo.phase.laws import VDDO, VDDOIR, ZDAVDDO, Gain, PhaseLaw
+from vddo.phase.orbits import Ellipse, Normalisation, Orbit, SpiricSection, SuperEllipse
+from vddo.sim.metrics import orbit_rmse_batch
+from vddo.sim.phase_batch import PhaseBatch, one_dof_inertia, simulate_phase_batch
 
 DT = 0.002
 T_FINAL = 5.0

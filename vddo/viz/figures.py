@@ -11,8 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from vddo.orbits import Orbit
-from vddo.sim import Trajectory
+from vddo.phase.orbits import Orbit
+from vddo.sim.trajectory import Trajectory
 
 
 def _shade_holds(ax, holds):

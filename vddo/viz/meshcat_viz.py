@@ -19,7 +19,7 @@ import pinocchio as pin
 
 from vddo.exceptions import ConfigError
 from vddo.model import Robot
-from vddo.sim import Trajectory
+from vddo.sim.trajectory import Trajectory
 from vddo.task.state import ConstraintMap
 from vddo.task.terms import FramePosition
 

@@ -69,9 +69,11 @@ def run_bench(quick: bool = False, only: tuple[str, ...] = GROUPS) -> dict:
 
 
 def _rk4_figures(figs: dict, reps: int, quick: bool) -> None:
-    from vddo.controllers.simple import ZeroTorque
+    from vddo.control.simple import ZeroTorque
+    from vddo.dynamics.rk4 import rk4_step
     from vddo.model import Robot
-    from vddo.sim import Plant, Simulator, rk4_step
+    from vddo.plant.plant import Plant
+    from vddo.sim.simulator import Simulator
 
     rng = np.random.default_rng(0)
     for name in ("planar_3dof", "panda"):
@@ -134,7 +136,7 @@ def _monitor_figures(figs: dict, reps: int, quick: bool) -> None:
     substeps RK4 steps of half the length, on one tick in CHECK_EVERY) amortised per tick, over
     the whole closed-loop tick; and the start-state analysis."""
     from vddo import scenario
-    from vddo.sim import integrator, rk4_step
+    from vddo.dynamics.rk4 import integrator, rk4_step
 
     sc = scenario.load(None)
     sim, plant = sc.simulator, sc.simulator.plant

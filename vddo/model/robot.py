@@ -11,55 +11,26 @@ Conventions are Pinocchio's: ``q`` ∈ R^nq, ``v`` ∈ R^nv, n means nv; positio
 
 from __future__ import annotations
 
-import tomllib
-from dataclasses import dataclass, field
 from functools import cached_property
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from vddo.exceptions import ConfigError, RobotError, choices
-
-LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-
-def _data_dir(name: str) -> Path:
-    """Folder of shipped data (``robots`` or ``urdf``), in a checkout or in the wheel."""
-    root = Path(__file__).resolve().parent.parent
-    if (root / "pyproject.toml").is_file() and (root / name).is_dir():  # a source checkout
-        return root / name
-    return Path(str(resources.files(f"vddo.{name}")))
-
-
-def robots_dir() -> Path:
-    return _data_dir("robots")
-
-
-def urdf_dir() -> Path:
-    return _data_dir("urdf")
-
-
-def robot_names() -> list[str]:
-    """Names of the robot descriptions shipped in ``robots/``."""
-    return sorted(p.stem for p in robots_dir().glob("*.toml"))
-
-
-def erd_names() -> list[str]:
-    """Robot names example-robot-data can load."""
-    import example_robot_data as erd
-
-    return sorted(erd.ROBOTS)
-
-
-@dataclass
-class RobotSource:
-    """Where a model came from, so the visual geometry can be rebuilt for meshcat."""
-
-    kind: str  # "urdf" | "erd"
-    path: str  # URDF path or example-robot-data name
-    locked: dict[str, float] = field(default_factory=dict)
+from vddo.model.resources import (
+    RobotSource,
+    _build_model,
+    _lock,
+    _lock_reference,
+    _read_description,
+    _urdf_models,
+    erd_names,
+    robot_names,
+    robots_dir,
+    urdf_dir,
+)
+from vddo.model.state import RobotState
 
 
 class Robot:
@@ -259,190 +230,3 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, ee_frame={self.ee_frame!r})"
-
-
-class RobotState:
-    """Dynamic terms at one state (q, v), valid until the next :meth:`update`.
-
-    After ``update(q, v)``:
-        M ∈ R^{n×n} symmetric mass matrix [kg·m²] (``pin.crba``),
-        C ∈ R^{n×n} Coriolis matrix (``pin.computeCoriolisMatrix``; Ṁ − 2C skew),
-        g ∈ R^n gravity torque [N·m], h = C v + g ∈ R^n [N·m] (formed on first access),
-        frame placements ``data.oMf``, joint Jacobians and (``with_dJ``) their time variation.
-
-    M, C and g may be live views of ``data.M``, ``data.C``, ``data.g`` (where eigenpy provides
-    them; checked once at construction): ``data`` belongs to this snapshot, and a Pinocchio
-    algorithm run on it by other code would change them too.
-    """
-
-    def __init__(self, robot: Robot):
-        self.robot = robot
-        m = robot.model
-        self.model = m
-        self.data = m.createData()
-        n = m.nv
-        self.q = np.zeros(m.nq)
-        self.v = np.zeros(n)
-        self.M = np.zeros((n, n))
-        self.C = np.zeros((n, n))
-        self.g = np.zeros(n)
-        self._h = np.zeros(n)
-        self._h_current = False
-        self._has_dJ = False
-        self._J: dict = {}
-        self._Jd: dict = {}
-        # crba fills only the upper triangle in Pinocchio < 4; find out once
-        M0 = pin.crba(m, self.data, pin.neutral(m))
-        self._upper_only = n > 1 and not np.any(np.tril(M0, -1)) and np.any(np.triu(M0, 1))
-        # Where eigenpy hands out data.M, data.C, data.g as live views of Pinocchio's storage,
-        # M, C, g are those views (no copy per update); otherwise copies.
-        self._views = not self._upper_only and _live_views(m, self.data)
-        if self._views:
-            self.M, self.C, self.g = self.data.M, self.data.C, self.data.g
-
-    def update(self, q: np.ndarray, v: np.ndarray, with_dJ: bool = True) -> RobotState:
-        m, d = self.model, self.data
-        np.copyto(self.q, q)
-        np.copyto(self.v, v)
-        # One kinematic pass gives oMi, joint velocities, J and (optionally) dJ; crba, C and g
-        # reuse nothing of each other in Pinocchio's API, so these are the minimal four calls.
-        if with_dJ:
-            pin.computeJointJacobiansTimeVariation(m, d, self.q, self.v)
-        else:
-            pin.computeJointJacobians(m, d, self.q)
-        pin.updateFramePlacements(m, d)
-        pin.crba(m, d, self.q)
-        pin.computeCoriolisMatrix(m, d, self.q, self.v)
-        pin.computeGeneralizedGravity(m, d, self.q)
-        if not self._views:
-            if self._upper_only:
-                np.copyto(self.M, np.triu(d.M))
-                self.M += np.triu(d.M, 1).T
-            else:
-                np.copyto(self.M, d.M)
-            np.copyto(self.C, d.C)
-            np.copyto(self.g, d.g)
-        self._h_current = False
-        self._has_dJ = with_dJ
-        self._J.clear()
-        self._Jd.clear()
-        return self
-
-    @property
-    def h(self) -> np.ndarray:
-        """h = C v + g ∈ R^n [N·m] (Pinocchio's nonlinear effects), read-only use."""
-        if not self._h_current:
-            np.matmul(self.C, self.v, out=self._h)
-            self._h += self.g
-            self._h_current = True
-        return self._h
-
-    def frame_position(self, frame_id: int) -> np.ndarray:
-        """World position of a frame [m] ∈ R^3 (a view into Pinocchio data)."""
-        return self.data.oMf[frame_id].translation
-
-    def frame_rotation(self, frame_id: int) -> np.ndarray:
-        return self.data.oMf[frame_id].rotation
-
-    def frame_jacobian(self, frame_id: int, ref=LWA) -> np.ndarray:
-        """Frame Jacobian ∈ R^{6×n} (linear rows first) in ``ref`` (default LOCAL_WORLD_ALIGNED).
-        Computed once per update and frame (constraint terms on one frame share it); read-only."""
-        key = (frame_id, ref)
-        J = self._J.get(key)
-        if J is None:
-            J = self._J[key] = pin.getFrameJacobian(self.model, self.data, frame_id, ref)
-        return J
-
-    def frame_jacobian_dot(self, frame_id: int, ref=LWA) -> np.ndarray:
-        """dJ/dt ∈ R^{6×n}; J̇v is the classical frame acceleration at zero q̈ (LWA). Cached
-        like :meth:`frame_jacobian`."""
-        if not self._has_dJ:
-            raise RobotError("frame_jacobian_dot needs update(..., with_dJ=True)")
-        key = (frame_id, ref)
-        Jd = self._Jd.get(key)
-        if Jd is None:
-            Jd = self._Jd[key] = pin.getFrameJacobianTimeVariation(
-                self.model, self.data, frame_id, ref
-            )
-        return Jd
-
-
-# ---------------------------------------------------------------------- helpers
-def _live_views(model: pin.Model, data: pin.Data) -> bool:
-    """Whether data.M, data.C and data.g are views that later Pinocchio calls update."""
-    if model.nv == 0:
-        return False
-    M, C, g = data.M, data.C, data.g
-    q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
-    v = np.ones(model.nv)
-    M_ref = pin.crba(model, data, q).copy()
-    C_ref = pin.computeCoriolisMatrix(model, data, q, v).copy()
-    g_ref = pin.computeGeneralizedGravity(model, data, q).copy()
-    return bool(
-        np.shares_memory(M, data.M)
-        and np.array_equal(M, M_ref)
-        and np.array_equal(C, C_ref)
-        and np.array_equal(g, g_ref)
-    )
-
-
-def _read_description(path: Path) -> dict:
-    try:
-        desc = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise RobotError(f"{path}: malformed robot description: {e}") from None
-    allowed = {
-        "description",
-        "urdf",
-        "example_robot_data",
-        "ee_frame",
-        "q_default",
-        "locked_joints",
-    }
-    unknown = set(desc) - allowed
-    if unknown:
-        raise RobotError(f"{path}: unknown keys {sorted(unknown)}; allowed: {sorted(allowed)}")
-    if ("urdf" in desc) == ("example_robot_data" in desc):
-        raise RobotError(f"{path}: give exactly one of 'urdf' or 'example_robot_data'")
-    return desc
-
-
-def _urdf_models(path: str, visual: bool = False, geometry=None):
-    p = Path(path)
-    if not p.is_file():
-        raise RobotError(f"URDF file {path!r} does not exist")
-    try:
-        if visual or geometry is not None:
-            kind = pin.GeometryType.VISUAL if geometry is None else geometry
-            return pin.buildModelsFromUrdf(str(p), str(p.parent), geometry_types=kind)
-        return pin.buildModelFromUrdf(str(p)), None
-    except Exception as e:  # Pinocchio raises ValueError/RuntimeError with its parser's text
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise RobotError(f"URDF file {path!r} is malformed: {first}") from None
-
-
-def _build_model(source: RobotSource) -> pin.Model:
-    if source.kind == "urdf":
-        return _urdf_models(source.path)[0]
-    import example_robot_data as erd
-
-    return erd.load(source.path).model
-
-
-def _lock_reference(full: pin.Model, locked: dict[str, float]) -> np.ndarray:
-    q_ref = pin.neutral(full)
-    for name, value in locked.items():
-        j = full.getJointId(name)
-        if full.nqs[j] != 1:
-            raise RobotError(f"only 1-DOF joints can be locked at a value; {name!r} has nq > 1")
-        q_ref[full.idx_qs[j]] = float(value)
-    return q_ref
-
-
-def _lock(full: pin.Model, locked: dict[str, float]) -> pin.Model:
-    names = [full.names[j] for j in range(1, full.njoints)]
-    for n in locked:
-        if n not in names:
-            raise RobotError(f"cannot lock unknown joint {n!r}; joints: {choices(names)}")
-    ids = [full.getJointId(n) for n in locked]
-    return pin.buildReducedModel(full, ids, _lock_reference(full, locked))

@@ -9,7 +9,7 @@ left. :func:`summarize` gathers everything into one strict-JSON-ready dict with 
 - ``"incomputable"`` the law could not be computed at any tick, or the metrics the verdict needs
   are undefined;
 - ``"unresolved"``  the integration step was too coarse for the run's dynamics: the step-doubling
-  error or the q–v trapezoid inconsistency exceeds :data:`vddo.stability.TOLERANCE` (what is
+  error or the q–v trapezoid inconsistency exceeds :data:`vddo.sim.stability.TOLERANCE` (what is
   stored is not the model's motion, so no convergence claim is made);
 - ``"not_converged"`` a criterion of :class:`Criteria` failed (each failure is a reason);
 - ``"converged"``   every criterion held.
@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from vddo.stability import TOLERANCE, consistency
+from vddo.sim.stability import TOLERANCE, consistency
 
 VERDICTS = ("converged", "not_converged", "unresolved", "diverged", "incomputable")
 

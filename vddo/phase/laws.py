@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from vddo.exceptions import ConfigError
-from vddo.orbits import Orbit
-from vddo.smoother import zda_step
+from vddo.phase.orbits import Orbit
+from vddo.phase.smoother import zda_step
 
 
 @dataclass(frozen=True)

@@ -145,7 +145,7 @@ def cmd_list(a) -> int:
 def cmd_view(a) -> int:
     from vddo import scenario
     from vddo.outputs import prepare_files_dir
-    from vddo.sim import Trajectory
+    from vddo.sim.trajectory import Trajectory
 
     tr = Trajectory.load(a.run)
     out = Path(a.out) if a.out else Path(a.run).resolve().parent
@@ -207,7 +207,7 @@ def cmd_reproduce(a) -> int:
 
 
 def cmd_bench(a) -> int:
-    from vddo.bench import BUDGETS, GROUPS, run_bench, within_budget
+    from vddo.cli.bench import BUDGETS, GROUPS, run_bench, within_budget
 
     figs = run_bench(quick=a.quick, only=tuple(a.only) if a.only else GROUPS)
     w = max(len(k) for k in figs)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vddo.controllers.base import Controller
+from vddo.control.base import Controller
 from vddo.model import Robot
 
 

@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from vddo.controllers.base import Controller, ensure_finite, ensure_finite_state
-from vddo.controllers.vddo import PhaseLaw
+from vddo.control.base import Controller, ensure_finite, ensure_finite_state
+from vddo.dynamics.friction import Friction
 from vddo.exceptions import ConfigError, IncomputableError
 from vddo.model import Robot
-from vddo.sim import Friction
+from vddo.phase.laws import PhaseLaw
 
 
 class JointPhaseController(Controller):

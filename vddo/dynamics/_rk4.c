@@ -137,7 +137,7 @@ static PyMethodDef methods[] = {
 };
 
 static struct PyModuleDef module = {
-    PyModuleDef_HEAD_INIT, "_rk4", "RK4 stage arithmetic (vddo.sim.rk4_step).", -1, methods,
+    PyModuleDef_HEAD_INIT, "_rk4", "RK4 stage arithmetic (vddo.dynamics.rk4_step).", -1, methods,
     NULL, NULL, NULL, NULL};
 
 PyMODINIT_FUNC PyInit__rk4(void) { return PyModule_Create(&module); }

@@ -1,0 +1,31 @@
+"""Controllers and their composition: constraint-space and null-space laws, potentials, the
+task-space composition τ = Jᵀτ_x + Nᵀτ_n, and the per-joint computed-torque phase controller."""
+
+from vddo.control.base import Controller
+from vddo.control.constraint import ConstraintPD, ConstraintSpaceLaw
+from vddo.control.joint_space import JointPhaseController
+from vddo.control.nullspace import EnergyLaw, NullSpaceLaw, PhaseNullSpaceLaw
+from vddo.control.potentials import (
+    JointPotential,
+    Potential,
+    TaskCoordinatePotential,
+    UserPotential,
+)
+from vddo.control.simple import ZeroTorque
+from vddo.control.task_controller import TaskController
+
+__all__ = [
+    "ConstraintPD",
+    "ConstraintSpaceLaw",
+    "Controller",
+    "EnergyLaw",
+    "JointPhaseController",
+    "JointPotential",
+    "NullSpaceLaw",
+    "PhaseNullSpaceLaw",
+    "Potential",
+    "TaskController",
+    "TaskCoordinatePotential",
+    "UserPotential",
+    "ZeroTorque",
+]

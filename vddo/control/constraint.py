@@ -1,0 +1,41 @@
+"""Constraint-space laws: τ_x ∈ R^m from a task state (G20).
+
+:class:`ConstraintPD` — τ_x = Γ_xn ν + J^{+M,T} g − D_x ẋ − K_x x; along the continuous closed loop
+V_x = ½ẋᵀΛ_xẋ + ½xᵀK_x x has V̇_x = −ẋᵀD_xẋ.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from vddo.control.gains import spd
+from vddo.task.state import TaskState
+
+
+class ConstraintSpaceLaw(ABC):
+    """Produces τ_x ∈ R^m from a task state."""
+
+    @abstractmethod
+    def tau_x(self, ts: TaskState) -> np.ndarray: ...
+
+    def log(self, ts: TaskState) -> dict:
+        return {}
+
+
+class ConstraintPD(ConstraintSpaceLaw):
+    """G20 with K_x, D_x ≻ 0 (scalars mean multiples of I)."""
+
+    def __init__(self, m: int, K_x, D_x):
+        self.K_x = spd("K_x", K_x, m)
+        self.D_x = spd("D_x", D_x, m)
+
+    def tau_x(self, ts):
+        return ts.Gamma_xn * ts.nu + ts.J_pinv_M.T @ ts.g - self.D_x @ ts.xd - self.K_x @ ts.x
+
+    def V_x(self, ts) -> float:
+        return 0.5 * float(ts.xd @ ts.Lambda_x @ ts.xd) + 0.5 * float(ts.x @ self.K_x @ ts.x)
+
+    def log(self, ts):
+        return {"V_x": self.V_x(ts)}

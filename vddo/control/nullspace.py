@@ -1,0 +1,149 @@
+"""Null-space laws: the scalar τ_n from a task state.
+
+- :class:`EnergyLaw` — τ_n = Z g − d_n H̃ ν − Z ∂U/∂qᵀ [− Γ_xnᵀ ẋ] (G24, with G29's coupling),
+  H = ½Λ_nν² + U(q), H̃ = H − H_d; on the submanifold Ḣ = −d_n H̃ ν².
+- :class:`PhaseNullSpaceLaw` — a VDDO-family law on a phase coordinate s(q) restricted to the
+  submanifold: τ_n = Λ_n ν̇_des − Γ_xnᵀẋ + Γ_n ν + Z g with σν̇_des + σ̇ν = u, σ = ∂s/∂q·Zᵀ.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from vddo.control.gains import positive
+from vddo.control.potentials import Potential
+from vddo.exceptions import ConfigError, IncomputableError
+from vddo.model import Robot
+from vddo.phase.laws import PhaseLaw
+from vddo.task.state import TaskState
+from vddo.task.terms import ConstraintTerm
+
+
+class NullSpaceLaw(ABC):
+    """Produces the scalar τ_n from a task state."""
+
+    has_memory = False
+
+    @abstractmethod
+    def tau_n(self, ts: TaskState) -> float: ...
+
+    def log(self, ts: TaskState) -> dict:
+        """The law's own quantities at its last :meth:`tau_n` (its output and what it used)."""
+        return {}
+
+    def measure(self, ts: TaskState) -> dict:
+        """The state quantities the law logs (H, ξ, …), evaluated at ``ts``: the controller
+        calls it at the measured state when the law itself was evaluated at a predicted one."""
+        return {}
+
+    def reset(self) -> None:  # noqa: B027
+        pass
+
+    def commit(self) -> None:  # noqa: B027
+        pass
+
+
+class EnergyLaw(NullSpaceLaw):
+    """G24 (+ G29's −Γ_xnᵀẋ when ``coupling``)."""
+
+    def __init__(self, potential: Potential, d_n: float, H_d: float, coupling: bool = True):
+        self.potential = potential
+        self.d_n = positive("d_n", d_n)
+        self.H_d = positive("H_d", H_d)
+        self.coupling = coupling
+
+    def energy(self, ts) -> tuple[float, np.ndarray]:
+        U, dU = self.potential.value_grad(ts)
+        return 0.5 * ts.Lambda_n * ts.nu**2 + U, dU
+
+    def tau_n(self, ts):
+        H, dU = self.energy(ts)
+        self._H = H
+        tau = float(ts.Z @ ts.g) - self.d_n * (H - self.H_d) * ts.nu - float(ts.Z @ dU)
+        if self.coupling:
+            tau -= float(ts.Gamma_xn @ ts.xd)
+        return tau
+
+    def log(self, ts):
+        return {"H": self._H, "H_tilde": self._H - self.H_d}
+
+    def measure(self, ts):
+        H = self.energy(ts)[0]
+        return {"H": H, "H_tilde": H - self.H_d}
+
+
+class PhaseNullSpaceLaw(NullSpaceLaw):
+    """A VDDO-family law on s(q) restricted to the submanifold (one-row term, its target is the
+    orbit's reference; θ = s, ω = ṡ = ∂s/∂q·v).
+
+    ν̇_des = (u − σ̇ν)/σ, σ = S Zᵀ, σ̇ = Ṡ Zᵀ + S Żᵀ; |σ| < ``sigma_min`` is incomputable.
+    """
+
+    def __init__(
+        self, robot: Robot, coordinate: ConstraintTerm, law: PhaseLaw, sigma_min: float = 1e-6
+    ):
+        if coordinate.dim != 1:
+            raise ConfigError("a phase coordinate needs a one-row term")
+        self.coord, self.law = coordinate, law
+        self.has_memory = law.has_memory
+        self.sigma_min = float(sigma_min)
+        n = robot.nv
+        self._x, self._S, self._Sd = np.zeros(1), np.zeros((1, n)), np.zeros((1, n))
+        self.reset()
+
+    def reset(self):
+        self.u_prev = self.law.initial_input() if self.law.has_memory else None
+        self._u = None
+        nan = float("nan")
+        self._log = {"s": nan, "s_dot": nan, "u": nan, "sigma": nan, "xi": nan}
+
+    def commit(self):
+        if self.law.has_memory and self._u is not None:
+            self.u_prev = self._u
+
+    def phase(self, ts) -> tuple[float, float]:
+        self.coord.fill(ts.rs, self._x, self._S, self._Sd)
+        return float(self._x[0]), float(self._S[0] @ ts.rs.v)
+
+    def tau_n(self, ts):
+        theta, omega = self.phase(ts)
+        S, Sd = self._S[0], self._Sd[0]
+        sigma = float(S @ ts.Z)
+        if abs(sigma) < self.sigma_min:
+            raise IncomputableError(
+                f"phase coordinate {self.coord.name!r} does not move along "
+                f"the submanifold here (σ = {sigma:.2e})"
+            )
+        u, ok = self.law.u(theta, omega, self.u_prev)
+        if not ok:
+            raise IncomputableError(
+                f"{self.law.name} is incomputable at θ = {theta:.6g}, ω = {omega:.6g}"
+            )
+        u = float(u)
+        self._u = u
+        sigma_dot = float(Sd @ ts.Z + S @ ts.Zd)
+        nud = (u - sigma_dot * ts.nu) / sigma
+        self._log = {
+            "s": theta,
+            "s_dot": omega,
+            "u": u,
+            "sigma": sigma,
+            "xi": float(self.law.orbit.xi(theta, omega)),
+        }
+        return (
+            ts.Lambda_n * nud - float(ts.Gamma_xn @ ts.xd) + ts.Gamma_n * ts.nu + float(ts.Z @ ts.g)
+        )
+
+    def log(self, ts):
+        return self._log
+
+    def measure(self, ts):
+        theta, omega = self.phase(ts)
+        return {
+            "s": theta,
+            "s_dot": omega,
+            "sigma": float(self._S[0] @ ts.Z),
+            "xi": float(self.law.orbit.xi(theta, omega)),
+        }

@@ -1,0 +1,63 @@
+"""Potentials U(q) [J] with their gradients for the energy law: joint-space (G33), a task
+coordinate (G35), user-defined."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from vddo.control.gains import positive
+from vddo.exceptions import ConfigError
+from vddo.model import Robot
+from vddo.task.state import TaskState
+from vddo.task.terms import ConstraintTerm
+
+
+class Potential(ABC):
+    """U(q) [J] and its gradient ∂U/∂q ∈ R^n (tangent space) at a task state."""
+
+    @abstractmethod
+    def value_grad(self, ts: TaskState) -> tuple[float, np.ndarray]: ...
+
+
+class JointPotential(Potential):
+    """U = ½k_n|q ⊖ q_d|² (G33)."""
+
+    def __init__(self, robot: Robot, k_n: float, q_d=None):
+        self.model = robot.model
+        self.k_n = positive("k_n", k_n)
+        self.q_d = robot.check_q(pin.neutral(robot.model) if q_d is None else q_d, "q_d")
+
+    def value_grad(self, ts):
+        dq = pin.difference(self.model, self.q_d, ts.rs.q)
+        return 0.5 * self.k_n * float(dq @ dq), self.k_n * dq
+
+
+class TaskCoordinatePotential(Potential):
+    """U = ½k_n(x_i(q) − x_di)² (G35) of a one-row constraint term (its target is x_di)."""
+
+    def __init__(self, robot: Robot, k_n: float, term: ConstraintTerm):
+        if term.dim != 1:
+            raise ConfigError("a task-coordinate potential needs a one-row term")
+        self.k_n = positive("k_n", k_n)
+        self.term = term
+        n = robot.nv
+        self._x, self._J, self._Jd = np.zeros(1), np.zeros((1, n)), np.zeros((1, n))
+
+    def value_grad(self, ts):
+        self.term.fill(ts.rs, self._x, self._J, self._Jd)
+        e = self._x[0]
+        return 0.5 * self.k_n * e * e, self.k_n * e * self._J[0]
+
+
+class UserPotential(Potential):
+    """U from callables ``U(q) -> float`` and ``dU(q) -> R^n``."""
+
+    def __init__(self, U: Callable, dU: Callable):
+        self.U, self.dU = U, dU
+
+    def value_grad(self, ts):
+        return float(self.U(ts.rs.q)), np.asarray(self.dU(ts.rs.q), float)

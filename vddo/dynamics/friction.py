@@ -1,0 +1,47 @@
+"""Smooth viscous + Coulomb joint friction (a plant force, also the model a controller compensates)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from vddo.exceptions import ConfigError
+
+
+@dataclass
+class Friction:
+    """Smooth friction torque τ_f = −(b_v ⊙ v + b_c ⊙ tanh(v / ε)) [N·m].
+
+    Args:
+        viscous: b_v ∈ R^n [N·m·s/rad] (scalar broadcasts).
+        coulomb: b_c ∈ R^n [N·m].
+        eps: smoothing velocity ε [rad/s].
+    """
+
+    viscous: float | Sequence[float] = 0.0
+    coulomb: float | Sequence[float] = 0.0
+    eps: float = 0.01
+
+    def torque(self, v: np.ndarray, out: np.ndarray) -> np.ndarray:
+        np.multiply(self._bv, v, out=out)
+        out += self._bc * np.tanh(v / self.eps)
+        np.negative(out, out=out)
+        return out
+
+    def bind(self, n: int) -> Friction:
+        self._bv = np.broadcast_to(np.asarray(self.viscous, float), (n,)).copy()
+        self._bc = np.broadcast_to(np.asarray(self.coulomb, float), (n,)).copy()
+        if np.any(self._bv < 0) or np.any(self._bc < 0) or not self.eps > 0:
+            raise ConfigError(
+                f"friction needs viscous ≥ 0, coulomb ≥ 0, eps > 0; got {self.viscous}, "
+                f"{self.coulomb}, {self.eps}"
+            )
+        self._active = bool(self._bv.any() or self._bc.any())
+        return self
+
+    @property
+    def active(self) -> bool:
+        """Whether any friction coefficient is non-zero (fixed by :meth:`bind`)."""
+        return self._active

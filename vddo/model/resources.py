@@ -1,0 +1,113 @@
+"""Where robots come from: the ``robots/`` descriptions, the bundled URDFs, example-robot-data,
+and building (and reducing) their Pinocchio models."""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from vddo.exceptions import RobotError, choices
+
+
+def _data_dir(name: str) -> Path:
+    """Folder of shipped data (``robots`` or ``urdf``), in a checkout or in the wheel."""
+    root = Path(__file__).resolve().parents[2]
+    if (root / "pyproject.toml").is_file() and (root / name).is_dir():  # a source checkout
+        return root / name
+    return Path(str(resources.files(f"vddo.{name}")))
+
+
+def robots_dir() -> Path:
+    return _data_dir("robots")
+
+
+def urdf_dir() -> Path:
+    return _data_dir("urdf")
+
+
+def robot_names() -> list[str]:
+    """Names of the robot descriptions shipped in ``robots/``."""
+    return sorted(p.stem for p in robots_dir().glob("*.toml"))
+
+
+def erd_names() -> list[str]:
+    """Robot names example-robot-data can load."""
+    import example_robot_data as erd
+
+    return sorted(erd.ROBOTS)
+
+
+@dataclass
+class RobotSource:
+    """Where a model came from, so the visual geometry can be rebuilt for meshcat."""
+
+    kind: str  # "urdf" | "erd"
+    path: str  # URDF path or example-robot-data name
+    locked: dict[str, float] = field(default_factory=dict)
+
+
+def _read_description(path: Path) -> dict:
+    try:
+        desc = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise RobotError(f"{path}: malformed robot description: {e}") from None
+    allowed = {
+        "description",
+        "urdf",
+        "example_robot_data",
+        "ee_frame",
+        "q_default",
+        "locked_joints",
+    }
+    unknown = set(desc) - allowed
+    if unknown:
+        raise RobotError(f"{path}: unknown keys {sorted(unknown)}; allowed: {sorted(allowed)}")
+    if ("urdf" in desc) == ("example_robot_data" in desc):
+        raise RobotError(f"{path}: give exactly one of 'urdf' or 'example_robot_data'")
+    return desc
+
+
+def _urdf_models(path: str, visual: bool = False, geometry=None):
+    p = Path(path)
+    if not p.is_file():
+        raise RobotError(f"URDF file {path!r} does not exist")
+    try:
+        if visual or geometry is not None:
+            kind = pin.GeometryType.VISUAL if geometry is None else geometry
+            return pin.buildModelsFromUrdf(str(p), str(p.parent), geometry_types=kind)
+        return pin.buildModelFromUrdf(str(p)), None
+    except Exception as e:  # Pinocchio raises ValueError/RuntimeError with its parser's text
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise RobotError(f"URDF file {path!r} is malformed: {first}") from None
+
+
+def _build_model(source: RobotSource) -> pin.Model:
+    if source.kind == "urdf":
+        return _urdf_models(source.path)[0]
+    import example_robot_data as erd
+
+    return erd.load(source.path).model
+
+
+def _lock_reference(full: pin.Model, locked: dict[str, float]) -> np.ndarray:
+    q_ref = pin.neutral(full)
+    for name, value in locked.items():
+        j = full.getJointId(name)
+        if full.nqs[j] != 1:
+            raise RobotError(f"only 1-DOF joints can be locked at a value; {name!r} has nq > 1")
+        q_ref[full.idx_qs[j]] = float(value)
+    return q_ref
+
+
+def _lock(full: pin.Model, locked: dict[str, float]) -> pin.Model:
+    names = [full.names[j] for j in range(1, full.njoints)]
+    for n in locked:
+        if n not in names:
+            raise RobotError(f"cannot lock unknown joint {n!r}; joints: {choices(names)}")
+    ids = [full.getJointId(n) for n in locked]
+    return pin.buildReducedModel(full, ids, _lock_reference(full, locked))

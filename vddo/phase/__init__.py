@@ -1,0 +1,31 @@
+"""The phase-space layer: orbits ξ(θ̄, ω̄) = 0, the formula language, the ZDA smoother and the
+VDDO-family laws (VDDO, VDDO-IR, ZDA-VDDO)."""
+
+from vddo.phase.laws import LAWS, VDDO, VDDOIR, ZDAVDDO, Gain, PhaseLaw
+from vddo.phase.orbits import (
+    ORBITS,
+    Ellipse,
+    FormulaOrbit,
+    Normalisation,
+    Orbit,
+    SpiricSection,
+    SuperEllipse,
+    closed_orbit_problem,
+)
+
+__all__ = [
+    "LAWS",
+    "ORBITS",
+    "VDDO",
+    "VDDOIR",
+    "ZDAVDDO",
+    "Ellipse",
+    "FormulaOrbit",
+    "Gain",
+    "Normalisation",
+    "Orbit",
+    "PhaseLaw",
+    "SpiricSection",
+    "SuperEllipse",
+    "closed_orbit_problem",
+]

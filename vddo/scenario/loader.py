@@ -1,0 +1,66 @@
+"""TOML scenario files → robot, controller, simulator; validated before anything runs.
+
+A scenario (see ``examples/`` and README "Scenario format")::
+
+    name = "planar3_joint_spiric"
+    [robot]        name = "planar_3dof"  (or urdf = "path.urdf"), locked_joints = {...}
+    [[constraint]] type = "joint" | "position" | "angle", with joint / frame, axis, target, ...
+    [constraint_controller] K_x, D_x
+    [nullspace]    type = "energy" (potential, k_n, d_n, H_d, ...) | "phase" (coordinate)
+    [orbit]        type = "circle" | "ellipse" | "superellipse" | "spiric" | "formula", ...
+    [law]          type = "zda" | "vddo" | "vddo_ir", K_omega, gain, w_F, u0, w_u
+    [[joint_orbit]] joint, [joint_orbit.orbit], [joint_orbit.law]   (per-joint computed torque)
+    [controller]   inertia_scale, friction_compensation = {viscous, coulomb}
+    [simulation]   dt, substeps, t_final, q0, v0, sampled, predict, saturate, noise_std, seed,
+                   incomputable, [simulation.plant], [[simulation.hold]], [[simulation.external]]
+
+Every error is a :class:`ScenarioError` naming the file, the key path and what is allowed.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from vddo.exceptions import ScenarioError, VddoError
+from vddo.scenario.build import build
+from vddo.scenario.paths import resolve_path
+from vddo.scenario.scenario import Scenario
+
+
+def load(spec: str | Path | None = None, overrides: dict | None = None) -> Scenario:
+    """Read and validate a scenario file (path, example name or None for the default)."""
+    path = resolve_path(None if spec is None else str(spec))
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{path}: not a text file (a TOML scenario is UTF-8 text)") from None
+    return loads(text, str(path), overrides)
+
+
+def loads(text: str, file: str = "<scenario>", overrides: dict | None = None) -> Scenario:
+    """Validate a scenario given as TOML text; ``file`` names it in errors and anchors its
+    relative paths (a ``urdf`` path is relative to the file's folder)."""
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{file}: not valid TOML: {e}") from None
+    if overrides:
+        raw = _merge(raw, overrides)
+    try:
+        sc = build(raw, file)
+    except ScenarioError:
+        raise
+    except VddoError as e:  # a robot/config error raised while building: name the file
+        raise ScenarioError(f"{file}: {' '.join(str(e).split())}") from None
+    except RecursionError:
+        raise ScenarioError(f"{file}: nested too deeply") from None
+    sc.text, sc.overrides = text, dict(overrides or {})
+    return sc
+
+
+def _merge(a, b):
+    out = dict(a)
+    for k, v in b.items():
+        out[k] = _merge(a[k], v) if isinstance(v, dict) and isinstance(a.get(k), dict) else v
+    return out
