@@ -104,7 +104,7 @@ def test_no_import_cycles():
         stack.append(m)
         for t in sorted(graph[m]):
             if state.get(t) == "open":
-                cycle = stack[stack.index(t) :] + [t]
+                cycle = [*stack[stack.index(t) :], t]
                 if not all(c == t or c.startswith(t + ".") or t.startswith(c + ".") for c in cycle):
                     raise AssertionError(f"import cycle: {' -> '.join(cycle)}")
             elif t not in state:
@@ -125,8 +125,25 @@ def test_no_module_is_over_430_lines():
 def test_public_api():
     for name in vddo.__all__:
         assert hasattr(vddo, name), name
-    for name in ("Robot", "ConstraintMap", "JointOffset", "FramePosition", "FramePlanarAngle",
-                 "TaskState", "TaskController", "ConstraintPD", "EnergyLaw", "PhaseNullSpaceLaw",
-                 "ZDAVDDO", "VDDO", "VDDOIR", "SpiricSection", "Plant", "Simulator", "Trajectory",
-                 "load_scenario", "DivergenceError"):
+    for name in (
+        "Robot",
+        "ConstraintMap",
+        "JointOffset",
+        "FramePosition",
+        "FramePlanarAngle",
+        "TaskState",
+        "TaskController",
+        "ConstraintPD",
+        "EnergyLaw",
+        "PhaseNullSpaceLaw",
+        "ZDAVDDO",
+        "VDDO",
+        "VDDOIR",
+        "SpiricSection",
+        "Plant",
+        "Simulator",
+        "Trajectory",
+        "load_scenario",
+        "DivergenceError",
+    ):
         assert name in vddo.__all__, name

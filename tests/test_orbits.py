@@ -73,8 +73,8 @@ def test_formula_parser_refuses(text):
 def test_cancelled_vddo_equals_m4_where_finite(orbit, rng):
     g = Gain(10.0)
     th, om = rng.uniform(-3, 3, 200), rng.uniform(-10, 10, 200)
-    u1, ok1 = VDDO(orbit, g).u(th, om)
-    u2, ok2 = VDDO(orbit, g, cancel=False).u(th, om)
+    u1, ok1 = VDDO(orbit, g).u_masked(th, om)
+    u2, ok2 = VDDO(orbit, g, cancel=False).u_masked(th, om)
     assert VDDO(orbit, g).cancelled
     m = ok1 & ok2
     assert m.sum() > 190
@@ -85,7 +85,7 @@ def test_circle_cancelled_form_is_m14():
     th, om = np.array([0.3, -1.0]), np.array([0.0, 2.0])
     a_t, a_w, K = 1.0, 0.2, 10.0
     expect = -(a_t**2 / a_w**2) * th - 0.5 * K * om * (a_t**2 * th**2 + a_w**2 * om**2 - 1)
-    u, ok = VDDO(Ellipse(), Gain(K)).u(th, om)
+    u, ok = VDDO(Ellipse(), Gain(K)).u_masked(th, om)
     assert ok.all()
     np.testing.assert_allclose(u, expect)
 
@@ -100,7 +100,7 @@ def test_regularised_laws_are_always_finite(th, om, up, which, on_zero):
     if on_zero:  # exactly on ξ_ω = 0
         om = 0.0
     for law in (VDDOIR(orbit, Gain(10.0)), ZDAVDDO(orbit, Gain(10.0))):
-        u, ok = law.u(np.array([th]), np.array([om]), np.array([up]))
+        u, ok = law.u_masked(np.array([th]), np.array([om]), np.array([up]))
         assert ok.all() and np.isfinite(u).all()
 
 
@@ -108,14 +108,14 @@ def test_regularised_laws_are_always_finite(th, om, up, which, on_zero):
 @given(th=st.floats(-3, 3), om=st.one_of(st.just(0.0), st.floats(1e-6, 10), st.floats(-10, -1e-6)))
 def test_vddo_incomputable_exactly_where_divisor_vanishes(th, om):
     se = VDDO(SuperEllipse(4.0), Gain(10.0))
-    _, ok = se.u(np.array([th]), np.array([om]))
+    _, ok = se.u_masked(np.array([th]), np.array([om]))
     assert bool(ok[0]) == (om != 0.0)
     sp = VDDO(SpiricSection(), Gain(100.0))
     tb, wb = th, 0.2 * om
-    _, ok = sp.u(np.array([th]), np.array([om]))
+    _, ok = sp.u_masked(np.array([th]), np.array([om]))
     assert bool(ok[0]) == (2.0 * (tb * tb + wb * wb - 1.0) != 0.0)
     # on the circle C2 = 1 it is incomputable
-    _, ok = sp.u(np.array([1.0]), np.array([0.0]))
+    _, ok = sp.u_masked(np.array([1.0]), np.array([0.0]))
     assert not ok[0]
 
 
@@ -140,3 +140,15 @@ def test_curves_lie_on_the_orbits():
         pts = np.vstack(o.curve_bar())
         assert np.abs(o.xi_bar(pts[:, 0], pts[:, 1])).max() < 0.02
     assert len(SpiricSection().curve_bar()) >= 2
+
+
+def test_phase_law_raises_with_fields_where_incomputable():
+    """One way to fail: u() raises IncomputableError with the law and the state as fields
+    (the batch form u_masked keeps its masks for the phase batch)."""
+    from vddo.exceptions import IncomputableError
+
+    law = VDDO(SpiricSection(), Gain(10.0, "constant"))
+    with pytest.raises(IncomputableError) as e:
+        law.u(0.0, 0.0)  # ξ_ω = 0 at the origin while ξ = C3 ≠ 0
+    assert (e.value.law, e.value.theta, e.value.omega) == ("VDDO", 0.0, 0.0)
+    assert isinstance(law.u(0.3, 0.4), float)

@@ -348,3 +348,24 @@ def test_planar_angle_undefined_is_a_singularity(robots, backend):
     )
     with pytest.raises(SingularityError, match="planar angle is undefined"):
         TaskState(cm, backend=backend).update(np.array([0.3, 0.5, -0.4]), np.zeros(3))
+
+
+@pytest.mark.parametrize("backend", ["numpy", "compiled"])
+def test_task_state_arrays_are_read_only_views_valid_until_the_next_update(robots, backend):
+    """One contract on both backends: a kept array is updated in place by the next update and
+    cannot be written through."""
+    r = robots["ur5"]
+    cmap = ConstraintMap(r, [JointOffset(r, j) for j in r.joint_names[1:]])
+    ts = TaskState(cmap, backend=backend)
+    rng = np.random.default_rng(3)
+    q1, v1 = r.random_state(rng)
+    q2, v2 = r.random_state(rng)
+    kept = {b: getattr(ts.update(q1, v1), b) for b in ("x", "J", "Z", "N", "Lambda_x", "xd")}
+    first = {b: a.copy() for b, a in kept.items()}
+    ts.update(q2, v2)
+    for b, a in kept.items():
+        assert a is getattr(ts, b) or np.shares_memory(a, getattr(ts, b)), b
+        assert np.array_equal(a, getattr(ts, b)), b
+        assert b == "J" or not np.array_equal(a, first[b]), b  # joint offsets: J is constant
+        with pytest.raises(ValueError):
+            a.flat[0] = 1.0

@@ -10,19 +10,31 @@ from collections.abc import Iterable
 
 
 class VddoError(Exception):
-    """Base class of every vddo error."""
+    """Base class of every vddo error.
+
+    Keyword arguments become attributes (the fields each subclass documents: the offending
+    value, the valid choices, the state and time), so callers and tests read fields, not the
+    message text."""
+
+    def __init__(self, message: str = "", **fields):
+        super().__init__(message)
+        for k, v in fields.items():
+            setattr(self, k, v)
 
 
 class RobotError(VddoError):
-    """A robot could not be loaded or a joint/frame name is unknown."""
+    """A robot could not be loaded or a joint/frame name is unknown (fields where known:
+    ``name``, the name asked for; ``choices``, the valid ones)."""
 
 
 class ConfigError(VddoError, ValueError):
-    """A parameter, gain, shape or scenario entry is invalid."""
+    """A parameter, gain, shape or scenario entry is invalid (fields where known: ``key``,
+    ``value``, ``choices``)."""
 
 
 class ScenarioError(ConfigError):
-    """A TOML scenario file is malformed (names the file and the key path)."""
+    """A TOML scenario file is malformed (fields: ``file``, ``key``, the key path as
+    ``table.key``, and ``value`` where there is one)."""
 
 
 class OutputError(ConfigError):
@@ -30,16 +42,17 @@ class OutputError(ConfigError):
     Nothing has been written when it is raised."""
 
     def __init__(self, message: str, path: str | None = None):
-        super().__init__(message)
-        self.path = path
+        super().__init__(message, path=path)
 
 
 class SingularityError(VddoError):
-    """The constraint Jacobian lost rank (a singular configuration)."""
+    """The constraint Jacobian lost rank (a singular configuration; fields where known: ``q``,
+    ``cond`` and ``cond_max``)."""
 
 
 class IncomputableError(VddoError):
-    """A control law divides by zero at this state (e.g. VDDO where ξ_ω = 0)."""
+    """A control law divides by zero at this state (e.g. VDDO where ξ_ω = 0; fields of a phase
+    law: ``law``, ``theta``, ``omega``, and ``joint`` for a per-joint controller)."""
 
 
 class DivergenceError(VddoError):
@@ -52,8 +65,7 @@ class DivergenceError(VddoError):
     """
 
     def __init__(self, message: str, t: float | None = None, q=None, v=None, trajectory=None):
-        super().__init__(message)
-        self.t, self.q, self.v, self.trajectory = t, q, v, trajectory
+        super().__init__(message, t=t, q=q, v=v, trajectory=trajectory)
 
 
 class NotSupportedError(VddoError):

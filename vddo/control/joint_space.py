@@ -69,14 +69,13 @@ class JointPhaseController(Controller):
             a[self.free] = -self.kp * dq[self.free] - self.kd * v[self.free]
         for i, law in enumerate(self.laws):
             th, om = q[self.iq[i]], v[self.iv[i]]
-            u, ok = law.u(th, om, self.u_prev[i])
-            if not ok:
+            try:
+                u = law.u(th, om, self.u_prev[i])
+            except IncomputableError as e:
                 ensure_finite_state(q, v, "joint-space phase controller")
-                raise IncomputableError(
-                    f"{law.name} on joint {self.names[i]!r} is incomputable at θ = {th:.6g}, "
-                    f"ω = {om:.6g}"
-                )
-            self._u[i] = float(u)
+                e.joint = self.names[i]
+                raise
+            self._u[i] = u
             a[self.iv[i]] = u
             xi[i] = law.orbit.xi(th, om)
         tau = s.M @ a + s.h

@@ -116,12 +116,7 @@ class PhaseNullSpaceLaw(NullSpaceLaw):
                 f"phase coordinate {self.coord.name!r} does not move along "
                 f"the submanifold here (σ = {sigma:.2e})"
             )
-        u, ok = self.law.u(theta, omega, self.u_prev)
-        if not ok:
-            raise IncomputableError(
-                f"{self.law.name} is incomputable at θ = {theta:.6g}, ω = {omega:.6g}"
-            )
-        u = float(u)
+        u = self.law.u(theta, omega, self.u_prev)
         self._u = u
         sigma_dot = float(Sd @ ts.Z + S @ ts.Zd)
         nud = (u - sigma_dot * ts.nu) / sigma

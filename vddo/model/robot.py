@@ -98,7 +98,9 @@ class Robot:
             raise RobotError(
                 f"unknown robot {spec_s!r}: not a URDF file, not in robots/ "
                 f"({choices(robot_names())}) and not an example-robot-data name "
-                f"({choices(erd_names(), 12)})"
+                f"({choices(erd_names(), 12)})",
+                name=spec_s,
+                choices=robot_names() + erd_names(),
             )
         source.locked = locked
         full = _build_model(source)
@@ -136,7 +138,9 @@ class Robot:
     def joint_id(self, name: str) -> int:
         if not self.model.existJointName(name) or name == "universe":
             raise RobotError(
-                f"robot {self.name!r} has no joint {name!r}; joints: {choices(self.joint_names)}"
+                f"robot {self.name!r} has no joint {name!r}; joints: {choices(self.joint_names)}",
+                name=name,
+                choices=self.joint_names,
             )
         return self.model.getJointId(name)
 
@@ -157,14 +161,18 @@ class Robot:
     def frame_id(self, name: str) -> int:
         if not self.model.existFrame(name):
             raise RobotError(
-                f"robot {self.name!r} has no frame {name!r}; frames: {choices(self.frame_names)}"
+                f"robot {self.name!r} has no frame {name!r}; frames: {choices(self.frame_names)}",
+                name=name,
+                choices=self.frame_names,
             )
         ids = [i for i, f in enumerate(self.model.frames) if f.name == name]
         if len(ids) > 1:
             kinds = ", ".join(f"#{i} {self.model.frames[i].type.name}" for i in ids)
             raise RobotError(
                 f"robot {self.name!r} has {len(ids)} frames named {name!r} ({kinds}); a "
-                "constraint needs a name that is unique (rename one in the URDF)"
+                "constraint needs a name that is unique (rename one in the URDF)",
+                name=name,
+                choices=[(i, self.model.frames[i].type.name) for i in ids],
             )
         return ids[0]
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vddo.exceptions import ConfigError
+from vddo.exceptions import ConfigError, IncomputableError
 from vddo.phase.orbits import Orbit
 from vddo.phase.smoother import zda_step
 
@@ -88,8 +88,25 @@ class PhaseLaw(ABC):
         self.orbit, self.gain = orbit, gain
 
     @abstractmethod
-    def u(self, theta, omega, u_prev=None):
-        """(u [rad/s²], ok): ok is False where the law is incomputable (u is then 0)."""
+    def u_masked(self, theta, omega, u_prev=None):
+        """The batch form on arrays: (u [rad/s²], ok), ok False where the law is incomputable
+        (u is then 0). The phase batch keeps these masks; everything else calls :meth:`u`."""
+
+    def u(self, theta: float, omega: float, u_prev: float | None = None) -> float:
+        """u [rad/s²] at (θ [rad], ω [rad/s]).
+
+        Raises:
+            IncomputableError: the law divides by zero here (fields ``law``, ``theta``,
+                ``omega``)."""
+        u, ok = self.u_masked(theta, omega, u_prev)
+        if not bool(ok):
+            raise IncomputableError(
+                f"{self.name} is incomputable at θ = {float(theta):.6g}, ω = {float(omega):.6g}",
+                law=self.name,
+                theta=float(theta),
+                omega=float(omega),
+            )
+        return float(u)
 
     def initial_input(self):
         return 0.0
@@ -109,7 +126,7 @@ class VDDO(PhaseLaw):
             and orbit.norm.omega_c == 0.0
         )
 
-    def u(self, theta, omega, u_prev=None):
+    def u_masked(self, theta, omega, u_prev=None):
         if self.cancelled:
             a, b = cancelled_terms(self.orbit, self.gain, theta, omega)
         else:
@@ -132,7 +149,7 @@ class VDDOIR(PhaseLaw):
             raise ConfigError(f"VDDO-IR weight w_u must be > 0, got {w_u!r}")
         self.w_u = float(w_u)
 
-    def u(self, theta, omega, u_prev=None):
+    def u_masked(self, theta, omega, u_prev=None):
         _, a, b = vddo_terms(self.orbit, self.gain, theta, omega)
         u = -a * b / (self.w_u + a * a)
         return u, np.isfinite(u)
@@ -155,7 +172,7 @@ class ZDAVDDO(PhaseLaw):
     def initial_input(self):
         return self.u0
 
-    def u(self, theta, omega, u_prev=None):
+    def u_masked(self, theta, omega, u_prev=None):
         _, a, b = vddo_terms(self.orbit, self.gain, theta, omega)
         u = zda_step(self.u0 if u_prev is None else u_prev, a, -b, self.w_F)
         return u, np.isfinite(u)

@@ -156,7 +156,7 @@ def loop_reference(orbit_name: str = "spiric", controller: str = "P-SW"):
         th, om = float(th0[i]), float(om0[i])
         u_prev = law.initial_input() if law.has_memory else None
         for _ in range(K):
-            u, ok = law.u(th, om, u_prev)
+            u, ok = law.u_masked(th, om, u_prev)
             if not ok:
                 break
             u = float(u)

@@ -21,9 +21,11 @@ class Table:
             self.fail("", f"must be a table, got {type(data).__name__}")
         self.data, self.used = data, set()
 
-    def fail(self, key, msg):
+    def fail(self, key, msg, value=None):
         where = f"{self.path}.{key}" if self.path and key else (self.path or key or "<top>")
-        raise ScenarioError(f"{self.file}: [{where}] {msg}")
+        if value is None and key in getattr(self, "data", {}):
+            value = self.data[key]
+        raise ScenarioError(f"{self.file}: [{where}] {msg}", file=self.file, key=where, value=value)
 
     def has(self, key):
         return key in self.data

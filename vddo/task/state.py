@@ -69,14 +69,29 @@ class ConstraintMap:
             self.slices.append(slice(i, i + t.dim))
             i += t.dim
         # columns kept for each maximal minor of J (column i removed), and the minors' signs
-        self._minor_cols = np.array([[c for c in range(n) if c != i] for i in range(n)])
-        self._minor_sign = np.array([(-1.0) ** i for i in range(n)])
+        self.minor_cols = np.array([[c for c in range(n) if c != i] for i in range(n)])
+        self.minor_sign = np.array([(-1.0) ** i for i in range(n)])
 
     def names(self) -> list[str]:
         return [t.name for t in self.terms]
 
 
 BACKENDS = ("auto", "compiled", "numpy")
+
+
+def _shape(block: str, n: int, m: int) -> tuple[int, ...]:
+    return {
+        "J": (m, n),
+        "Jd": (m, n),
+        "Minv": (n, n),
+        "Lambda_x": (m, m),
+        "J_pinv_M": (n, m),
+        "Gamma_x": (m, m),
+        "Z": (n,),
+        "Zd": (n,),
+        "N": (n,),
+    }.get(block, (m,))
+
 
 # output blocks of the compiled kernel's workspace, in its order (see _kernel.c)
 _BLOCKS = (
@@ -99,8 +114,11 @@ class TaskState:
     """All task-layer quantities at one state, computed once per control tick.
 
     ``update(q, v)`` refreshes the robot snapshot (M, C, g, frames, J̇) and then x, ẋ, J, J̇, Z,
-    Ż, M⁻¹, Λ_x, J^{+M}, Λ_n, N, ν, Γ_x, Γ_xn, Γ_n (see the module docstring). The arrays are
-    overwritten by the next ``update``: copy what must outlive a tick.
+    Ż, M⁻¹, Λ_x, J^{+M}, Λ_n, N, ν, Γ_x, Γ_xn, Γ_n (see the module docstring).
+
+    One contract on both backends: the arrays are *read-only views* into storage the task state
+    owns, valid until the next ``update``, which overwrites them in place (a kept ``ts.N``
+    shows the new N); copy what must outlive a tick. Λ_n, ν and Γ_n are floats.
 
     Args:
         cmap: the constraint map.
@@ -132,29 +150,27 @@ class TaskState:
         if self.backend == "compiled":
             self._setup_kernel()
         else:
-            self.x = np.zeros(m)
-            self.J = np.zeros((m, n))
-            self.Jd = np.zeros((m, n))
-            self.Minv = np.zeros((n, n))
+            self._w = {b: np.zeros(_shape(b, n, m)) for b in _BLOCKS}
+            self._publish()
+        self.Lambda_n = self.nu = self.Gamma_n = float("nan")
+
+    def _publish(self) -> None:
+        """The public arrays: read-only views of the writable storage in ``self._w``."""
+        for b, arr in self._w.items():
+            view = arr.view()
+            view.flags.writeable = False
+            setattr(self, b, view)
 
     def _setup_kernel(self) -> None:
         n, m, cm = self.n, self.m, self.cmap
-        shapes = {
-            "J": (m, n),
-            "Jd": (m, n),
-            "Minv": (n, n),
-            "Lambda_x": (m, m),
-            "J_pinv_M": (n, m),
-            "Gamma_x": (m, m),
-            "Z": (n,),
-            "Zd": (n,),
-            "N": (n,),
-        }
-        sizes = [int(np.prod(shapes.get(b, (m,)))) for b in _BLOCKS]
+        sizes = [int(np.prod(_shape(b, n, m))) for b in _BLOCKS]
         offsets = np.concatenate([[0], np.cumsum(sizes)])
         self._ws = np.zeros(offsets[-1])
-        for b, o, k in zip(_BLOCKS, offsets, sizes, strict=False):
-            setattr(self, b, self._ws[o : o + k].reshape(shapes.get(b, (m,))))
+        self._w = {
+            b: self._ws[o : o + k].reshape(_shape(b, n, m))
+            for b, o, k in zip(_BLOCKS, offsets, sizes, strict=False)
+        }
+        self._publish()
         frames: list[int] = []
         ints, floats, self._python_terms = [], [], []
         for t, sl in zip(cm.terms, cm.slices, strict=True):
@@ -186,11 +202,12 @@ class TaskState:
 
     def update(self, q: np.ndarray, v: np.ndarray) -> TaskState:
         rs = self.rs.update(q, v, with_dJ=True)
-        x, J, Jd = self.x, self.J, self.Jd
+        w = self._w
+        x, J, Jd = w["x"], w["J"], w["Jd"]
         if self.backend == "numpy":
             for t, sl in zip(self.cmap.terms, self.cmap.slices, strict=True):
                 t.fill(rs, x[sl], J[sl], Jd[sl])
-            self.Minv[:] = pin.computeMinverse(self.robot.model, rs.data, rs.q)
+            w["Minv"][:] = pin.computeMinverse(self.robot.model, rs.data, rs.q)
             self._null_space()
             return self
         args, oMf = self._args, rs.data.oMf
@@ -226,44 +243,53 @@ class TaskState:
         if not sv[-1] > sv[0] / cm.cond_max:
             raise SingularityError(
                 f"constraint Jacobian lost rank {where}: cond(J) = {cond:.3g} > "
-                f"{cm.cond_max:g} (singular configuration for constraints {cm.names()})"
+                f"{cm.cond_max:g} (singular configuration for constraints {cm.names()})",
+                q=self.rs.q.copy(),
+                cond=float(cond),
+                cond_max=cm.cond_max,
             )
         if certain:  # the factorisation failed although the SVD accepts J: say so
             raise SingularityError(
                 f"constraint Jacobian numerically rank-deficient {where}: det(J Jᵀ) or "
-                f"J M⁻¹ Jᵀ not positive (cond(J) = {cond:.3g}; constraints {cm.names()})"
+                f"J M⁻¹ Jᵀ not positive (cond(J) = {cond:.3g}; constraints {cm.names()})",
+                q=self.rs.q.copy(),
+                cond=float(cond),
+                cond_max=cm.cond_max,
             )
 
     def _null_space(self) -> None:
-        rs, J, Jd, Minv = self.rs, self.J, self.Jd, self.Minv
+        w = self._w
+        rs, J, Jd, Minv = self.rs, w["J"], w["Jd"], w["Minv"]
         M, C, v = rs.M, rs.C, rs.v
         cm = self.cmap
         # signed maximal minors: z_i = (−1)^i det(J without column i)
-        z = cm._minor_sign * np.linalg.det(J[:, cm._minor_cols].transpose(1, 0, 2))
+        z = cm.minor_sign * np.linalg.det(J[:, cm.minor_cols].transpose(1, 0, 2))
         z2 = float(z @ z)  # = det(J Jᵀ) = Π σᵢ² (Cauchy–Binet)
         # cond(J)² ≤ |J|_F^{2m} / det(JJᵀ); only when this cheap bound is too large is the exact
         # condition number needed (an SVD), so the fast path decides nothing the SVD would not.
         fro2 = float(np.einsum("ij,ij->", J, J))
         if not z2 > 0 or fro2**self.m / z2 > cm.cond_max**2:
             self._check_rank(certain=not z2 > 0)
-        Z = z / np.sqrt(z2)
-        self.Z = Z
+        Z = w["Z"]
+        np.divide(z, np.sqrt(z2), out=Z)
         JMinv = J @ Minv  # (M⁻¹Jᵀ)ᵀ, M⁻¹ symmetric
         Lx = np.linalg.inv(JMinv @ J.T)
-        self.Lambda_x = Lx = 0.5 * (Lx + Lx.T)
-        self.J_pinv_M = JMinv.T @ Lx
+        Lx = w["Lambda_x"][...] = 0.5 * (Lx + Lx.T)
+        Jp = w["J_pinv_M"]
+        Jp[...] = JMinv.T @ Lx
         # Żᵀ solves J Żᵀ = −J̇ Zᵀ, Z Żᵀ = 0: a particular solution minus its part along Z
-        y = self.J_pinv_M @ (Jd @ Z)
-        self.Zd = Z * float(Z @ y) - y
+        y = Jp @ (Jd @ Z)
+        w["Zd"][...] = Z * float(Z @ y) - y
         MZ = M @ Z
         self.Lambda_n = float(Z @ MZ)
-        self.N = MZ / self.Lambda_n
-        self.xd = J @ v
-        self.nu = float(self.N @ v)
+        N = w["N"]
+        np.divide(MZ, self.Lambda_n, out=N)
+        w["xd"][...] = J @ v
+        self.nu = float(N @ v)
         A = JMinv @ C - Jd  # JM⁻¹C − J̇
-        self.Gamma_x = Lx @ (A @ self.J_pinv_M)
-        self.Gamma_xn = Lx @ (A @ Z)  # ∈ R^m (one column)
-        self.Gamma_n = float(Z @ (C @ Z + M @ self.Zd))
+        w["Gamma_x"][...] = Lx @ (A @ Jp)
+        w["Gamma_xn"][...] = Lx @ (A @ Z)  # ∈ R^m (one column)
+        self.Gamma_n = float(Z @ (C @ Z + M @ w["Zd"]))
 
     # ------------------------------------------------------------ derived views
     @property
