@@ -355,7 +355,8 @@ def test_task_state_arrays_are_read_only_views_valid_until_the_next_update(robot
     """One contract on both backends: a kept array is updated in place by the next update and
     cannot be written through."""
     r = robots["ur5"]
-    cmap = ConstraintMap(r, [JointOffset(r, j) for j in r.joint_names[1:]])
+    terms = [FramePosition(r, r.ee_frame, a) for a in "xyz"]
+    cmap = ConstraintMap(r, terms + [JointOffset(r, j) for j in r.joint_names[-2:]])
     ts = TaskState(cmap, backend=backend)
     rng = np.random.default_rng(3)
     q1, v1 = r.random_state(rng)
@@ -366,6 +367,6 @@ def test_task_state_arrays_are_read_only_views_valid_until_the_next_update(robot
     for b, a in kept.items():
         assert a is getattr(ts, b) or np.shares_memory(a, getattr(ts, b)), b
         assert np.array_equal(a, getattr(ts, b)), b
-        assert b == "J" or not np.array_equal(a, first[b]), b  # joint offsets: J is constant
+        assert not np.array_equal(a, first[b]), b
         with pytest.raises(ValueError):
             a.flat[0] = 1.0
