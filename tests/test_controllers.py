@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from vddo import ConfigError, Plant, Simulator, scenario
+from vddo import ConfigError, IncomputableError, Plant, Simulator, SingularityError, scenario
 from vddo.control.constraint import ConstraintPD
 from vddo.control.nullspace import EnergyLaw
 from vddo.control.potentials import JointPotential, TaskCoordinatePotential
@@ -17,14 +17,16 @@ def _cartesian(r):
 
 def test_composed_law_equals_g30_and_gravity_split(robots, rng):
     r = robots["planar_3dof"]
+    checked = 0
     for case in g.CASES:
         c = g.controller(r, case, sampled=False)
         for _ in range(5):
             q, v = r.random_state(rng)
             try:
                 tau = c.compute(0.0, q, v)
-            except Exception:
+            except (SingularityError, IncomputableError):  # a random pose may be singular
                 continue
+            checked += 1
             ts = c.ts
             law = c.nullspace
             H, dU = law.energy(ts)
@@ -43,6 +45,7 @@ def test_composed_law_equals_g30_and_gravity_split(robots, rng):
             np.testing.assert_allclose(
                 ts.J.T @ (ts.J_pinv_M.T @ ts.g) + ts.N * (ts.Z @ ts.g), ts.g, atol=1e-10
             )
+    assert checked >= 10, checked  # most random poses are regular
 
 
 def test_invalid_gains():

@@ -209,3 +209,19 @@ class _SpringDamper(Controller):
 
     def compute(self, t, q, v):
         return -20.0 * (q - self.q0) - 2.0 * v
+
+
+def test_friction_active_before_and_after_bind():
+    from vddo import Friction
+
+    assert Friction().active is False and Friction(viscous=0.1).active is True
+    assert Friction(coulomb=[0.0, 0.2]).bind(2).active is True
+
+
+def test_plant_leaves_the_callers_external_torques_alone(robots):
+    from vddo import ExternalTorque
+
+    r = robots["planar_3dof"]
+    e = ExternalTorque(0.0, 1.0, [1, 2, 3])
+    Plant(r, external=[e])
+    assert e.tau == [1, 2, 3]

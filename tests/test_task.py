@@ -180,7 +180,7 @@ def test_user_term_checker(robots):
 
 
 # every array the kernel writes, and the three scalars it returns
-QUANTITIES = (*task_state._BLOCKS, "Lambda_n", "nu", "Gamma_n")
+QUANTITIES = TaskState.QUANTITIES
 
 
 def test_compiled_kernel_is_built():
@@ -302,7 +302,9 @@ def test_speed_budgets_of_the_compiled_paths():
 
 def test_kernel_checks_its_spec_and_reports_bad_mass_matrix(robots):
     """The C entry points refuse inconsistent specs (no out-of-bounds writes) and report a
-    mass matrix that is not positive definite instead of returning garbage."""
+    mass matrix that is not positive definite instead of returning garbage. This one reads the
+    extension's private layout on purpose: it tests the C file's bounds checks, and goes with
+    the C file when the compiled core replaces it."""
     kernel = task_state._kernel
     r = robots["planar_3dof"]
     cm = ConstraintMap(r, [FramePosition(r, "ee", "x", 0.85), JointOffset(r, "joint3")])

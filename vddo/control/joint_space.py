@@ -13,7 +13,7 @@ import pinocchio as pin
 from vddo.control.base import Controller, ensure_finite, ensure_finite_state
 from vddo.dynamics.friction import Friction
 from vddo.exceptions import ConfigError, IncomputableError
-from vddo.model import Robot
+from vddo.model import Robot, RobotState
 from vddo.phase.laws import PhaseLaw
 
 
@@ -38,6 +38,7 @@ class JointPhaseController(Controller):
         q_hold=None,
     ):
         self.robot = robot
+        self.rs = RobotState(robot)  # its own snapshot: the robot's shared one is not touched
         self.names = list(laws)
         self.laws = [laws[n] for n in self.names]
         self.iv = np.array([robot.joint_v_index(n) for n in self.names], int)
@@ -62,7 +63,7 @@ class JointPhaseController(Controller):
                 self.u_prev[i] = self._u[i]
 
     def compute(self, t, q, v):
-        s = self.robot.update(q, v, with_dJ=False)
+        s = self.rs.update(q, v, with_dJ=False)
         a, xi = self._a, self._xi
         if self.free.size:
             dq = pin.difference(self.robot.model, self.q_hold, q)
@@ -87,6 +88,6 @@ class JointPhaseController(Controller):
         return {
             "xi": self._xi.copy(),
             "u": np.array(self._u, float),
-            "s": self.robot.state.q[self.iq],  # fancy indexing copies
-            "s_dot": self.robot.state.v[self.iv].copy(),
+            "s": self.rs.q[self.iq],  # fancy indexing copies
+            "s_dot": self.rs.v[self.iv],
         }

@@ -105,7 +105,7 @@ class PhaseNullSpaceLaw(NullSpaceLaw):
 
     def phase(self, ts) -> tuple[float, float]:
         self.coord.fill(ts.rs, self._x, self._S, self._Sd)
-        return float(self._x[0]), float(self._S[0] @ ts.rs.v)
+        return float(self._x[0]), float(self._S[0] @ ts.v)
 
     def tau_n(self, ts):
         theta, omega = self.phase(ts)

@@ -32,7 +32,7 @@ class JointPotential(Potential):
         self.q_d = robot.check_q(pin.neutral(robot.model) if q_d is None else q_d, "q_d")
 
     def value_grad(self, ts):
-        dq = pin.difference(self.model, self.q_d, ts.rs.q)
+        dq = pin.difference(self.model, self.q_d, ts.q)
         return 0.5 * self.k_n * float(dq @ dq), self.k_n * dq
 
 
@@ -60,4 +60,4 @@ class UserPotential(Potential):
         self.U, self.dU = U, dU
 
     def value_grad(self, ts):
-        return float(self.U(ts.rs.q)), np.asarray(self.dU(ts.rs.q), float)
+        return float(self.U(ts.q)), np.asarray(self.dU(ts.q), float)

@@ -43,5 +43,9 @@ class Friction:
 
     @property
     def active(self) -> bool:
-        """Whether any friction coefficient is non-zero (fixed by :meth:`bind`)."""
-        return self._active
+        """Whether any friction coefficient is non-zero (read from the bound arrays once
+        :meth:`bind` ran, from the coefficients before)."""
+        bound = getattr(self, "_active", None)
+        if bound is not None:
+            return bound
+        return bool(np.any(np.asarray(self.viscous)) or np.any(np.asarray(self.coulomb)))

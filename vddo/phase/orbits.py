@@ -104,10 +104,6 @@ class Orbit(ABC):
         """Points (θ̄, ω̄) on ξ = 0 as a list of polylines (K×2 arrays), for plotting."""
         return _contour_polylines(self, samples)
 
-    def curve(self, samples: int = 400) -> list[np.ndarray]:
-        n = self.norm
-        return [np.c_[n.theta(c[:, 0]), n.omega(c[:, 1])] for c in self.curve_bar(samples)]
-
     def extent_bar(self) -> float:
         return 2.0
 

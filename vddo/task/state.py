@@ -132,6 +132,9 @@ class TaskState:
         SingularityError: cond(J) > ``cond_max`` (rank loss).
     """
 
+    QUANTITIES = (*_BLOCKS, "Lambda_n", "nu", "Gamma_n")
+    """Names of everything an update computes (arrays, then the three floats)."""
+
     def __init__(
         self, cmap: ConstraintMap, robot_state: RobotState | None = None, backend: str = "auto"
     ):
@@ -308,6 +311,16 @@ class TaskState:
     @property
     def g(self) -> np.ndarray:
         return self.rs.g
+
+    @property
+    def q(self) -> np.ndarray:
+        """The configuration of this snapshot (nq)."""
+        return self.rs.q
+
+    @property
+    def v(self) -> np.ndarray:
+        """The joint velocity of this snapshot (nv)."""
+        return self.rs.v
 
     def extended_accelerations(self, tau: np.ndarray) -> tuple[np.ndarray, float]:
         """(ẍ, ν̇) from G13–G14 under joint torque τ (for checks against ``pin.aba``)."""

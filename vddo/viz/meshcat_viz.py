@@ -76,7 +76,7 @@ def _camera(vis, points: np.ndarray | None):
     )
 
 
-def _overlays(vis, trace: np.ndarray | None, gset, planar_y: float | None = None):
+def _overlays(vis, trace: np.ndarray | None, gset):
     import meshcat.geometry as g
 
     if trace is not None and len(trace) > 1:
