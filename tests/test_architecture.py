@@ -147,3 +147,28 @@ def test_public_api():
         "DivergenceError",
     ):
         assert name in vddo.__all__, name
+
+
+@pytest.mark.parametrize(
+    "name", ["planar3_joint_spiric", "panda_line_energy", "double_pendulum_per_joint"]
+)
+def test_logs_follow_the_declared_schema(name):
+    """What each controller logs is declared in vddo.control.logs (name, shape, writer)."""
+    from vddo import scenario
+    from vddo.control.logs import SCHEMA
+
+    sc = scenario.load(name)
+    tr = sc.run(t_final=0.05)
+    m = sc.cmap.m if sc.cmap is not None else None
+    k = len(sc.orbits)
+    parts = [type(sc.controller).__name__]
+    for attr in ("constraint", "nullspace"):
+        if hasattr(sc.controller, attr):
+            parts.append(type(getattr(sc.controller, attr)).__name__)
+    for key, arr in tr.logs.items():
+        field = SCHEMA[key]  # an undeclared name fails here
+        assert set(field.writers) & set(parts), (key, field.writers, parts)
+        want = {"m": (m,), "k": (k,), (): ()}[field.shape]
+        if field.shape == "k" and type(sc.controller).__name__ != "JointPhaseController":
+            want = ()  # one phase coordinate on the submanifold: a scalar
+        assert arr.shape[1:] == want, (key, arr.shape)

@@ -10,6 +10,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from vddo.control import logs
 from vddo.control.gains import spd
 from vddo.task.state import TaskState
 
@@ -38,4 +39,4 @@ class ConstraintPD(ConstraintSpaceLaw):
         return 0.5 * float(ts.xd @ ts.Lambda_x @ ts.xd) + 0.5 * float(ts.x @ self.K_x @ ts.x)
 
     def log(self, ts):
-        return {"V_x": self.V_x(ts)}
+        return {logs.V_X: self.V_x(ts)}

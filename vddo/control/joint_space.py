@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from vddo.control import logs
 from vddo.control.base import Controller, ensure_finite, ensure_finite_state
 from vddo.dynamics.friction import Friction
 from vddo.exceptions import ConfigError, IncomputableError
@@ -86,8 +87,8 @@ class JointPhaseController(Controller):
 
     def log(self):
         return {
-            "xi": self._xi.copy(),
-            "u": np.array(self._u, float),
-            "s": self.rs.q[self.iq],  # fancy indexing copies
-            "s_dot": self.rs.v[self.iv],
+            logs.XI: self._xi.copy(),
+            logs.U: np.array(self._u, float),
+            logs.S: self.rs.q[self.iq],  # fancy indexing copies
+            logs.S_DOT: self.rs.v[self.iv],
         }

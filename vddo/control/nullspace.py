@@ -12,6 +12,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from vddo.control import logs
 from vddo.control.gains import positive
 from vddo.control.potentials import Potential
 from vddo.exceptions import ConfigError, IncomputableError
@@ -67,11 +68,11 @@ class EnergyLaw(NullSpaceLaw):
         return tau
 
     def log(self, ts):
-        return {"H": self._H, "H_tilde": self._H - self.H_d}
+        return {logs.H: self._H, logs.H_TILDE: self._H - self.H_d}
 
     def measure(self, ts):
         H = self.energy(ts)[0]
-        return {"H": H, "H_tilde": H - self.H_d}
+        return {logs.H: H, logs.H_TILDE: H - self.H_d}
 
 
 class PhaseNullSpaceLaw(NullSpaceLaw):
@@ -97,7 +98,7 @@ class PhaseNullSpaceLaw(NullSpaceLaw):
         self.u_prev = self.law.initial_input() if self.law.has_memory else None
         self._u = None
         nan = float("nan")
-        self._log = {"s": nan, "s_dot": nan, "u": nan, "sigma": nan, "xi": nan}
+        self._log = {logs.S: nan, logs.S_DOT: nan, logs.U: nan, logs.SIGMA: nan, logs.XI: nan}
 
     def commit(self):
         if self.law.has_memory and self._u is not None:
@@ -121,11 +122,11 @@ class PhaseNullSpaceLaw(NullSpaceLaw):
         sigma_dot = float(Sd @ ts.Z + S @ ts.Zd)
         nud = (u - sigma_dot * ts.nu) / sigma
         self._log = {
-            "s": theta,
-            "s_dot": omega,
-            "u": u,
-            "sigma": sigma,
-            "xi": float(self.law.orbit.xi(theta, omega)),
+            logs.S: theta,
+            logs.S_DOT: omega,
+            logs.U: u,
+            logs.SIGMA: sigma,
+            logs.XI: float(self.law.orbit.xi(theta, omega)),
         }
         return (
             ts.Lambda_n * nud - float(ts.Gamma_xn @ ts.xd) + ts.Gamma_n * ts.nu + float(ts.Z @ ts.g)
@@ -137,8 +138,8 @@ class PhaseNullSpaceLaw(NullSpaceLaw):
     def measure(self, ts):
         theta, omega = self.phase(ts)
         return {
-            "s": theta,
-            "s_dot": omega,
-            "sigma": float(self._S[0] @ ts.Z),
-            "xi": float(self.law.orbit.xi(theta, omega)),
+            logs.S: theta,
+            logs.S_DOT: omega,
+            logs.SIGMA: float(self._S[0] @ ts.Z),
+            logs.XI: float(self.law.orbit.xi(theta, omega)),
         }

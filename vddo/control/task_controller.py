@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
+from vddo.control import logs
 from vddo.control.base import Controller, ensure_finite
 from vddo.control.constraint import ConstraintSpaceLaw
 from vddo.control.nullspace import NullSpaceLaw
@@ -98,7 +99,7 @@ class TaskController(Controller):
                 self._ts_measured = TaskState(self.cmap)
             ts = self._ts_measured.update(*self._measured)
             law_log = {**law_log, **self.nullspace.measure(ts)}
-        out = {"x": ts.x.copy(), "x_dot": ts.xd.copy(), "nu": ts.nu}
+        out = {logs.X: ts.x.copy(), logs.X_DOT: ts.xd.copy(), logs.NU: ts.nu}
         out.update(self.constraint.log(ts))
         out.update(law_log)
         return out

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vddo.control import logs
 from vddo.control.constraint import ConstraintPD
 from vddo.control.nullspace import EnergyLaw
 from vddo.control.potentials import JointPotential, TaskCoordinatePotential
@@ -82,8 +83,8 @@ def period(t, y) -> float:
 def errors(tr: Trajectory) -> dict:
     t = tr.t_ticks
     return {
-        "energy_error_final": window_mean_abs(t, tr.logs["H_tilde"], WINDOW),
-        "constraint_error_final": window_max_abs(t, tr.logs["x"], WINDOW),
+        "energy_error_final": window_mean_abs(t, tr.logs[logs.H_TILDE], WINDOW),
+        "constraint_error_final": window_max_abs(t, tr.logs[logs.X], WINDOW),
     }
 
 
@@ -110,7 +111,7 @@ def run_all(progress: bool = False, sampled_variants: bool = True) -> dict[str, 
         figs = errors(tr)
         figs["period"] = period(tr.t_ticks, tr.q[:-1, 0])
         figs["H_d"] = H_d
-        V = tr.logs["V_x"]
+        V = tr.logs[logs.V_X]
         figs["V_x_max_increase"] = float(max(0.0, np.max(np.diff(V))))
         if sampled_variants:
             figs["sampled"] = {}
@@ -189,7 +190,7 @@ def figures(res, out: Path) -> list[Path]:
         ax[1].plot(t, phi, label="tool angle [rad]")
         ax[1].legend(fontsize=8)
         ax[1].set_ylabel("end effector")
-        ax[2].plot(t, tr.logs["H_tilde"], lw=0.8)
+        ax[2].plot(t, tr.logs[logs.H_TILDE], lw=0.8)
         ax[2].set_ylabel(r"$\tilde H$ [J]")
         ax[2].set_xlabel("t [s]")
         for a in ax:

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from vddo import scenario
+from vddo.control import logs
 from vddo.sim.trajectory import Trajectory
 
 NAME = "vertical1_human_interaction"
@@ -58,7 +59,7 @@ def after_release(r: Run) -> list[dict]:
     """Per hold: |ξ| at the release, time to stay below RECOVERED until the next hold (NaN if
     it never does), largest |ω| in the second after the release, largest |ω| while held."""
     t, tr = r.traj.t_ticks, r.traj
-    xi = np.abs(tr.logs["xi"][:, 0])
+    xi = np.abs(tr.logs[logs.XI][:, 0])
     om = np.abs(tr.v[:-1, 0])
     holds = r.holds
     rows = []
@@ -115,10 +116,10 @@ def figures(res: dict[str, Run], out: Path) -> list[Path]:
     fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     ax[0].plot(t, orbit.norm.theta_bar(tr.q[:-1, 0]), lw=0.8)
     ax[0].set_ylabel(r"$\bar\theta$")
-    ax[1].plot(t, tr.logs["xi"][:, 0], lw=0.8)
+    ax[1].plot(t, tr.logs[logs.XI][:, 0], lw=0.8)
     ax[1].set_ylabel(r"$\xi$")
     ax[1].set_ylim(-1.5, 3)
-    ax[2].plot(t, tr.logs["u"][:, 0], lw=0.8)
+    ax[2].plot(t, tr.logs[logs.U][:, 0], lw=0.8)
     ax[2].set_ylabel(r"$u$ [rad/s²]")
     ax[2].set_xlabel("t [s]")
     for a in ax:

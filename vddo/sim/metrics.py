@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from vddo.control import logs
 from vddo.sim.stability import TOLERANCE, consistency
 
 VERDICTS = ("converged", "not_converged", "unresolved", "diverged", "incomputable")
@@ -177,10 +178,10 @@ def summarize(
     span = min(w, float(tr.t[-1]))  # what "the last w seconds" covers in a shorter run
     out: dict = {"verdict": None, "converged": None, "reasons": []}
     reasons = out["reasons"]
-    if "xi" in L and K:
-        out["orbit_rmse"] = orbit_rmse(t, L["xi"], w)
-        S = L["s"].reshape(K, -1)
-        Sd = L["s_dot"].reshape(K, -1)
+    if logs.XI in L and K:
+        out["orbit_rmse"] = orbit_rmse(t, L[logs.XI], w)
+        S = L[logs.S].reshape(K, -1)
+        Sd = L[logs.S_DOT].reshape(K, -1)
         d = [orbit_distance_rms(t, S[:, i], Sd[:, i], o, w) for i, o in enumerate(orbits)]
         out["orbit_distance_rms"] = None if any(x is None for x in d) or not d else max(d)
     else:
@@ -188,7 +189,7 @@ def summarize(
         if orbits:
             out["orbit_distance_rms"] = None
     if cmap is not None:
-        x = L.get("x")  # absent when no tick was computable
+        x = L.get(logs.X)  # absent when no tick was computable
         xw = x.reshape(K, cmap.m) if x is not None else np.full((K, cmap.m), np.nan)
         rows, units = [], []
         for term, sl in zip(cmap.terms, cmap.slices, strict=True):
@@ -202,8 +203,8 @@ def summarize(
         ]
     else:
         out["constraint_error_final"] = None
-    if "H_tilde" in L:
-        e = window_mean_abs(t, L["H_tilde"], w)
+    if logs.H_TILDE in L:
+        e = window_mean_abs(t, L[logs.H_TILDE], w)
         out["energy_error_final"] = e
         out["energy_error_relative"] = None if e is None or not H_d else e / H_d
     ratio, frac = effort(tr.tau, robot.effort_limit)

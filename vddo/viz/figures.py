@@ -11,6 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from vddo.control import logs
 from vddo.phase.orbits import Orbit
 from vddo.sim.trajectory import Trajectory
 
@@ -27,9 +28,9 @@ def run_figures(
     out.mkdir(parents=True, exist_ok=True)
     t = tr.t_ticks
     paths = []
-    if orbits and "s" in tr.logs:
-        S = tr.logs["s"].reshape(len(t), -1)
-        Sd = tr.logs["s_dot"].reshape(len(t), -1)
+    if orbits and logs.S in tr.logs:
+        S = tr.logs[logs.S].reshape(len(t), -1)
+        Sd = tr.logs[logs.S_DOT].reshape(len(t), -1)
         fig, axes = plt.subplots(1, len(orbits), figsize=(5 * len(orbits), 4.6), squeeze=False)
         for i, (orb, ax) in enumerate(zip(orbits, axes[0], strict=True)):
             tb, wb = orb.norm.theta_bar(S[:, i]), orb.norm.omega_bar(Sd[:, i])
@@ -46,12 +47,12 @@ def run_figures(
         fig.tight_layout()
         paths.append(save_figure(fig, out / "phase_portrait.png"))
     rows = []
-    if "xi" in tr.logs:
-        rows.append(("xi", r"$|\xi|$", True))
-    if "H_tilde" in tr.logs:
-        rows.append(("H_tilde", r"$|\tilde H|$ [J]", True))
-    if "x" in tr.logs:
-        rows.append(("x", r"$|x|$ (constraint)", True))
+    if logs.XI in tr.logs:
+        rows.append((logs.XI, r"$|\xi|$", True))
+    if logs.H_TILDE in tr.logs:
+        rows.append((logs.H_TILDE, r"$|\tilde H|$ [J]", True))
+    if logs.X in tr.logs:
+        rows.append((logs.X, r"$|x|$ (constraint)", True))
     rows.append(("tau", r"$\tau$ [N·m]", False))
     fig, axes = plt.subplots(len(rows), 1, figsize=(8, 2.3 * len(rows)), sharex=True, squeeze=False)
     for (key, label, logy), ax in zip(rows, axes[:, 0], strict=True):
