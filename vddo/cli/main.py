@@ -82,6 +82,8 @@ def cmd_run(a) -> int:
     if a.summary and Path(a.summary).resolve().is_relative_to(out):
         raise ConfigError(f"--summary {a.summary!r} lies inside the run folder {str(out)!r}")
     t_final = a.t_final or sc.t_final
+    for note in sc.notes:  # what vddo chose for the user (gains, the projected start)
+        print(f"vddo: {note}")
     sc.simulator.ticks(t_final)  # length and memory, before anything is allocated
     analysis = sc.simulator.analyse(sc.q0, sc.v0)  # step margins, before the run
     if analysis.warnings and a.strict:

@@ -28,3 +28,18 @@ def positive(name: str, x) -> float:
     if not (isinstance(x, int | float) and np.isfinite(x) and x > 0):
         raise ConfigError(f"{name} must be a positive number, got {x!r}")
     return float(x)
+
+
+OMEGA_X_DT = 0.04
+"""Default ω_x·ΔT of the automatic constraint gains: a critically damped pair under zero-order
+hold is unstable from ω_x·ΔT = 1 (vddo.sim.stability.zoh_stability_limit); 0.04 keeps the
+sampled loop within 1 % of the continuous one (ρ = 0.961 vs e^{−0.04} = 0.961) and leaves room
+for Λ_x changing along the orbit."""
+ZETA = 1.0
+
+
+def inertia_shaped(Lambda_x: np.ndarray, omega: float, zeta: float = ZETA):
+    """(K_x, D_x) = (ω² Λ_x, 2ζω Λ_x): near the point where Λ_x was taken every constraint row
+    settles like the pair s² + 2ζω s + ω² whatever the robot's mass."""
+    L = 0.5 * (Lambda_x + Lambda_x.T)
+    return omega**2 * L, 2.0 * zeta * omega * L

@@ -49,6 +49,7 @@ class RobotSource:
     kind: str  # "urdf" | "erd"
     path: str  # URDF path or example-robot-data name
     locked: dict[str, float] = field(default_factory=dict)
+    base_pose: list[float] | None = None  # the welded free-flyer root, if any
 
 
 def _read_description(path: Path) -> dict:
@@ -86,12 +87,46 @@ def _urdf_models(path: str, visual: bool = False, geometry=None):
         raise RobotError(f"URDF file {path!r} is malformed: {first}") from None
 
 
-def _build_model(source: RobotSource) -> pin.Model:
+def _build_model(source: RobotSource) -> tuple[pin.Model, np.ndarray | None]:
+    """The model (no geometry: meshes are built only for meshcat, see
+    :meth:`Robot.visual_model`) and the robot's reference posture where it has one."""
     if source.kind == "urdf":
-        return _urdf_models(source.path)[0]
-    import example_robot_data as erd
+        return _urdf_models(source.path)[0], None
+    return erd_model(source.path)
 
-    return erd.load(source.path).model
+
+def erd_model(name: str) -> tuple[pin.Model, np.ndarray | None]:
+    """An example-robot-data model built from its URDF without meshes (a few ms instead of the
+    loader's ~1 s), with the SRDF's reference posture (e.g. TALOS' half_sitting); robots whose
+    loader does more than build the URDF go through the loader."""
+    from os.path import join
+
+    from example_robot_data import robots_loader as rl
+
+    L = rl.ROBOTS[name]
+    plain = L.__init__ is rl.RobotLoader.__init__ and L.urdf_filename and not L.sdf_filename
+    if not plain or getattr(L, "has_rotor_parameters", False):
+        import example_robot_data as erd
+
+        w = erd.load(name)
+        return w.model, np.asarray(w.q0, float)
+    df = join(L.path, L.urdf_subpath, L.urdf_filename)
+    root = L.model_path or rl.getModelPath(df)
+    path = join(root, df)
+    if L.free_flyer:
+        model = pin.buildModelFromUrdf(path, pin.JointModelFreeFlyer())
+    else:
+        model = pin.buildModelFromUrdf(path)
+    q0 = None
+    if L.srdf_filename:
+        srdf = join(root, L.path, L.srdf_subpath, L.srdf_filename)
+        try:
+            pin.loadReferenceConfigurations(model, srdf, False)
+            if L.ref_posture in model.referenceConfigurations:
+                q0 = np.array(model.referenceConfigurations[L.ref_posture], float)
+        except Exception:  # an SRDF Pinocchio cannot read: no reference posture, nothing else
+            q0 = None
+    return model, q0
 
 
 def _lock_reference(full: pin.Model, locked: dict[str, float]) -> np.ndarray:

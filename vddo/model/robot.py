@@ -64,17 +64,32 @@ class Robot:
 
     # ------------------------------------------------------------------ loading
     @classmethod
-    def load(cls, spec: str | Path, locked_joints: dict[str, float] | None = None) -> Robot:
+    def load(
+        cls,
+        spec: str | Path,
+        locked_joints: dict[str, float] | None = None,
+        fixed_base: bool = False,
+        base_pose=None,
+        ee_frame: str | None = None,
+        q_default=None,
+    ) -> Robot:
         """Load a robot from a URDF path, a ``robots/`` name or an example-robot-data name.
 
         Args:
-            spec: path to a ``.urdf`` file, or a name (``planar_3dof``, ``panda``, ...).
+            spec: path to a ``.urdf`` file, or a name (``planar_3dof``, ``panda``, ``talos``...).
             locked_joints: joint name -> value [rad or m] to lock; added to the description's.
+            fixed_base: weld a floating base (a free-flyer root joint) at ``base_pose``.
+            base_pose: (x, y, z, qx, qy, qz, qw) of the welded base [m, unit quaternion];
+                default the identity.
+            ee_frame: the end-effector frame (overrides the description's).
+            q_default: the default configuration (nq entries of the final model).
 
         Raises:
-            RobotError: missing/malformed URDF, unknown name or unknown joint.
+            RobotError: missing/malformed URDF, unknown name or joint, or a floating base
+                without ``fixed_base`` (the controllers assume every joint is actuated).
         """
         spec_s = str(spec)
+        given_ee, given_q = ee_frame, q_default
         ee_frame, q_default, locked = None, None, dict(locked_joints or {})
         if spec_s.endswith(".urdf") or Path(spec_s).is_file():
             source = RobotSource("urdf", str(Path(spec_s).resolve()))
@@ -103,7 +118,23 @@ class Robot:
                 choices=robot_names() + erd_names(),
             )
         source.locked = locked
-        full = _build_model(source)
+        full, q_ref = _build_model(source)
+        if q_default is None and q_ref is not None:
+            q_default = q_ref
+        floating = full.njoints > 1 and full.joints[1].shortname() == "JointModelFreeFlyer"
+        if floating and not fixed_base:
+            raise RobotError(
+                f"robot {name!r} has a floating base (a free-flyer root joint): vddo's "
+                "controllers assume every joint is actuated; add `fixed_base = true` to [robot] "
+                "to weld the root at `base_pose` (x, y, z, qx, qy, qz, qw; default identity) and "
+                "study a limb (underactuated orbit control is out of scope)",
+                name=name,
+            )
+        if floating:
+            full, q_default = _weld_base(full, base_pose, q_default)
+            source.base_pose = list(_pose(base_pose))
+        elif fixed_base:
+            raise RobotError(f"robot {name!r} has no floating base to fix (fixed_base = true)")
         model = _lock(full, locked) if locked else full
         if q_default is not None and locked and len(q_default) == full.nq != model.nq:
             keep = np.ones(full.nq, bool)
@@ -115,7 +146,20 @@ class Robot:
                 f"robot {name!r}: q_default has {len(q_default)} entries, the model has nq = "
                 f"{model.nq}"
             )
+        if given_ee is not None:
+            ee_frame = given_ee
+        if given_q is not None:
+            q_default = np.asarray(given_q, float)
+            if len(q_default) != model.nq:
+                raise RobotError(
+                    f"robot {name!r}: q_default has {len(q_default)} entries, the model has "
+                    f"nq = {model.nq}"
+                )
         return cls(model, name, ee_frame, q_default, source)
+
+    @property
+    def floating_base(self) -> bool:
+        return self.model.njoints > 1 and self.model.joints[1].shortname() == "JointModelFreeFlyer"
 
     def scaled(self, inertia_scale: float) -> Robot:
         """A copy whose link masses and inertias are scaled by ``inertia_scale`` (plant mismatch)."""
@@ -231,6 +275,10 @@ class Robot:
             w = erd.load(src.path)
             full = w.model
             geom = w.collision_model if light and w.collision_model.ngeoms else w.visual_model
+        if src.base_pose is not None:  # the welded root, as in load
+            q = pin.neutral(full)
+            q[:7] = src.base_pose
+            full, geom = pin.buildReducedModel(full, geom, [1], q)
         if src.locked:
             ids = [full.getJointId(n) for n in src.locked]
             _, geom = pin.buildReducedModel(full, geom, ids, _lock_reference(full, src.locked))
@@ -238,3 +286,20 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, ee_frame={self.ee_frame!r})"
+
+
+def _pose(base_pose) -> np.ndarray:
+    p = np.array([0, 0, 0, 0, 0, 0, 1.0]) if base_pose is None else np.asarray(base_pose, float)
+    if p.shape != (7,) or not np.isfinite(p).all() or not abs(np.linalg.norm(p[3:]) - 1) < 1e-6:
+        raise RobotError(
+            f"base_pose must be (x, y, z, qx, qy, qz, qw) with a unit quaternion, got {base_pose!r}"
+        )
+    return p
+
+
+def _weld_base(full: pin.Model, base_pose, q_default):
+    """The model with its free-flyer root locked at ``base_pose``, and q_default reduced."""
+    q = pin.neutral(full) if q_default is None else np.asarray(q_default, float).copy()
+    q[:7] = _pose(base_pose)
+    model = pin.buildReducedModel(full, [1], q)
+    return model, q[7:]

@@ -6,39 +6,30 @@ so each is defined once, where the object is.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from vddo.control.base import Controller
 from vddo.control.constraint import ConstraintPD
+from vddo.control.gains import OMEGA_X_DT, ZETA, inertia_shaped
 from vddo.control.joint_space import JointPhaseController
 from vddo.control.nullspace import EnergyLaw, NullSpaceLaw, PhaseNullSpaceLaw
 from vddo.control.potentials import JointPotential, TaskCoordinatePotential
 from vddo.control.task_controller import TaskController
 from vddo.dynamics.friction import Friction
-from vddo.exceptions import ScenarioError, VddoError
+from vddo.exceptions import VddoError
 from vddo.model import Robot
 from vddo.outputs import check_name
-from vddo.phase.laws import LAWS, VDDO, VDDOIR, ZDAVDDO, Gain, PhaseLaw
-from vddo.phase.orbits import (
-    ORBITS,
-    Ellipse,
-    FormulaOrbit,
-    Normalisation,
-    Orbit,
-    SpiricSection,
-    SuperEllipse,
-    closed_orbit_problem,
-)
 from vddo.plant.interaction import ExternalTorque, Hold
 from vddo.plant.plant import Plant
+from vddo.scenario import readers
 from vddo.scenario.scenario import Scenario
 from vddo.scenario.table import Table, default_of
 from vddo.sim.simulator import Simulator
-from vddo.task.state import ConstraintMap
-from vddo.task.terms import ConstraintTerm, FramePlanarAngle, FramePosition, JointOffset
+from vddo.task.projection import project
+from vddo.task.state import ConstraintMap, TaskState
 
 
 def _pos(x):
@@ -56,10 +47,6 @@ def _after(t0):
 def _substeps_ok(x):
     ok = x == "auto" or (isinstance(x, int) and not isinstance(x, bool) and x >= 1)
     return None if ok else "must be an integer ≥ 1 or 'auto'"
-
-
-AXES = ("x", "y", "z")
-SIGNED_AXES = ("x", "y", "z", "-x", "-y", "-z")
 
 
 @dataclass
@@ -81,6 +68,9 @@ class _Sim:
     plant_friction: Friction
     holds: list
     external: list
+    q0_given: bool = True
+    gains: dict | None = None
+    notes: list = field(default_factory=list)
 
 
 def build(raw: dict, file: str) -> Scenario:
@@ -136,6 +126,8 @@ def build(raw: dict, file: str) -> Scenario:
         desc,
         raw,
         robot_source=robot_spec,
+        gains=s.gains or {"mode": "per-joint computed torque"},
+        notes=s.notes,
     )
 
 
@@ -149,15 +141,29 @@ def _robot(rt: Table, file: str) -> tuple[Robot, str]:
     else:
         spec = rt.get("name", str)
     locked = rt.get("locked_joints", dict, default={})
+    fixed = rt.get("fixed_base", bool, default=default_of(Robot.load, "fixed_base"))
+    pose = rt.get("base_pose", "vector", default=default_of(Robot.load, "base_pose"))
+    if pose is not None and not fixed:
+        rt.fail("base_pose", "applies with fixed_base = true")
+    ee = rt.get("ee_frame", str, default=default_of(Robot.load, "ee_frame"))
+    q_default = rt.get("q_default", "vector", default=default_of(Robot.load, "q_default"))
     rt.done()
-    return Robot.load(spec, locked_joints=locked), spec
+    robot = Robot.load(
+        spec,
+        locked_joints=locked,
+        fixed_base=fixed,
+        base_pose=pose,
+        ee_frame=ee,
+        q_default=q_default,
+    )
+    return robot, spec
 
 
 def _controller(ct: Table, robot: Robot) -> tuple[Robot, Friction | None]:
     """[controller]: the controller's model (inertia scale) and its friction compensation."""
     inertia_scale = ct.get("inertia_scale", float, default=1.0, check=_pos)
     fc_t = ct.table("friction_compensation", default=None)
-    fcomp = _friction(fc_t) if fc_t is not None else None
+    fcomp = readers.friction(fc_t) if fc_t is not None else None
     ct.done()
     return (robot.scaled(inertia_scale) if inertia_scale != 1.0 else robot), fcomp
 
@@ -172,6 +178,7 @@ def _simulation(st: Table, robot: Robot) -> _Sim:
         desc="an integer ≥ 1 or 'auto'",
     )
     t_final = st.get("t_final", float, check=_pos, desc="the run length [s]")
+    q0_given = st.has("q0")
     q0 = st.get("q0", "vector", default=robot.q_default.copy())
     v0 = st.get("v0", "vector", default=np.zeros(robot.nv))
     if q0.shape != (robot.nq,):
@@ -194,11 +201,11 @@ def _simulation(st: Table, robot: Robot) -> _Sim:
     )
     pt = st.table("plant", default={})
     plant_scale = pt.get("inertia_scale", float, default=1.0, check=_pos)
-    plant_friction = _friction(pt, allow=("inertia_scale",))
+    plant_friction = readers.friction(pt, allow=("inertia_scale",))
     holds = [_hold(h, robot) for h in st.tables("hold")]
     external = [_external(e, robot) for e in st.tables("external")]
     st.done()
-    return _Sim(
+    s = _Sim(
         dt,
         substeps,
         t_final,
@@ -215,6 +222,8 @@ def _simulation(st: Table, robot: Robot) -> _Sim:
         holds,
         external,
     )
+    s.q0_given = q0_given
+    return s
 
 
 def _hold(h: Table, robot: Robot) -> Hold:
@@ -245,8 +254,8 @@ def _joint_orbits(top: Table, robot: Robot, fcomp, orbits: list, coords: list) -
         j = jt.get("joint", str, choices=robot.joint_names)
         if j in laws:
             jt.fail("joint", f"joint {j!r} already has a [[joint_orbit]] (one per joint)")
-        orbit = _orbit(jt.table("orbit"))
-        laws[j] = _law(jt.table("law"), orbit)
+        orbit = readers.orbit(jt.table("orbit"))
+        laws[j] = readers.law(jt.table("law"), orbit)
         jt.done()
         orbits.append(orbit)
         coords.append(f"joint {j}")
@@ -254,25 +263,34 @@ def _joint_orbits(top: Table, robot: Robot, fcomp, orbits: list, coords: list) -
 
 
 def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coords: list):
-    terms = [_term(t, robot) for t in top.tables("constraint")]
+    terms = [readers.term(t, robot) for t in top.tables("constraint")]
     if not terms:
         top.fail(
             "constraint", "give [[constraint]] terms (with [nullspace]) or [[joint_orbit]] entries"
         )
     cmap = ConstraintMap(robot, terms)
-    cc = top.table("constraint_controller")
-    constraint = ConstraintPD(cmap.m, cc.get("K_x", "gain"), cc.get("D_x", "gain"))
-    cc.done()
+    st = top.table("simulation")
+    try:
+        if not s.q0_given:  # q_default projected on the submanifold, at rest
+            s.q0 = project(cmap, s.q0)
+            s.notes.append(f"q0 = q_default projected on the submanifold: {np.round(s.q0, 4)}")
+        q_star = project(cmap, s.q0)
+    except VddoError as e:
+        st.fail("q0", str(e))
+    constraint, gains = _constraint_gains(
+        top.table("constraint_controller", default={}), cmap, q_star, s
+    )
+    s.gains = gains
     nt = top.table("nullspace")
     kind = nt.get("type", str, choices=("energy", "phase"))
     if kind == "energy":
-        law_n: NullSpaceLaw = _energy(nt, robot)
+        law_n: NullSpaceLaw = _energy(nt, robot, q_star)
         if top.has("orbit") or top.has("law"):
             top.fail("orbit", "an energy null-space law has no phase orbit; drop [orbit]/[law]")
     else:
-        coord = _term(nt.table("coordinate"), robot, target_key=False)
-        orbit = _orbit(top.table("orbit"))
-        law_n = PhaseNullSpaceLaw(robot, coord, _law(top.table("law"), orbit))
+        coord = readers.term(nt.table("coordinate"), robot, target_key=False)
+        orbit = readers.orbit(top.table("orbit"))
+        law_n = PhaseNullSpaceLaw(robot, coord, readers.law(top.table("law"), orbit))
         orbits.append(orbit)
         coords.append(coord.name)
     nt.done()
@@ -281,145 +299,53 @@ def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coo
         cmap,
         constraint,
         law_n,
-        additive=[_fc_term(fcomp, robot.nv)] if fcomp is not None else [],
+        additive=[readers.fc_term(fcomp, robot.nv)] if fcomp is not None else [],
         sampled=s.sampled,
         predict_dt=0.5 * s.dt if s.predict else 0.0,
     )
     return controller, cmap
 
 
-def _energy(nt: Table, robot: Robot) -> EnergyLaw:
+def _constraint_gains(cc: Table, cmap: ConstraintMap, q_star: np.ndarray, s: _Sim):
+    """[constraint_controller]: explicit K_x, D_x, or (omitted, or only omega_x/zeta) the
+    inertia-shaped K_x = ω_x²Λ_x(q*), D_x = 2ζω_xΛ_x(q*) at the projected start q*."""
+    if cc.has("K_x") or cc.has("D_x"):
+        if cc.has("omega_x") or cc.has("zeta"):
+            cc.fail("omega_x", "give K_x and D_x, or omega_x/zeta for automatic gains, not both")
+        law = ConstraintPD(cmap.m, cc.get("K_x", "gain"), cc.get("D_x", "gain"))
+        cc.done()
+        return law, {"mode": "explicit"}
+    omega = cc.get("omega_x", float, default=OMEGA_X_DT / s.dt, check=_pos)
+    zeta = cc.get("zeta", float, default=ZETA, check=_pos)
+    cc.done()
+    L = TaskState(cmap).update(q_star, np.zeros(cmap.robot.nv)).Lambda_x
+    K_x, D_x = inertia_shaped(L, omega, zeta)
+    gains = {
+        "mode": "auto",
+        "omega_x": omega,
+        "zeta": zeta,
+        "omega_x_dt": omega * s.dt,
+        "Lambda_x_diag": np.diag(L).tolist(),
+    }
+    s.notes.append(
+        f"gains: K_x = ω²Λ_x(q*), D_x = 2ζωΛ_x(q*) with ω_x = {omega:.3g} rad/s "
+        f"(ω_x·ΔT = {omega * s.dt:.3g}), ζ = {zeta:g}"
+    )
+    return ConstraintPD(cmap.m, K_x, D_x), gains
+
+
+def _energy(nt: Table, robot: Robot, q_star: np.ndarray) -> EnergyLaw:
     pot_kind = nt.get("potential", str, choices=("joint", "task"))
     k_n = nt.get("k_n", float, check=_pos)
     if pot_kind == "joint":
-        q_d = nt.get("q_d", "vector", default=default_of(JointPotential, "q_d"))
+        # on the submanifold by default (Garofalo et al., Remark 3): x(q_d) = 0
+        q_d = nt.get("q_d", "vector", default=q_star)
         pot = JointPotential(robot, k_n, q_d)
     else:
-        pot = TaskCoordinatePotential(robot, k_n, _term(nt.table("task"), robot))
+        pot = TaskCoordinatePotential(robot, k_n, readers.term(nt.table("task"), robot))
     return EnergyLaw(
         pot,
         nt.get("d_n", float, check=_pos),
         nt.get("H_d", float, check=_pos),
         coupling=nt.get("coupling", bool, default=default_of(EnergyLaw, "coupling")),
     )
-
-
-def _friction(t: Table, allow=()) -> Friction:
-    for k in allow:
-        t.used.add(k)
-    fr = Friction(
-        t.get("viscous", "num_or_vector", default=default_of(Friction, "viscous"), check=_nonneg),
-        t.get("coulomb", "num_or_vector", default=default_of(Friction, "coulomb"), check=_nonneg),
-        t.get("eps", float, default=default_of(Friction, "eps"), check=_pos),
-    )
-    t.done()
-    return fr
-
-
-def _fc_term(fc: Friction, n: int):
-    fc.bind(n)
-    buf = np.zeros(n)
-
-    def compensation(q, v):
-        return -fc.torque(v, buf)
-
-    return compensation
-
-
-def _term(t: Table, robot: Robot, target_key: bool = True) -> ConstraintTerm:
-    kind = t.get("type", str, choices=("joint", "position", "angle"))
-    target = t.get("target", float, default=0.0) if target_key else 0.0
-    if kind == "joint":
-        term = JointOffset(robot, t.get("joint", str, choices=robot.joint_names), target)
-    elif kind == "position":
-        frame = t.get("frame", str, default=robot.ee_frame or "")
-        term = FramePosition(robot, frame, t.get("axis", str, choices=AXES), target)
-    else:
-        frame = t.get("frame", str, default=robot.ee_frame or "")
-        d = FramePlanarAngle
-        term = FramePlanarAngle(
-            robot,
-            frame,
-            target,
-            axis=t.get("axis", str, default=default_of(d, "axis"), choices=AXES),
-            zero=t.get("zero", str, default=default_of(d, "zero"), choices=SIGNED_AXES),
-            frame_axis=t.get(
-                "frame_axis", str, default=default_of(d, "frame_axis"), choices=SIGNED_AXES
-            ),
-        )
-    t.done()
-    return term
-
-
-def _orbit(t: Table) -> Orbit:
-    kind = t.get("type", str, choices=tuple(ORBITS))
-    N = Normalisation
-    norm = N(
-        t.get("alpha_theta", float, default=default_of(N, "alpha_theta"), check=_pos),
-        t.get("alpha_omega", float, default=default_of(N, "alpha_omega"), check=_pos),
-        t.get("theta_c", float, default=default_of(N, "theta_c")),
-        t.get("omega_c", float, default=default_of(N, "omega_c")),
-    )
-    if kind in ("circle", "ellipse"):
-        o = Ellipse(
-            t.get("a", float, default=default_of(Ellipse, "a"), check=_pos),
-            t.get("b", float, default=default_of(Ellipse, "b"), check=_pos),
-            norm=norm,
-        )
-    elif kind == "superellipse":
-        n = t.get(
-            "n",
-            float,
-            default=default_of(SuperEllipse, "n"),
-            check=lambda x: None if x > 1 else "must be > 1",
-        )
-        o = SuperEllipse(n, norm=norm)
-    elif kind == "spiric":
-        S = SpiricSection
-        o = S(
-            t.get("C1", float, default=default_of(S, "C1")),
-            t.get("C2", float, default=default_of(S, "C2")),
-            t.get("C3", float, default=default_of(S, "C3")),
-            norm=norm,
-        )
-    else:
-        try:
-            o = FormulaOrbit(
-                t.get("formula", str),
-                norm=norm,
-                extent=t.get(
-                    "extent", float, default=default_of(FormulaOrbit, "extent"), check=_pos
-                ),
-            )
-        except ScenarioError:
-            raise
-        except VddoError as e:
-            t.fail("formula", str(e))
-    t.done()
-    problem = closed_orbit_problem(o)
-    if problem:
-        t.fail("", f"{problem} (a {kind} orbit must be a bounded closed curve around its centre)")
-    return o
-
-
-def _law(t: Table, orbit: Orbit) -> PhaseLaw:
-    kind = t.get("type", str, choices=tuple(LAWS))
-    gain = Gain(
-        t.get("K_omega", float, check=_pos, desc="a gain > 0 [1/s]"),
-        t.get("gain", str, default=default_of(Gain, "kind"), choices=("omega_squared", "constant")),
-    )
-    if kind == "zda":
-        law: PhaseLaw = ZDAVDDO(
-            orbit,
-            gain,
-            t.get("w_F", float, default=default_of(ZDAVDDO, "w_F"), check=_pos),
-            t.get("u0", float, default=default_of(ZDAVDDO, "u0")),
-        )
-    elif kind == "vddo_ir":
-        law = VDDOIR(
-            orbit, gain, t.get("w_u", float, default=default_of(VDDOIR, "w_u"), check=_pos)
-        )
-    else:
-        law = VDDO(orbit, gain)
-    t.done()
-    return law

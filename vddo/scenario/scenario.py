@@ -39,6 +39,8 @@ class Scenario:
     text: str = ""
     robot_source: str = ""
     overrides: dict = field(default_factory=dict)
+    gains: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
 
     def run(
         self,
@@ -88,7 +90,7 @@ class Scenario:
 
     def summarize(self, tr: Trajectory, divergence=None, criteria: Criteria | None = None) -> dict:
         """The run's summary and verdict (:func:`vddo.sim.metrics.summarize`)."""
-        return summarize(
+        out = summarize(
             tr,
             self.simulator.plant.robot,
             self.cmap,
@@ -98,3 +100,6 @@ class Scenario:
             divergence,
             [(h.t_start, h.t_end) for h in self.simulator.plant.holds],
         )
+        out["gains"] = self.gains
+        out["q0"] = np.asarray(self.q0).tolist()
+        return out

@@ -256,25 +256,18 @@ def analyse(sim, q0: np.ndarray, v0: np.ndarray | None) -> Analysis:
     return a
 
 
-def project(ctrl, q0: np.ndarray, iterations: int = 20) -> np.ndarray | None:
-    """q0 moved onto the controller's constraint submanifold x(q) = 0 by Gauss–Newton with the
-    least change per step (q ← q ⊕ (−J⁺x)), or None (no constraint map, or no convergence)."""
+def project(ctrl, q0: np.ndarray) -> np.ndarray | None:
+    """q0 moved onto the controller's constraint submanifold (:func:`vddo.task.projection.project`),
+    or None (no constraint map, or no convergence)."""
     cmap = getattr(ctrl, "cmap", None)
     if cmap is None:
         return None
-    from vddo.task.state import TaskState
+    from vddo.task.projection import project as project_on
 
-    ts, model, q = TaskState(cmap), cmap.robot.model, q0.copy()
-    zero = np.zeros(model.nv)
     try:
-        for _ in range(iterations):
-            s = ts.update(q, zero)
-            if np.abs(s.x).max() < 1e-12:
-                return q
-            q = pin.integrate(model, q, -np.linalg.lstsq(s.J, s.x, rcond=None)[0])
+        return project_on(cmap, q0)
     except (VddoError, np.linalg.LinAlgError):
         return None
-    return q if np.abs(ts.update(q, zero).x).max() < 1e-9 else None
 
 
 def _zoh(a: Analysis, sim, states) -> None:

@@ -1,0 +1,155 @@
+"""Readers of the tables that describe one object each: a constraint term, an orbit, a phase law,
+a friction model. Defaults come from the constructors (:func:`~vddo.scenario.table.default_of`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vddo.dynamics.friction import Friction
+from vddo.exceptions import ScenarioError, VddoError
+from vddo.model import Robot
+from vddo.phase.laws import LAWS, VDDO, VDDOIR, ZDAVDDO, Gain, PhaseLaw
+from vddo.phase.orbits import (
+    ORBITS,
+    Ellipse,
+    FormulaOrbit,
+    Normalisation,
+    Orbit,
+    SpiricSection,
+    SuperEllipse,
+    closed_orbit_problem,
+)
+from vddo.scenario.table import Table, default_of
+from vddo.task.terms import ConstraintTerm, FramePlanarAngle, FramePosition, JointOffset
+
+AXES = ("x", "y", "z")
+SIGNED_AXES = ("x", "y", "z", "-x", "-y", "-z")
+
+
+def _pos(x):
+    return None if x > 0 else "must be > 0"
+
+
+def _nonneg(x):
+    return None if np.all(np.asarray(x) >= 0) else "must be ≥ 0"
+
+
+def friction(t: Table, allow=()) -> Friction:
+    for k in allow:
+        t.used.add(k)
+    fr = Friction(
+        t.get("viscous", "num_or_vector", default=default_of(Friction, "viscous"), check=_nonneg),
+        t.get("coulomb", "num_or_vector", default=default_of(Friction, "coulomb"), check=_nonneg),
+        t.get("eps", float, default=default_of(Friction, "eps"), check=_pos),
+    )
+    t.done()
+    return fr
+
+
+def fc_term(fc: Friction, n: int):
+    fc.bind(n)
+    buf = np.zeros(n)
+
+    def compensation(q, v):
+        return -fc.torque(v, buf)
+
+    return compensation
+
+
+def term(t: Table, robot: Robot, target_key: bool = True) -> ConstraintTerm:
+    kind = t.get("type", str, choices=("joint", "position", "angle"))
+    target = t.get("target", float, default=0.0) if target_key else 0.0
+    if kind == "joint":
+        term = JointOffset(robot, t.get("joint", str, choices=robot.joint_names), target)
+    elif kind == "position":
+        frame = t.get("frame", str, default=robot.ee_frame or "")
+        term = FramePosition(robot, frame, t.get("axis", str, choices=AXES), target)
+    else:
+        frame = t.get("frame", str, default=robot.ee_frame or "")
+        d = FramePlanarAngle
+        term = FramePlanarAngle(
+            robot,
+            frame,
+            target,
+            axis=t.get("axis", str, default=default_of(d, "axis"), choices=AXES),
+            zero=t.get("zero", str, default=default_of(d, "zero"), choices=SIGNED_AXES),
+            frame_axis=t.get(
+                "frame_axis", str, default=default_of(d, "frame_axis"), choices=SIGNED_AXES
+            ),
+        )
+    t.done()
+    return term
+
+
+def orbit(t: Table) -> Orbit:
+    kind = t.get("type", str, choices=tuple(ORBITS))
+    N = Normalisation
+    norm = N(
+        t.get("alpha_theta", float, default=default_of(N, "alpha_theta"), check=_pos),
+        t.get("alpha_omega", float, default=default_of(N, "alpha_omega"), check=_pos),
+        t.get("theta_c", float, default=default_of(N, "theta_c")),
+        t.get("omega_c", float, default=default_of(N, "omega_c")),
+    )
+    if kind in ("circle", "ellipse"):
+        o = Ellipse(
+            t.get("a", float, default=default_of(Ellipse, "a"), check=_pos),
+            t.get("b", float, default=default_of(Ellipse, "b"), check=_pos),
+            norm=norm,
+        )
+    elif kind == "superellipse":
+        n = t.get(
+            "n",
+            float,
+            default=default_of(SuperEllipse, "n"),
+            check=lambda x: None if x > 1 else "must be > 1",
+        )
+        o = SuperEllipse(n, norm=norm)
+    elif kind == "spiric":
+        S = SpiricSection
+        o = S(
+            t.get("C1", float, default=default_of(S, "C1")),
+            t.get("C2", float, default=default_of(S, "C2")),
+            t.get("C3", float, default=default_of(S, "C3")),
+            norm=norm,
+        )
+    else:
+        try:
+            o = FormulaOrbit(
+                t.get("formula", str),
+                norm=norm,
+                extent=t.get(
+                    "extent", float, default=default_of(FormulaOrbit, "extent"), check=_pos
+                ),
+            )
+        except ScenarioError:
+            raise
+        except VddoError as e:
+            t.fail("formula", str(e))
+    t.done()
+    problem = closed_orbit_problem(o)
+    if problem:
+        t.fail("", f"{problem} (a {kind} orbit must be a bounded closed curve around its centre)")
+    return o
+
+
+def law(t: Table, orbit: Orbit) -> PhaseLaw:
+    kind = t.get("type", str, choices=tuple(LAWS))
+    gain = Gain(
+        t.get("K_omega", float, check=_pos, desc="a gain > 0 [1/s]"),
+        t.get("gain", str, default=default_of(Gain, "kind"), choices=("omega_squared", "constant")),
+    )
+    if kind == "zda":
+        law: PhaseLaw = ZDAVDDO(
+            orbit,
+            gain,
+            t.get("w_F", float, default=default_of(ZDAVDDO, "w_F"), check=_pos),
+            t.get("u0", float, default=default_of(ZDAVDDO, "u0")),
+        )
+    elif kind == "vddo_ir":
+        law = VDDOIR(
+            orbit, gain, t.get("w_u", float, default=default_of(VDDOIR, "w_u"), check=_pos)
+        )
+    else:
+        law = VDDO(orbit, gain)
+    t.done()
+    return law

@@ -1,0 +1,44 @@
+"""The nearest point of the constraint submanifold: q* with x(q*) = 0 reached from q by
+Gauss–Newton steps of least change, q ← q ⊕ (−J⁺ x) (J⁺ the pseudo-inverse, tangent space)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from vddo.exceptions import ConfigError, SingularityError
+from vddo.task.state import ConstraintMap, TaskState
+
+
+def project(cmap: ConstraintMap, q0: np.ndarray, tol: float = 1e-12, iterations: int = 100):
+    """q* ∈ R^nq on x(q) = 0 near ``q0`` (each step the least-norm change that zeroes the
+    linearised x).
+
+    Raises:
+        ConfigError: no convergence within ``iterations`` steps (names the residual).
+        SingularityError: the constraint Jacobian lost rank on the way.
+    """
+    model = cmap.robot.model
+    ts, q, zero = TaskState(cmap), np.array(q0, float), np.zeros(model.nv)
+    res = np.inf
+    for _ in range(iterations):
+        s = ts.update(q, zero)
+        res = float(np.abs(s.x).max())
+        if res < tol:
+            return q
+        step = np.linalg.lstsq(s.J, s.x, rcond=None)[0]
+        # a damped step when far away keeps Gauss–Newton from overshooting on curved maps
+        scale = min(1.0, 0.5 / max(float(np.abs(step).max()), 1e-300))
+        q = pin.integrate(model, q, -scale * step)
+    s = ts.update(q, zero)
+    res = float(np.abs(s.x).max())
+    if res < 1e-9:
+        return q
+    raise ConfigError(
+        f"the start configuration could not be projected on the constraint submanifold "
+        f"(|x| = {res:.3g} after {iterations} Gauss–Newton steps): give q0 near it",
+        value=np.asarray(q0).tolist(),
+    )
+
+
+__all__ = ["SingularityError", "project"]
