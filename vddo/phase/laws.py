@@ -78,6 +78,24 @@ def cancelled_terms(orbit: Orbit, gain: Gain, theta, omega):
     return cancelled_from(orbit, gain, tb, wb, xi, gt)
 
 
+def orbit_rate(orbit: Orbit) -> float:
+    """Ω = α_θ/α_ω [1/s]: the angular rate of the orbit's unit circle in the normalised plane
+    (θ amplitude 1/α_θ travelled at ω amplitude 1/α_ω)."""
+    return orbit.norm.alpha_theta / orbit.norm.alpha_omega
+
+
+def orbit_acceleration(orbit: Orbit) -> float:
+    """α_θ/α_ω² [rad/s²]: the peak acceleration the orbit itself needs (ω amplitude × Ω) — the
+    default ZDA-VDDO initial input u_{−1}, so that a default law never asks for much more."""
+    return orbit_rate(orbit) / orbit.norm.alpha_omega
+
+
+def default_K_omega(orbit: Orbit) -> float:
+    """20 Ω [1/s]: the default gain, tied to the orbit's speed (the shipped examples use
+    12–40 Ω)."""
+    return 20.0 * orbit_rate(orbit)
+
+
 class PhaseLaw(ABC):
     """A VDDO-family law: u from (θ, ω) and, for laws with memory, u_{k−1}."""
 
@@ -156,13 +174,15 @@ class VDDOIR(PhaseLaw):
 
 
 class ZDAVDDO(PhaseLaw):
-    """u_k = (w_F u_{k−1} − a b)/(w_F + a²) (M8); u_{−1} = u_0 [rad/s²]."""
+    """u_k = (w_F u_{k−1} − a b)/(w_F + a²) (M8); u_{−1} = u_0 [rad/s²] (default: the orbit's
+    own peak acceleration, :func:`orbit_acceleration`)."""
 
     name = "ZDA-VDDO"
     has_memory = True
 
-    def __init__(self, orbit: Orbit, gain: Gain, w_F: float = 0.01, u0: float = 50.0):
+    def __init__(self, orbit: Orbit, gain: Gain, w_F: float = 0.01, u0: float | None = None):
         super().__init__(orbit, gain)
+        u0 = orbit_acceleration(orbit) if u0 is None else u0
         if not (np.isfinite(w_F) and w_F > 0):
             raise ConfigError(f"ZDA-VDDO weight w_F must be > 0, got {w_F!r}")
         if not np.isfinite(u0):

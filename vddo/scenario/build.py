@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from vddo.control.base import Controller
 from vddo.control.constraint import ConstraintPD
@@ -181,12 +182,11 @@ def _simulation(st: Table, robot: Robot) -> _Sim:
     q0_given = st.has("q0")
     q0 = st.get("q0", "vector", default=robot.q_default.copy())
     v0 = st.get("v0", "vector", default=np.zeros(robot.nv))
+    if q0.shape == (robot.nv,) and robot.nq != robot.nv:
+        # one angle per joint: continuous joints' (cos, sin) pairs formed here
+        q0 = pin.integrate(robot.model, pin.neutral(robot.model), q0)
     if q0.shape != (robot.nq,):
-        st.fail(
-            "q0",
-            f"has {q0.size} entries; robot {robot.name!r} needs nq = {robot.nq} "
-            f"({', '.join(robot.joint_names)})",
-        )
+        st.fail("q0", f"has {q0.size} entries; robot {robot.name!r} needs {_q_layout(robot)}")
     if v0.shape != (robot.nv,):
         st.fail("v0", f"has {v0.size} entries; robot {robot.name!r} needs nv = {robot.nv}")
     sampled = st.get("sampled", bool, default=True)
@@ -226,6 +226,18 @@ def _simulation(st: Table, robot: Robot) -> _Sim:
     return s
 
 
+def _q_layout(robot: Robot) -> str:
+    """nq (and nv, where they differ) with every joint's q slots, for error messages."""
+    m = robot.model
+    slots = []
+    for j in range(1, m.njoints):
+        i, k = m.idx_qs[j], m.nqs[j]
+        what = " (cos, sin)" if k == 2 and m.nvs[j] == 1 else ""
+        slots.append(f"{m.names[j]} q[{i}]" if k == 1 else f"{m.names[j]} q[{i}:{i + k}]{what}")
+    alt = f", or nv = {robot.nv} angles (one per joint)" if robot.nq != robot.nv else ""
+    return f"nq = {robot.nq}{alt}: {', '.join(slots)}"
+
+
 def _hold(h: Table, robot: Robot) -> Hold:
     t0 = h.get("t_start", float, check=_nonneg)
     t1 = h.get("t_end", float, check=_after(t0))
@@ -263,7 +275,7 @@ def _joint_orbits(top: Table, robot: Robot, fcomp, orbits: list, coords: list) -
 
 
 def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coords: list):
-    terms = [readers.term(t, robot) for t in top.tables("constraint")]
+    terms = [x for t in top.tables("constraint") for x in readers.terms(t, robot)]
     if not terms:
         top.fail(
             "constraint", "give [[constraint]] terms (with [nullspace]) or [[joint_orbit]] entries"

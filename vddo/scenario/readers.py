@@ -8,7 +8,16 @@ import numpy as np
 from vddo.dynamics.friction import Friction
 from vddo.exceptions import ScenarioError, VddoError
 from vddo.model import Robot
-from vddo.phase.laws import LAWS, VDDO, VDDOIR, ZDAVDDO, Gain, PhaseLaw
+from vddo.phase.laws import (
+    LAWS,
+    VDDO,
+    VDDOIR,
+    ZDAVDDO,
+    Gain,
+    PhaseLaw,
+    default_K_omega,
+    orbit_acceleration,
+)
 from vddo.phase.orbits import (
     ORBITS,
     Ellipse,
@@ -56,8 +65,53 @@ def fc_term(fc: Friction, n: int):
     return compensation
 
 
+def terms(t: Table, robot: Robot) -> list[ConstraintTerm]:
+    """A [[constraint]] table: one term, or for ``type = "joints"`` one joint offset per joint
+    (``joints`` a list of names or ``"*"`` for every joint but those in ``except``; ``targets``
+    one per joint, default their values in q_default)."""
+    if t.data.get("type") != "joints":
+        return [term(t, robot)]
+    t.get("type", str)
+    spec = t.get("joints", (list, str), desc='a list of joint names or "*"')
+    skip = t.get("except", list, default=[])
+    for j in skip:
+        if j not in robot.joint_names:
+            t.fail("except", f"unknown joint {j!r}; joints: {', '.join(robot.joint_names)}")
+    if spec == "*":
+        names = [
+            j
+            for j in robot.joint_names
+            if j not in skip and robot.model.nvs[robot.joint_id(j)] == 1
+        ]
+    elif isinstance(spec, list) and all(isinstance(j, str) for j in spec):
+        names = spec
+    else:
+        t.fail("joints", 'must be a list of joint names or "*"')
+    for j in names:
+        if j not in robot.joint_names:
+            t.fail("joints", f"unknown joint {j!r}; joints: {', '.join(robot.joint_names)}")
+    targets = t.get("targets", "vector", default=None)
+    if targets is None:
+        targets = [_joint_value(robot, j) for j in names]
+    elif len(targets) != len(names):
+        t.fail("targets", f"has {len(targets)} entries for {len(names)} joints")
+    t.done()
+    if not names:
+        t.fail("joints", "selects no joint")
+    return [JointOffset(robot, j, float(x)) for j, x in zip(names, targets, strict=True)]
+
+
+def _joint_value(robot: Robot, joint: str) -> float:
+    """A 1-DOF joint's value in q_default (the angle of a continuous joint's (cos, sin))."""
+    i = robot.joint_q_index(joint)
+    q = robot.q_default
+    if robot.model.nqs[robot.joint_id(joint)] == 2:
+        return float(np.arctan2(q[i + 1], q[i]))
+    return float(q[i])
+
+
 def term(t: Table, robot: Robot, target_key: bool = True) -> ConstraintTerm:
-    kind = t.get("type", str, choices=("joint", "position", "angle"))
+    kind = t.get("type", str, choices=("joint", "joints", "position", "angle"))
     target = t.get("target", float, default=0.0) if target_key else 0.0
     if kind == "joint":
         term = JointOffset(robot, t.get("joint", str, choices=robot.joint_names), target)
@@ -135,7 +189,9 @@ def orbit(t: Table) -> Orbit:
 def law(t: Table, orbit: Orbit) -> PhaseLaw:
     kind = t.get("type", str, choices=tuple(LAWS))
     gain = Gain(
-        t.get("K_omega", float, check=_pos, desc="a gain > 0 [1/s]"),
+        t.get(
+            "K_omega", float, default=default_K_omega(orbit), check=_pos, desc="a gain > 0 [1/s]"
+        ),
         t.get("gain", str, default=default_of(Gain, "kind"), choices=("omega_squared", "constant")),
     )
     if kind == "zda":
@@ -143,7 +199,7 @@ def law(t: Table, orbit: Orbit) -> PhaseLaw:
             orbit,
             gain,
             t.get("w_F", float, default=default_of(ZDAVDDO, "w_F"), check=_pos),
-            t.get("u0", float, default=default_of(ZDAVDDO, "u0")),
+            t.get("u0", float, default=orbit_acceleration(orbit)),
         )
     elif kind == "vddo_ir":
         law = VDDOIR(

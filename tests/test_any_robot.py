@@ -1,0 +1,117 @@
+"""Issue 12: any robot on the first try — automatic gains, a projected start, floating bases,
+continuous joints, robots of example-robot-data no example was tuned on."""
+
+import json
+
+import numpy as np
+import pytest
+
+from vddo import scenario
+from vddo.cli import main
+
+NEW = [
+    "ur10_joint_circle",
+    "xarm7_joint_circle",
+    "kinova_joint_circle",
+    "baxter_joint_circle",
+    "talos_fixed_joint_circle",
+]
+
+
+@pytest.mark.parametrize("name", NEW)
+def test_new_robot_examples_use_automatic_gains_and_stay_within_limits(name):
+    """No [constraint_controller] in the file: vddo chose K_x = ω²Λ_x(q*), D_x = 2ωΛ_x(q*)
+    (the full runs' verdicts and figures are pinned in test_pins.py)."""
+    import tomllib
+
+    raw = tomllib.loads((scenario.examples_dir() / f"{name}.toml").read_text())
+    assert "constraint_controller" not in raw and "q0" not in raw["simulation"]
+    sc = scenario.load(name)
+    assert sc.gains["mode"] == "auto" and sc.gains["omega_x_dt"] == pytest.approx(0.04)
+    K = sc.controller.constraint.K_x
+    assert np.allclose(K, K.T) and np.linalg.eigvalsh(K).min() > 0
+    s = sc.summarize(sc.run(t_final=3.0))
+    assert s["max_effort_ratio"] <= 1.0 and s["joint_limit_excursion_max"] <= 1e-6  # the tolerance
+    assert s["constraint_error_final"] < 1e-3 and s["incomputable_ticks"] == 0
+
+
+def test_automatic_gains_settle_each_row_like_the_chosen_pair():
+    """At q* the linearised constraint dynamics are Λ_x⁻¹K_x = ω²I, Λ_x⁻¹D_x = 2ζωI."""
+    from vddo.task import TaskState
+
+    sc = scenario.load("ur10_joint_circle")
+    L = TaskState(sc.cmap).update(sc.q0, np.zeros(sc.robot.nv)).Lambda_x
+    w = sc.gains["omega_x"]
+    c = sc.controller.constraint
+    assert np.allclose(np.linalg.solve(L, c.K_x), w**2 * np.eye(sc.cmap.m))
+    assert np.allclose(np.linalg.solve(L, c.D_x), 2 * w * np.eye(sc.cmap.m))
+
+
+def test_projected_start_lies_on_the_submanifold():
+    sc = scenario.load("xarm7_joint_circle")
+    from vddo.task import TaskState
+
+    x = TaskState(sc.cmap).update(sc.q0, np.zeros(sc.robot.nv)).x
+    assert np.abs(x).max() < 1e-12
+    assert any("projected" in n for n in sc.notes)
+
+
+def test_floating_base_without_fixed_base_is_refused(tmp_path, capsys):
+    f = tmp_path / "t.toml"
+    text = (scenario.examples_dir() / "talos_fixed_joint_circle.toml").read_text()
+    f.write_text(
+        text.replace("fixed_base = true\n", "").replace(
+            "base_pose = [0.0, 0.0, 1.02, 0.0, 0.0, 0.0, 1.0]\n", ""
+        )
+    )
+    rc = main(["run", str(f), "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err
+    assert (
+        rc == 2 and err.count("\n") == 1 and "floating base" in err and "fixed_base = true" in err
+    )
+    assert not (tmp_path / "o").exists()
+
+
+def test_q0_for_continuous_joints_as_angles_or_pairs(tmp_path, capsys):
+    text = (scenario.examples_dir() / "kinova_joint_circle.toml").read_text()
+    angles = "[0.1, 2.618, 4.712, 0.0, 2.618, 0.0]"
+    f = tmp_path / "a.toml"
+    f.write_text(text.replace("t_final = 10.0", f"t_final = 10.0\nq0 = {angles}"))
+    sc = scenario.load(f)
+    assert sc.q0.shape == (9,) and np.allclose(sc.q0[:2], [np.cos(0.1), np.sin(0.1)])
+    f.write_text(text.replace("t_final = 10.0", "t_final = 10.0\nq0 = [0.0, 1.0]"))
+    rc = main(["run", str(f), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "j2s6s200_joint_1 q[0:2] (cos, sin)" in err and "nv = 6 angles" in err
+
+
+def test_phase_law_defaults_scale_with_the_orbit():
+    from vddo.phase.laws import default_K_omega, orbit_acceleration
+
+    sc = scenario.load("ur10_joint_circle")
+    law = sc.controller.nullspace.law
+    orbit = law.orbit
+    assert law.gain.K_omega == default_K_omega(orbit) == 20 * 2.0 / 1.0
+    assert law.u0 == orbit_acceleration(orbit) == 2.0  # α_θ/α_ω² [rad/s²]
+
+
+def test_summary_reports_the_gains(tmp_path):
+    out = tmp_path / "r"
+    assert (
+        main(
+            [
+                "run",
+                "ur10_joint_circle",
+                "--t-final",
+                "0.2",
+                "--quiet",
+                "--no-record",
+                "--no-figures",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    s = json.loads((out / "summary.json").read_text())
+    assert s["gains"]["mode"] == "auto" and s["gains"]["omega_x"] == pytest.approx(40.0)
