@@ -115,3 +115,67 @@ def test_summary_reports_the_gains(tmp_path):
     )
     s = json.loads((out / "summary.json").read_text())
     assert s["gains"]["mode"] == "auto" and s["gains"]["omega_x"] == pytest.approx(40.0)
+
+
+def test_inspect_lists_joints_frames_and_gains(capsys):
+    assert main(["inspect", "kinova"]) == 0
+    out = capsys.readouterr().out
+    assert "nq = 9, nv = 6" in out and "RUBZ" in out and "(cos, sin)" in out
+    assert "likely end effectors first: j2s6s200_link_finger_tip_2" in out
+    assert main(["inspect", "--scenario", "ur10_joint_circle"]) == 0
+    out = capsys.readouterr().out
+    assert "automatic gains: ω_x = 40 rad/s" in out and "Λ_x diagonal" in out
+    assert main(["inspect", "talos"]) == 2 and "fixed_base" in capsys.readouterr().err
+    assert main(["inspect", "talos", "--fixed-base"]) == 0 and "nv = 32" in capsys.readouterr().out
+
+
+def test_check_reports_or_blocks(tmp_path, capsys):
+    assert main(["check", "ur10_joint_circle"]) == 0
+    out = capsys.readouterr().out
+    assert "ok: nothing blocks a run" in out and "along the orbit's range" in out
+    # an orbit wider than the joint can go: the projection cannot reach it
+    text = (scenario.examples_dir() / "planar3_joint_spiric.toml").read_text()
+    f = tmp_path / "slow.toml"
+    f.write_text(text.replace("dt = 0.001", "dt = 0.003"))
+    assert main(["check", str(f)]) == 0
+    assert "sampled constraint loop is unstable" in capsys.readouterr().err
+    # a start the projection cannot reach (a joint offset outside what the robot's map allows:
+    # two rows on one joint with different targets) blocks, exit 2 with one line
+    h = tmp_path / "clash.toml"
+    h.write_text(text.replace('joint = "joint3"\ntarget = 0.0', 'joint = "joint2"\ntarget = 0.5'))
+    rc = main(["check", str(h)])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.startswith("vddo: error:") and err.count("\n") == 1, err
+
+
+def test_frameless_terms_use_the_longest_chains_tip(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(
+        """
+name = "ur10_tip"
+[robot]
+name = "ur10"
+q_default = [0.0, -1.2, 1.5, -1.9, -1.5708, 0.0]
+[[constraint]]
+type = "position"
+axis = "x"
+target = 0.6
+[[constraint]]
+type = "joints"
+joints = ["shoulder_lift_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
+[nullspace]
+type = "phase"
+coordinate = { type = "joint", joint = "shoulder_pan_joint" }
+[orbit]
+type = "circle"
+alpha_theta = 2.0
+alpha_omega = 1.0
+[law]
+type = "zda"
+[simulation]
+t_final = 1.0
+"""
+    )
+    sc = scenario.load(f)
+    assert sc.cmap.terms[0].name.startswith("tool0.x")
+    assert any("tool0" in n and "longest chain" in n for n in sc.notes)

@@ -134,6 +134,33 @@ def cmd_run(a) -> int:
     return EXIT_OK
 
 
+def cmd_inspect(a) -> int:
+    from vddo import scenario
+    from vddo.cli.inspect import inspect_robot, parse_q
+    from vddo.model import Robot
+
+    sc = scenario.load(a.scenario) if a.scenario else None
+    robot = sc.robot if sc is not None else Robot.load(a.robot, fixed_base=a.fixed_base)
+    print(inspect_robot(robot, parse_q(a.q), sc))
+    return EXIT_OK
+
+
+def cmd_check(a) -> int:
+    from vddo import scenario
+    from vddo.cli.inspect import check_scenario
+
+    sc = scenario.load(a.scenario)
+    lines, blocking, warns = check_scenario(sc)
+    for line in lines:
+        print(line)
+    for w in warns:
+        print(f"vddo: warning: {w}", file=sys.stderr)
+    if blocking:
+        raise ConfigError(blocking[0])
+    print("  ok: nothing blocks a run" + (f" ({len(warns)} warning(s))" if warns else ""))
+    return EXIT_OK
+
+
 def cmd_list(a) -> int:
     from vddo import scenario
     from vddo.model import robot_names
@@ -260,6 +287,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--strict", action="store_true", help="exit 4 when the verdict is not 'converged'"
     )
     r.set_defaults(fn=cmd_run)
+    ins = sub.add_parser("inspect", help="joints, frames, mass and gains of a robot")
+    ins.add_argument("robot", nargs="?", help="robots/ or example-robot-data name, or a URDF")
+    ins.add_argument("--q", help="configuration (nq numbers, comma separated)")
+    ins.add_argument("--scenario", help="also Λ_x and the automatic gains of its constraints")
+    ins.add_argument("--fixed-base", action="store_true", help="weld a floating base")
+    ins.set_defaults(fn=cmd_inspect)
+    ck = sub.add_parser("check", help="validate and analyse a scenario without running it")
+    ck.add_argument("scenario", nargs="?", help="TOML file or example name")
+    ck.set_defaults(fn=cmd_check)
     s = sub.add_parser("list", help="robots and scenarios")
     s.set_defaults(fn=cmd_list)
     v = sub.add_parser("view", help="re-render figures and the recording of a saved run")

@@ -157,6 +157,27 @@ class Robot:
                 )
         return cls(model, name, ee_frame, q_default, source)
 
+    def tip_frames(self) -> list[str]:
+        """Body and operational frames on the joints without a child joint, the deepest chain
+        first and the outermost frame of each first: the likely end effectors."""
+        m = self.model
+        parents = set(m.parents[1:])
+        leaves = [j for j in range(1, m.njoints) if j not in parents]
+
+        def depth(j):
+            d = 0
+            while j:
+                j, d = m.parents[j], d + 1
+            return d
+
+        leaves.sort(key=depth, reverse=True)
+        kinds = (pin.FrameType.OP_FRAME, pin.FrameType.BODY)
+        out = []
+        for j in leaves:
+            names = [f.name for f in m.frames if f.parentJoint == j and f.type in kinds]
+            out += [n for n in reversed(names) if n not in out]
+        return out
+
     @property
     def floating_base(self) -> bool:
         return self.model.njoints > 1 and self.model.joints[1].shortname() == "JointModelFreeFlyer"

@@ -275,7 +275,7 @@ def _joint_orbits(top: Table, robot: Robot, fcomp, orbits: list, coords: list) -
 
 
 def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coords: list):
-    terms = [x for t in top.tables("constraint") for x in readers.terms(t, robot)]
+    terms = [x for t in top.tables("constraint") for x in readers.terms(t, robot, s.notes)]
     if not terms:
         top.fail(
             "constraint", "give [[constraint]] terms (with [nullspace]) or [[joint_orbit]] entries"

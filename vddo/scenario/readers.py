@@ -65,12 +65,12 @@ def fc_term(fc: Friction, n: int):
     return compensation
 
 
-def terms(t: Table, robot: Robot) -> list[ConstraintTerm]:
+def terms(t: Table, robot: Robot, notes: list | None = None) -> list[ConstraintTerm]:
     """A [[constraint]] table: one term, or for ``type = "joints"`` one joint offset per joint
     (``joints`` a list of names or ``"*"`` for every joint but those in ``except``; ``targets``
     one per joint, default their values in q_default)."""
     if t.data.get("type") != "joints":
-        return [term(t, robot)]
+        return [term(t, robot, notes=notes)]
     t.get("type", str)
     spec = t.get("joints", (list, str), desc='a list of joint names or "*"')
     skip = t.get("except", list, default=[])
@@ -110,16 +110,33 @@ def _joint_value(robot: Robot, joint: str) -> float:
     return float(q[i])
 
 
-def term(t: Table, robot: Robot, target_key: bool = True) -> ConstraintTerm:
+def default_frame(robot: Robot, notes: list | None = None) -> str:
+    """The robot's end-effector frame, or (none declared) the tip of its longest chain."""
+    if robot.ee_frame:
+        return robot.ee_frame
+    tips = robot.tip_frames()
+    if not tips:
+        return ""
+    if notes is not None:
+        notes.append(
+            f"no ee_frame declared: frame-less terms use {tips[0]!r}, the longest chain's tip"
+        )
+    robot.ee_frame = tips[0]
+    return tips[0]
+
+
+def term(
+    t: Table, robot: Robot, target_key: bool = True, notes: list | None = None
+) -> ConstraintTerm:
     kind = t.get("type", str, choices=("joint", "joints", "position", "angle"))
     target = t.get("target", float, default=0.0) if target_key else 0.0
     if kind == "joint":
         term = JointOffset(robot, t.get("joint", str, choices=robot.joint_names), target)
     elif kind == "position":
-        frame = t.get("frame", str, default=robot.ee_frame or "")
+        frame = t.get("frame", str, default=default_frame(robot, notes))
         term = FramePosition(robot, frame, t.get("axis", str, choices=AXES), target)
     else:
-        frame = t.get("frame", str, default=robot.ee_frame or "")
+        frame = t.get("frame", str, default=default_frame(robot, notes))
         d = FramePlanarAngle
         term = FramePlanarAngle(
             robot,
