@@ -172,3 +172,13 @@ def test_logs_follow_the_declared_schema(name):
         if field.shape == "k" and type(sc.controller).__name__ != "JointPhaseController":
             want = ()  # one phase coordinate on the submanifold: a scalar
         assert arr.shape[1:] == want, (key, arr.shape)
+
+
+def test_scenario_reference_is_the_loaders():
+    """docs/scenario.md is what the loader reads (regenerate with
+    `python -m vddo.scenario.reference > docs/scenario.md`): a key added to the loader or to the
+    reference alone fails here."""
+    from vddo.scenario.reference import generate
+
+    page = (PKG.parent / "docs" / "scenario.md").read_text()
+    assert generate() == page

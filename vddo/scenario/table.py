@@ -13,7 +13,13 @@ _NUM = (int, float)
 
 
 class Table:
-    """A TOML table being read: typed getters, and :meth:`done` refuses unknown keys."""
+    """A TOML table being read: typed getters, and :meth:`done` refuses unknown keys.
+
+    While :attr:`recorder` is a list, every key read is appended to it as (table path with array
+    indices dropped, key, kind, default, choices): the scenario reference is generated from
+    these records (:mod:`vddo.scenario.reference`)."""
+
+    recorder: list | None = None
 
     def __init__(self, data, path: str, file: str):
         self.file, self.path = file, path
@@ -32,6 +38,10 @@ class Table:
 
     def get(self, key, kind, default=..., choices=None, check=None, desc=""):
         self.used.add(key)
+        if Table.recorder is not None:
+            Table.recorder.append(
+                (_generic(self.path), key, desc or _kind_name(kind), default, choices)
+            )
         if key not in self.data:
             if default is ...:
                 self.fail(key, f"is required ({desc or _kind_name(kind)})")
@@ -81,6 +91,8 @@ class Table:
 
     def table(self, key, default=...):
         self.used.add(key)
+        if Table.recorder is not None:
+            Table.recorder.append((_generic(self.path), key, "table", default, None))
         if key not in self.data:
             if default is ...:
                 self.fail(key, "is a required table")
@@ -93,6 +105,8 @@ class Table:
 
     def tables(self, key):
         self.used.add(key)
+        if Table.recorder is not None:
+            Table.recorder.append((_generic(self.path), key, "array of tables", [], None))
         val = self.data.get(key, [])
         if not isinstance(val, list):
             self.fail(key, "must be an array of tables ([[...]])")
@@ -128,6 +142,13 @@ def _pos(x):
 
 def _nonneg(x):
     return None if np.all(np.asarray(x) >= 0) else "must be ≥ 0"
+
+
+def _generic(path: str) -> str:
+    """``constraint[1].x`` → ``constraint[].x``: the schema's table, not the instance."""
+    import re
+
+    return re.sub(r"\[\d+\]", "[]", path)
 
 
 def default_of(obj, name: str):

@@ -1,0 +1,384 @@
+"""The scenario reference (``docs/scenario.md``), generated from the loader itself.
+
+Every key the loader reads is recorded by :class:`~vddo.scenario.table.Table` while the shipped
+examples and the variants in :data:`COVERAGE` are built; each recorded key must have an entry in
+:data:`MEANINGS` (unit and meaning) and every entry must be a recorded key — a test regenerates
+the page and compares it with the file, so a key added to one and not the other fails.
+Regenerate: ``python -m vddo.scenario.reference > docs/scenario.md``.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+
+import numpy as np
+
+from vddo.scenario.build import build
+from vddo.scenario.paths import example_names, examples_dir
+from vddo.scenario.table import Table
+
+# variants of shipped examples that reach the keys no example uses ("key!" replaces a table,
+# None removes it, other tables merge)
+COVERAGE = {
+    "planar3_joint_spiric": [
+        {
+            "orbit!": {
+                "type": "formula",
+                "formula": "theta_bar**2 + omega_bar**2 - 1",
+                "extent": 2.0,
+                "theta_c": 0.0,
+                "omega_c": 0.0,
+            },
+            "law!": {"type": "vddo_ir", "w_u": 0.01, "gain": "constant", "K_omega": 10.0},
+            "constraint_controller!": {"omega_x": 20.0, "zeta": 1.0},
+            "simulation": {
+                "substeps": 2,
+                "v0": [0.0, 0.0, 0.0],
+                "predict": True,
+                "saturate": True,
+                "noise_std": 0.0,
+                "seed": 0,
+                "incomputable": "hold",
+                "hold": [{"t_start": 1.0, "t_end": 2.0, "joints": ["joint1"], "omega": 100.0}],
+                "external": [{"t_start": 0.5, "t_end": 0.6, "tau": [1.0, 0.0, 0.0]}],
+                "plant": {"inertia_scale": 1.0, "viscous": 0.0, "coulomb": 0.0, "eps": 0.01},
+            },
+            "controller": {
+                "inertia_scale": 1.0,
+                "friction_compensation": {"viscous": 0.0, "coulomb": 0.0, "eps": 0.01},
+            },
+            "robot": {"locked_joints": {}, "ee_frame": "ee", "q_default": [0.0, 0.0, 0.0]},
+        },
+        {"orbit!": {"type": "ellipse", "a": 1.0, "b": 0.8}, "law!": {"type": "vddo"}},
+        {"orbit!": {"type": "superellipse", "n": 4.0}},
+        {"robot!": {"urdf": "../urdf/planar_3dof.urdf"}},
+        {
+            "nullspace!": {
+                "type": "energy",
+                "potential": "joint",
+                "k_n": 5.0,
+                "d_n": 8.0,
+                "H_d": 1.0,
+                "q_d": [0.0, 0.0, 0.0],
+                "coupling": True,
+            },
+            "orbit": None,
+            "law": None,
+        },
+        {
+            "constraint": [
+                {"type": "joints", "joints": "*", "except": ["joint1"], "targets": [0.0, 0.0]}
+            ],
+            "output": {},
+        },
+    ],
+    "ur10_joint_circle": [
+        {
+            "robot": {"name": "talos_arm", "q_default": None},
+            "constraint": [
+                {
+                    "type": "position",
+                    "frame": "gripper_left_base_link",
+                    "axis": "x",
+                    "target": 0.178,
+                },
+                {
+                    "type": "angle",
+                    "frame": "gripper_left_base_link",
+                    "target": 1.151,
+                    "axis": "y",
+                    "zero": "z",
+                    "frame_axis": "x",
+                },
+                {
+                    "type": "joints",
+                    "joints": [
+                        "arm_left_3_joint",
+                        "arm_left_5_joint",
+                        "arm_left_6_joint",
+                        "arm_left_7_joint",
+                    ],
+                },
+            ],
+            "nullspace!": {
+                "type": "energy",
+                "potential": "task",
+                "k_n": 1.0,
+                "d_n": 1.0,
+                "H_d": 0.1,
+                "task": {"type": "position", "axis": "z", "target": 0.0},
+            },
+            "orbit": None,
+            "law": None,
+        },
+        {
+            "robot": {
+                "name": "talos",
+                "fixed_base": True,
+                "base_pose": [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+                "q_default": None,
+            },
+            "constraint": [{"type": "joints", "joints": "*", "except": ["arm_left_1_joint"]}],
+            "nullspace": {
+                "type": "phase",
+                "coordinate": {"type": "joint", "joint": "arm_left_1_joint"},
+            },
+        },
+    ],
+}
+
+TOP, R, C, S = "", "robot", "constraint[]", "simulation"
+MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
+    (TOP, "name"): (
+        "",
+        "run name: letters, digits, _ - . (results/<name>/); default the file's stem",
+    ),
+    (TOP, "description"): ("", "free text"),
+    (TOP, "robot"): ("", "the robot (table)"),
+    (TOP, "controller"): ("", "the controller's own model: inertia scale, friction compensation"),
+    (TOP, "simulation"): ("", "run length, control period, start state, plant (table)"),
+    (TOP, "joint_orbit"): (
+        "",
+        "per-joint phase orbits by computed torque (instead of constraints)",
+    ),
+    (TOP, "constraint"): ("", "rows of x(q) (m = n − 1 in all); with [nullspace]"),
+    (TOP, "constraint_controller"): (
+        "",
+        "K_x, D_x explicit, or omega_x/zeta, or omitted (automatic)",
+    ),
+    (TOP, "nullspace"): ("", "the law along the submanifold: energy or phase"),
+    (TOP, "orbit"): ("", "the desired closed curve in the phase plane (phase null-space law)"),
+    (TOP, "law"): ("", "the VDDO-family law (phase null-space law)"),
+    (TOP, "output"): ("", "reserved; must be empty"),
+    (R, "urdf"): ("", "a URDF path (relative to the scenario file); or name"),
+    (R, "name"): ("", "a robots/ entry or an example-robot-data name; or urdf"),
+    (R, "locked_joints"): ("rad or m", "joint name → value: joints welded at a value"),
+    (R, "fixed_base"): ("", "weld a floating base (free-flyer root) at base_pose"),
+    (R, "base_pose"): ("m, quaternion", "x, y, z, qx, qy, qz, qw of the welded base"),
+    (R, "ee_frame"): ("", "the end-effector frame: default for frame-less terms and the trace"),
+    (R, "q_default"): ("rad or m", "default configuration (nq; continuous joints as cos, sin)"),
+    ("controller", "inertia_scale"): ("", "the controller's model: masses and inertias × this"),
+    ("controller", "friction_compensation"): ("", "the controller's friction model, added as −τ_f"),
+    ("controller.friction_compensation", "viscous"): ("N·m·s/rad", "b_v (scalar or per joint)"),
+    ("controller.friction_compensation", "coulomb"): ("N·m", "b_c (scalar or per joint)"),
+    ("controller.friction_compensation", "eps"): ("rad/s", "tanh smoothing velocity ε"),
+    (S, "dt"): ("s", "control period ΔT"),
+    (S, "substeps"): ("", "RK4 substeps per ΔT, or 'auto' (docs/stability.md)"),
+    (S, "t_final"): ("s", "run length"),
+    (S, "q0"): (
+        "rad or m",
+        "start configuration: nq values, or nv angles for continuous joints; default q_default projected on the submanifold",
+    ),
+    (S, "v0"): ("rad/s or m/s", "start velocity (nv)"),
+    (S, "sampled"): ("", "zero-order hold at ΔT (true) or evaluated at every RK4 stage"),
+    (S, "predict"): ("", "sampled: evaluate the law at the state predicted half a tick ahead"),
+    (S, "saturate"): ("", "clip the commanded torque at the URDF effort limits"),
+    (S, "noise_std"): ("rad/s", "velocity-measurement noise the controller sees"),
+    (S, "seed"): ("", "seed of the noise"),
+    (S, "incomputable"): ("", "at a tick the law cannot compute: hold the previous torque or stop"),
+    (S, "plant"): ("", "the plant's model: inertia scale and friction"),
+    (S, "hold"): ("", "a person grabs joints during [t_start, t_end)"),
+    (S, "external"): ("", "a constant joint torque during [t_start, t_end)"),
+    ("simulation.plant", "inertia_scale"): ("", "the plant's masses and inertias × this"),
+    ("simulation.plant", "viscous"): ("N·m·s/rad", "plant friction b_v"),
+    ("simulation.plant", "coulomb"): ("N·m", "plant friction b_c"),
+    ("simulation.plant", "eps"): ("rad/s", "tanh smoothing velocity ε"),
+    ("simulation.hold[]", "t_start"): ("s", "grab time"),
+    ("simulation.hold[]", "t_end"): ("s", "release time"),
+    ("simulation.hold[]", "joints"): ("", "joints held (all if omitted)"),
+    ("simulation.hold[]", "omega"): ("rad/s", "the hold's critically damped rate"),
+    ("simulation.external[]", "t_start"): ("s", "start"),
+    ("simulation.external[]", "t_end"): ("s", "end"),
+    ("simulation.external[]", "tau"): ("N·m", "joint torque (nv)"),
+    ("joint_orbit[]", "joint"): ("", "the joint whose (q_i, v_i) plane carries the orbit"),
+    ("joint_orbit[]", "orbit"): ("", "as [orbit]"),
+    ("joint_orbit[]", "law"): ("", "as [law]"),
+    (C, "type"): ("", "joint | joints | position | angle"),
+    (C, "target"): ("m or rad", "the row is value − target"),
+    (C, "joint"): ("", "joint: q_i − target (continuous joints wrapped to (−π, π])"),
+    (C, "joints"): ("", 'joints: a list, or "*" for every 1-DOF joint but except'),
+    (C, "except"): ("", 'joints: names left out of "*"'),
+    (C, "targets"): ("rad or m", "joints: one per joint; default their q_default values"),
+    (C, "frame"): ("", "position/angle: the frame; default ee_frame, else the longest chain's tip"),
+    (C, "axis"): ("", "position: the world axis x|y|z; angle: the rotation axis (default y)"),
+    (C, "zero"): ("", "angle: the world axis the angle is measured from (default z; may be −x…)"),
+    (C, "frame_axis"): ("", "angle: the frame axis whose planar angle is taken (default z)"),
+    ("constraint_controller", "K_x"): (
+        "N/m or N·m/rad",
+        "number, diagonal entries or matrix (rows), positive definite",
+    ),
+    ("constraint_controller", "D_x"): ("N·s/m or N·m·s/rad", "as K_x"),
+    ("constraint_controller", "omega_x"): (
+        "rad/s",
+        "automatic gains K_x = ω²Λ_x(q*), D_x = 2ζωΛ_x(q*); default 0.04/ΔT",
+    ),
+    ("constraint_controller", "zeta"): ("", "damping ratio of the automatic gains"),
+    ("nullspace", "type"): ("", "energy | phase"),
+    ("nullspace", "potential"): ("", "energy: joint (½k_n|q − q_d|²) | task (½k_n(x_task)²)"),
+    ("nullspace", "k_n"): ("N·m/rad or N/m", "energy: potential stiffness"),
+    ("nullspace", "q_d"): (
+        "rad",
+        "energy, joint potential: its centre; default q* (on the submanifold)",
+    ),
+    ("nullspace", "task"): ("", "energy, task potential: a one-row term (as [[constraint]])"),
+    ("nullspace", "d_n"): ("1/(J·s)", "energy: damping of H − H_d"),
+    ("nullspace", "H_d"): ("J", "energy: desired energy"),
+    ("nullspace", "coupling"): ("", "energy: the power-conserving −Γ_xnᵀẋ (G29)"),
+    ("nullspace", "coordinate"): ("", "phase: the phase coordinate, a one-row term (no target)"),
+    ("orbit", "type"): ("", "circle | ellipse | superellipse | spiric | formula"),
+    ("orbit", "alpha_theta"): ("1/rad", "θ̄ = α_θ(θ − θ_c)"),
+    ("orbit", "alpha_omega"): ("s/rad", "ω̄ = α_ω(ω − ω_c)"),
+    ("orbit", "theta_c"): ("rad or m", "centre θ_c"),
+    ("orbit", "omega_c"): ("rad/s", "centre ω_c"),
+    ("orbit", "a"): ("", "circle/ellipse: θ̄ semi-axis"),
+    ("orbit", "b"): ("", "circle/ellipse: ω̄ semi-axis"),
+    ("orbit", "n"): ("", "superellipse: |θ̄|ⁿ + |ω̄|ⁿ = 1, n > 1"),
+    ("orbit", "C1"): ("", "spiric: (θ̄² + ω̄²)² − 2C₁θ̄² − 2C₂ω̄² + C₃"),
+    ("orbit", "C2"): ("", "spiric"),
+    ("orbit", "C3"): ("", "spiric"),
+    ("orbit", "formula"): (
+        "",
+        "formula: ξ in theta_bar, omega_bar (tb, wb), + − * / **, sin cos tan exp log sqrt abs sign tanh sinh cosh arctan, pi, e",
+    ),
+    ("orbit", "extent"): (
+        "",
+        "formula: half-width of the square |θ̄|, |ω̄| ≤ 1.3·extent the curve is checked in",
+    ),
+    ("law", "type"): ("", "zda (ZDA-VDDO) | vddo | vddo_ir"),
+    ("law", "K_omega"): ("1/s", "gain K_ω; default 20 α_θ/α_ω (the orbit's rate ×20)"),
+    ("law", "gain"): ("", "omega_squared (K = K_ω(α_ω ω)², M13) | constant (K = K_ω)"),
+    ("law", "w_F"): ("", "zda: smoother weight"),
+    ("law", "u0"): ("rad/s²", "zda: u₋₁; default α_θ/α_ω², the orbit's peak acceleration"),
+    ("law", "w_u"): ("", "vddo_ir: input weight"),
+}
+ALIASES = {
+    "joint_orbit[].orbit": "orbit",
+    "joint_orbit[].law": "law",
+    "nullspace.coordinate": C,
+    "nullspace.task": C,
+}
+COMPUTED = {  # defaults that depend on the robot, the orbit, dt or the context
+    (TOP, "name"): "the file's stem",
+    (TOP, "output"): "—",
+    (TOP, "orbit"): "required with a phase null space",
+    (TOP, "law"): "required with a phase null space",
+    (TOP, "nullspace"): "required with [[constraint]]",
+    (R, "name"): "give name or urdf",
+    (R, "urdf"): "give name or urdf",
+    (S, "q0"): "q_default projected",
+    (S, "v0"): "zeros",
+    (R, "q_default"): "the SRDF posture, else neutral",
+    ("nullspace", "q_d"): "q*",
+    ("law", "K_omega"): "20 α_θ/α_ω",
+    ("law", "u0"): "α_θ/α_ω²",
+    ("constraint_controller", "omega_x"): "0.04/ΔT",
+    (C, "frame"): "ee_frame",
+    (C, "targets"): "q_default values",
+}
+
+
+def _sources():
+    for name in example_names():
+        raw = tomllib.loads((examples_dir() / f"{name}.toml").read_text())
+        yield name, raw
+        for i, variant in enumerate(COVERAGE.get(name, [])):
+            yield f"{name}~{i}", _merge(raw, variant)
+
+
+def _merge(a: dict, b: dict) -> dict:
+    out = copy.deepcopy(a)
+    for k, v in b.items():
+        if k.endswith("!"):  # replace the table instead of merging into it
+            out[k[:-1]] = copy.deepcopy(v)
+        elif v is None:
+            out.pop(k, None)
+        elif isinstance(v, dict) and isinstance(out.get(k), dict) and k not in ("constraint",):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def recorded() -> dict[tuple[str, str], dict]:
+    """(table, key) → {kind, default, choices} for every key the loader read."""
+    out: dict[tuple[str, str], dict] = {}
+    Table.recorder = rec = []
+    try:
+        for name, raw in _sources():
+            build(raw, str(examples_dir() / f"{name.split('~')[0]}.toml"))
+    finally:
+        Table.recorder = None
+    for table, key, kind, default, choices in rec:
+        table = ALIASES.get(table, table)
+        entry = out.setdefault((table, key), {"kind": kind, "defaults": set(), "choices": choices})
+        entry["defaults"].add(_show(default))
+    return out
+
+
+def _show(x) -> str:
+    if x is ...:
+        return "required"
+    if x is None:
+        return "—"
+    if isinstance(x, np.ndarray):
+        x = x.tolist()
+    if isinstance(x, float) and math.isfinite(x):
+        return f"{x:g}"
+    if isinstance(x, dict | list) and not x:
+        return "—"
+    return repr(x) if isinstance(x, str) else str(x)
+
+
+def generate() -> str:
+    rec = recorded()
+    missing = sorted(set(rec) - set(MEANINGS))
+    extra = sorted(set(MEANINGS) - set(rec))
+    if missing or extra:
+        raise AssertionError(f"reference out of step: no meaning for {missing}; not read: {extra}")
+    lines = [
+        "# Scenario reference",
+        "",
+        "Generated by `python -m vddo.scenario.reference` from the loader itself (every key it",
+        "reads while building the shipped examples and their variants); a test keeps this page and",
+        "the loader in step. Units: where a row may be a length or an angle, m or rad.",
+        "",
+    ]
+    tables = []
+    for t, _ in rec:
+        if t not in tables:
+            tables.append(t)
+    for t in tables:
+        lines += [f"## `[{t or 'top level'}]`" if t else "## top level", ""]
+        lines += ["| key | type | default | unit | meaning |", "|---|---|---|---|---|"]
+        for (tt, key), e in rec.items():
+            if tt != t:
+                continue
+            unit, meaning = MEANINGS[(t, key)]
+            d = COMPUTED.get((t, key))
+            if d is None:
+                ds = (
+                    sorted(e["defaults"] - {"required"})
+                    if len(e["defaults"]) > 1
+                    else e["defaults"]
+                )
+                d = ", ".join(sorted(ds)) if len(ds) == 1 else "depends on the table's type"
+            ch = e["choices"]
+            kind = e["kind"] + (f" ({', '.join(map(str, ch))})" if ch and len(ch) <= 8 else "")
+            if ch and len(ch) > 8:
+                kind += " (a joint of the robot)"
+            cells = [f"`{key}`", kind, d, unit, meaning]
+            lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+        lines.append("")
+    lines += [
+        "Joints without a `[[joint_orbit]]` in a per-joint scenario are held at q_default by a",
+        "PD (k_p = 100 1/s², k_d = 20 1/s) inside the computed torque. Continuous joints take two",
+        "q slots, (cos θ, sin θ), and one v slot; `vddo inspect ROBOT` lists every joint's slots.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(generate(), end="")
