@@ -112,6 +112,8 @@ def cmd_run(a) -> int:
             divergence, tr = e, e.trajectory
         summ = sc.summarize(tr, divergence)
         write_run(sc, tr, summ, out, not a.no_figures, not a.no_record, a.light)
+        for w in sc.robot.geometry_warnings:
+            print(f"vddo: warning: {w}", file=sys.stderr)
         if a.summary:
             write_json(a.summary, summ, "--summary")
         _print_summary(sc.name, summ, shown)

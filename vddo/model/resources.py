@@ -3,6 +3,8 @@ and building (and reducing) their Pinocchio models."""
 
 from __future__ import annotations
 
+import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -50,6 +52,7 @@ class RobotSource:
     path: str  # URDF path or example-robot-data name
     locked: dict[str, float] = field(default_factory=dict)
     base_pose: list[float] | None = None  # the welded free-flyer root, if any
+    package_dirs: list[str] = field(default_factory=list)  # where package:// meshes are
 
 
 def _read_description(path: Path) -> dict:
@@ -146,3 +149,51 @@ def _lock(full: pin.Model, locked: dict[str, float]) -> pin.Model:
             raise RobotError(f"cannot lock unknown joint {n!r}; joints: {choices(names)}")
     ids = [full.getJointId(n) for n in locked]
     return pin.buildReducedModel(full, ids, _lock_reference(full, locked))
+
+
+_MESH = re.compile(r"<mesh\b[^>]*?filename\s*=\s*[\"']([^\"']+)[\"'][^>]*?/>", re.S)
+
+
+def resolve_mesh(filename: str, urdf: Path, package_dirs: list[str]) -> Path | None:
+    """Where a URDF mesh file is: ``package://pkg/rest`` is looked up in ``package_dirs``, in
+    ``ROS_PACKAGE_PATH`` and, by the ROS convention of a URDF inside its package, in the URDF's
+    ancestor folders named ``pkg`` (or holding a folder ``pkg``); a plain path is relative to the
+    URDF. None if the file is not there."""
+    if filename.startswith("file://"):
+        filename = filename[7:]
+    if not filename.startswith("package://"):
+        p = Path(filename)
+        p = p if p.is_absolute() else urdf.parent / p
+        return p if p.is_file() else None
+    pkg, _, rest = filename[len("package://") :].partition("/")
+    roots = [Path(d) for d in package_dirs]
+    roots += [Path(d) for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+    for anc in urdf.resolve().parents:
+        roots.append(anc)
+    for root in roots:
+        for cand in (root / pkg / rest, root / rest if root.name == pkg else None):
+            if cand is not None and cand.is_file():
+                return cand
+    return None
+
+
+def urdf_geometry(
+    path: str, model: pin.Model, kind, package_dirs=()
+) -> tuple[pin.GeometryModel, list[str]]:
+    """The URDF's geometry of ``kind`` for ``model``, with every mesh resolved by
+    :func:`resolve_mesh`; a mesh that cannot be found becomes a plain 5 cm box and a warning
+    (the dynamics never need meshes)."""
+    urdf = Path(path)
+    text = urdf.read_text()
+    warnings: list[str] = []
+
+    def fix(m):
+        found = resolve_mesh(m.group(1), urdf, list(package_dirs))
+        if found is None:
+            warnings.append(f"mesh {m.group(1)!r} not found: drawn as a plain box")
+            return '<box size="0.05 0.05 0.05"/>'
+        return m.group(0).replace(m.group(1), str(found))
+
+    text = _MESH.sub(fix, text)
+    geom = pin.buildGeomFromUrdfString(model, text, kind, package_dirs=[str(urdf.parent)])
+    return geom, warnings

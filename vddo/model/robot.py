@@ -29,6 +29,7 @@ from vddo.model.resources import (
     robot_names,
     robots_dir,
     urdf_dir,
+    urdf_geometry,
 )
 from vddo.model.state import RobotState
 
@@ -61,6 +62,7 @@ class Robot:
         q_default = pin.neutral(model) if q_default is None else np.asarray(q_default, float)
         self.q_default = self.check_q(q_default, "q_default")
         self.state = RobotState(self)
+        self.geometry_warnings: list[str] = []  # meshes visual_model could not find
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -72,6 +74,7 @@ class Robot:
         base_pose=None,
         ee_frame: str | None = None,
         q_default=None,
+        package_dirs=(),
     ) -> Robot:
         """Load a robot from a URDF path, a ``robots/`` name or an example-robot-data name.
 
@@ -83,6 +86,8 @@ class Robot:
                 default the identity.
             ee_frame: the end-effector frame (overrides the description's).
             q_default: the default configuration (nq entries of the final model).
+            package_dirs: folders to look for ``package://`` meshes in (besides
+                ROS_PACKAGE_PATH and the URDF's own ancestors); meshes matter only to meshcat.
 
         Raises:
             RobotError: missing/malformed URDF, unknown name or joint, or a floating base
@@ -118,6 +123,7 @@ class Robot:
                 choices=robot_names() + erd_names(),
             )
         source.locked = locked
+        source.package_dirs = [str(p) for p in package_dirs]
         full, q_ref = _build_model(source)
         if q_default is None and q_ref is not None:
             q_default = q_ref
@@ -286,10 +292,14 @@ class Robot:
         if src is None:
             raise RobotError(f"robot {self.name!r} has no source to build visuals from")
         if src.kind == "urdf":
-            full, geom = _urdf_models(src.path, visual=True)
+            full = _urdf_models(src.path)[0]
+            geom, warns = urdf_geometry(src.path, full, pin.GeometryType.VISUAL, src.package_dirs)
             if light:
-                coll = _urdf_models(src.path, geometry=pin.GeometryType.COLLISION)[1]
-                geom = coll if coll.ngeoms else geom
+                coll, cw = urdf_geometry(
+                    src.path, full, pin.GeometryType.COLLISION, src.package_dirs
+                )
+                geom, warns = (coll, cw) if coll.ngeoms else (geom, warns)
+            self.geometry_warnings = warns
         else:
             import example_robot_data as erd
 

@@ -148,6 +148,10 @@ def _robot(rt: Table, file: str) -> tuple[Robot, str]:
         rt.fail("base_pose", "applies with fixed_base = true")
     ee = rt.get("ee_frame", str, default=default_of(Robot.load, "ee_frame"))
     q_default = rt.get("q_default", "vector", default=default_of(Robot.load, "q_default"))
+    dirs = rt.get("package_dirs", list, default=[])
+    if not all(isinstance(d, str) for d in dirs):
+        rt.fail("package_dirs", "must be a list of folder paths")
+    dirs = [d if Path(d).is_absolute() else str((Path(file).parent / d).resolve()) for d in dirs]
     rt.done()
     robot = Robot.load(
         spec,
@@ -156,6 +160,7 @@ def _robot(rt: Table, file: str) -> tuple[Robot, str]:
         base_pose=pose,
         ee_frame=ee,
         q_default=q_default,
+        package_dirs=dirs,
     )
     return robot, spec
 
