@@ -239,3 +239,41 @@ def test_package_meshes_resolve_from_package_dirs_and_ancestors(tmp_path, capsys
     (pkg / "urdf" / "arm.urdf").write_text((tmp_path / "arm.urdf").read_text())
     found = resolve_mesh("package://armpkg/meshes/l1.stl", pkg / "urdf" / "arm.urdf", [])
     assert found == pkg / "meshes" / "l1.stl"
+
+
+def test_energy_law_from_a_period(tmp_path):
+    """period = T instead of k_n: on planar_3dof with q2 = q3 = 0, Λ_n = M₁₁ is the same along
+    the submanifold, so the null-space motion is harmonic and its period must be T; the
+    default d_n = Λ_n/(H_d T) brings H to H_d. (With the default q_d = q* = q0 the start would be
+    the potential's minimum at rest, an equilibrium of the law: q_d is given here.)"""
+    from vddo.reproduce.garofalo import period
+
+    f = tmp_path / "p.toml"
+    f.write_text(
+        """
+name = "period"
+[robot]
+name = "planar_3dof"
+[[constraint]]
+type = "joints"
+joints = ["joint2", "joint3"]
+targets = [0.0, 0.0]
+[nullspace]
+type = "energy"
+potential = "joint"
+period = 3.0
+H_d = 1.0
+q_d = [0.0, 0.0, 0.0]
+[simulation]
+dt = 0.002
+t_final = 30.0
+sampled = false
+q0 = [0.4, 0.0, 0.0]
+"""
+    )
+    sc = scenario.load(f)
+    tr = sc.run()
+    s = sc.summarize(tr)
+    assert abs(period(tr.t_ticks, tr.q[:-1, 0]) - 3.0) < 3e-3
+    assert s["energy_error_relative"] < 1e-3 and s["verdict"] == "converged", s["reasons"]
+    assert any("from period = 3 s" in n for n in sc.notes)

@@ -301,7 +301,7 @@ def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coo
     nt = top.table("nullspace")
     kind = nt.get("type", str, choices=("energy", "phase"))
     if kind == "energy":
-        law_n: NullSpaceLaw = _energy(nt, robot, q_star)
+        law_n: NullSpaceLaw = _energy(nt, robot, q_star, cmap, s.notes, s.q0, s.v0)
         if top.has("orbit") or top.has("law"):
             top.fail("orbit", "an energy null-space law has no phase orbit; drop [orbit]/[law]")
     else:
@@ -351,18 +351,52 @@ def _constraint_gains(cc: Table, cmap: ConstraintMap, q_star: np.ndarray, s: _Si
     return ConstraintPD(cmap.m, K_x, D_x), gains
 
 
-def _energy(nt: Table, robot: Robot, q_star: np.ndarray) -> EnergyLaw:
+def _energy(nt: Table, robot: Robot, q_star, cmap: ConstraintMap, notes, q0, v0) -> EnergyLaw:
+    """[nullspace] type = "energy": k_n directly, or ``period = T`` [s], from which
+    k_n = Λ_n(q*)(2π/T)² / σ² (σ = 1 for the joint potential, σ = ∂x_task/∂q·Zᵀ for a task
+    one), so the linearised null-space motion has period T; d_n defaults to Λ_n/(H_d T), which
+    takes |H − H_d| down by about e⁻¹ per period (Ḣ = −d_n H̃ ν², ∮ν² ≈ H_d T/Λ_n)."""
     pot_kind = nt.get("potential", str, choices=("joint", "task"))
-    k_n = nt.get("k_n", float, check=_pos)
+    if nt.has("k_n") == nt.has("period"):
+        nt.fail("k_n", "give exactly one of k_n or period")
+    H_d = nt.get("H_d", float, check=_pos)
+    ts = TaskState(cmap).update(q_star, np.zeros(robot.nv))
+    task = readers.term(nt.table("task"), robot) if pot_kind == "task" else None
+    sigma = 1.0
+    if task is not None:
+        x, J, Jd = np.zeros(1), np.zeros((1, robot.nv)), np.zeros((1, robot.nv))
+        task.fill(ts.rs, x, J, Jd)
+        sigma = float(J[0] @ ts.Z)
+        if abs(sigma) < 1e-9 and nt.has("period"):
+            nt.fail("period", "the task coordinate does not move along the submanifold at q*")
+    if nt.has("period"):
+        T = nt.get("period", float, check=_pos)
+        k_n = ts.Lambda_n * (2 * np.pi / T) ** 2 / sigma**2
+        notes.append(
+            f"energy law: k_n = {k_n:.4g} from period = {T:g} s (Λ_n(q*) = {ts.Lambda_n:.4g})"
+        )
+    else:
+        k_n = nt.get("k_n", float, check=_pos)
+        T = 2 * np.pi * np.sqrt(ts.Lambda_n / (k_n * sigma**2)) if sigma else None
     if pot_kind == "joint":
         # on the submanifold by default (Garofalo et al., Remark 3): x(q_d) = 0
         q_d = nt.get("q_d", "vector", default=q_star)
         pot = JointPotential(robot, k_n, q_d)
+        if np.allclose(q_d, q0, atol=1e-9) and not np.any(v0):
+            notes.append(
+                "warning: the start is at rest at the potential's minimum q_d, an equilibrium "
+                "of the energy law (ν = 0): give v0, or q0 or q_d apart"
+            )
     else:
-        pot = TaskCoordinatePotential(robot, k_n, readers.term(nt.table("task"), robot))
+        pot = TaskCoordinatePotential(robot, k_n, task)
+    if nt.has("d_n") or T is None:
+        d_n = nt.get("d_n", float, check=_pos)
+    else:
+        d_n = ts.Lambda_n / (H_d * T)
+        notes.append(f"energy law: d_n = Λ_n/(H_d T) = {d_n:.4g}")
     return EnergyLaw(
         pot,
-        nt.get("d_n", float, check=_pos),
-        nt.get("H_d", float, check=_pos),
+        d_n,
+        H_d,
         coupling=nt.get("coupling", bool, default=default_of(EnergyLaw, "coupling")),
     )

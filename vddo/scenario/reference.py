@@ -24,6 +24,11 @@ from vddo.scenario.table import Table
 COVERAGE = {
     "planar3_joint_spiric": [
         {
+            "nullspace!": {"type": "energy", "potential": "joint", "period": 3.0, "H_d": 1.0},
+            "orbit": None,
+            "law": None,
+        },
+        {
             "orbit!": {
                 "type": "formula",
                 "formula": "theta_bar**2 + omega_bar**2 - 1",
@@ -221,13 +226,17 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
     ("constraint_controller", "zeta"): ("", "damping ratio of the automatic gains"),
     ("nullspace", "type"): ("", "energy | phase"),
     ("nullspace", "potential"): ("", "energy: joint (½k_n|q − q_d|²) | task (½k_n(x_task)²)"),
-    ("nullspace", "k_n"): ("N·m/rad or N/m", "energy: potential stiffness"),
+    ("nullspace", "k_n"): ("N·m/rad or N/m", "energy: potential stiffness (or period)"),
     ("nullspace", "q_d"): (
         "rad",
         "energy, joint potential: its centre; default q* (on the submanifold)",
     ),
     ("nullspace", "task"): ("", "energy, task potential: a one-row term (as [[constraint]])"),
-    ("nullspace", "d_n"): ("1/(J·s)", "energy: damping of H − H_d"),
+    ("nullspace", "d_n"): ("1/(J·s)", "energy: damping of H − H_d; default Λ_n(q*)/(H_d T)"),
+    ("nullspace", "period"): (
+        "s",
+        "energy: instead of k_n, the period T of the linearised null-space motion at q* (k_n = Λ_n(2π/T)²/σ²)",
+    ),
     ("nullspace", "H_d"): ("J", "energy: desired energy"),
     ("nullspace", "coupling"): ("", "energy: the power-conserving −Γ_xnᵀẋ (G29)"),
     ("nullspace", "coordinate"): ("", "phase: the phase coordinate, a one-row term (no target)"),
@@ -278,6 +287,9 @@ COMPUTED = {  # defaults that depend on the robot, the orbit, dt or the context
     ("law", "K_omega"): "20 α_θ/α_ω",
     ("law", "u0"): "α_θ/α_ω²",
     ("constraint_controller", "omega_x"): "0.04/ΔT",
+    ("nullspace", "d_n"): "Λ_n/(H_d T)",
+    ("nullspace", "k_n"): "give k_n or period",
+    ("nullspace", "period"): "give k_n or period",
     (C, "frame"): "ee_frame",
     (C, "targets"): "q_default values",
 }
