@@ -9,7 +9,7 @@ from setuptools import Extension, find_packages, setup
 
 # every package under vddo/ is discovered; robots/, urdf/ and examples/ sit at the top level of
 # the repository and ship as vddo.robots, vddo.urdf, vddo.examples (package-dir in pyproject)
-PACKAGES = find_packages(include=["vddo", "vddo.*"]) + ["vddo.robots", "vddo.urdf", "vddo.examples"]
+PACKAGES = [*find_packages(include=["vddo", "vddo.*"]), "vddo.robots", "vddo.urdf", "vddo.examples"]
 
 setup(
     packages=PACKAGES,
