@@ -33,5 +33,5 @@ setup(
             extra_compile_args=["-O2", "-std=c99", "-ffp-contract=off"],
             optional=True,
         ),
-    ]
+    ],
 )

@@ -25,6 +25,7 @@ RANKS = {
     "scenario": 5,
     "viz": 5,
     "reproduce": 6,
+    "analysis": 6,
     "cli": 7,
 }
 

@@ -25,6 +25,7 @@ from hypothesis import strategies as st
 
 from vddo import scenario
 from vddo.cli.main import main
+from vddo.sim.metrics import VERDICTS
 
 BASES = [
     "planar3_joint_spiric",
@@ -166,7 +167,7 @@ def check_one(doc: dict) -> int:
             names = {p.name for p in out.iterdir()}
             assert {".vddo-run", "summary.json", "trajectory.npz"} <= names, names
             s = json.loads((out / "summary.json").read_text(), parse_constant=_refuse)
-            assert s["verdict"] in ("converged", "not_converged", "diverged", "incomputable")
+            assert s["verdict"] in VERDICTS
             assert (rc == 3) == (s["verdict"] == "diverged")
         return rc
 

@@ -163,6 +163,39 @@ def cmd_check(a) -> int:
     return EXIT_OK
 
 
+def cmd_analyze(a) -> int:
+    from vddo import scenario
+    from vddo.analysis.analyze import analyze, figures
+    from vddo.outputs import prepare_files_dir
+
+    _positive_option(a, "t_final", "--t-final")
+    sc = scenario.load(a.scenario)
+    res = analyze(sc, a.t_final)
+    public = {k: v for k, v in res.items() if not k.startswith("_")}
+    print(
+        f"{sc.name}: verdict {public['verdict']}, period {_g(public['period'])} s, "
+        f"convergence time {_g(public['convergence_time'])} s"
+    )
+    if public.get("multipliers"):
+        mods = ", ".join(f"{abs(complex(*m)):.4g}" for m in public["multipliers"])
+        print(f"  Floquet multipliers |λ| ({public['map']}): {mods}")
+        print(
+            f"  max nontrivial |λ| = {public['max_nontrivial_modulus']:.4g}, stable = "
+            f"{public['stable']}, trivial |λ − 1| = {public['trivial_multiplier_error']:.2e}, "
+            f"step sizes agree to {public['step_agreement']:.1e}"
+        )
+    if a.json:
+        write_json(a.json, public, "--json")
+    if a.figures:
+        for p in figures(res, sc, prepare_files_dir(a.figures, "--figures")):
+            print(p)
+    return EXIT_OK
+
+
+def _g(x) -> str:
+    return "n/a" if x is None else f"{x:.4g}"
+
+
 def cmd_list(a) -> int:
     from vddo import scenario
     from vddo.model import robot_names
@@ -298,6 +331,12 @@ def build_parser() -> argparse.ArgumentParser:
     ck = sub.add_parser("check", help="validate and analyse a scenario without running it")
     ck.add_argument("scenario", nargs="?", help="TOML file or example name")
     ck.set_defaults(fn=cmd_check)
+    an = sub.add_parser("analyze", help="period, convergence and Floquet multipliers")
+    an.add_argument("scenario", nargs="?", help="TOML file or example name")
+    an.add_argument("--t-final", type=float, help="run length to steady state [s]")
+    an.add_argument("--json")
+    an.add_argument("--figures")
+    an.set_defaults(fn=cmd_analyze)
     s = sub.add_parser("list", help="robots and scenarios")
     s.set_defaults(fn=cmd_list)
     v = sub.add_parser("view", help="re-render figures and the recording of a saved run")
