@@ -470,3 +470,21 @@ def test_readme_shows_the_literal_output_of_vddo_run(tmp_path, monkeypatch, caps
         return re.sub(r"simulated in [0-9.]+ s", "simulated in … s", s).strip()
 
     assert mask(out) == mask(block)
+
+
+def test_orbit_distance_equals_the_distance_to_every_segment():
+    from vddo.phase.orbits import Ellipse, SpiricSection, SuperEllipse
+    from vddo.sim.metrics import distance_to_curve
+
+    rng = np.random.default_rng(5)
+    for o in (SpiricSection(), Ellipse(1.0, 0.5), SuperEllipse(4.0)):
+        curves = o.curve_bar(2000)
+        pts = np.vstack(curves)[rng.integers(0, sum(map(len, curves)), 400)]
+        P = pts + rng.normal(0, 0.05, pts.shape)  # near the curve, where it is measured
+        ref = np.full(len(P), np.inf)
+        for c in curves:
+            a, ab = c[:-1], c[1:] - c[:-1]
+            for i, p in enumerate(P):
+                s = np.clip(((p - a) * ab).sum(1) / (ab**2).sum(1), 0, 1)
+                ref[i] = min(ref[i], np.sqrt((((a + s[:, None] * ab) - p) ** 2).sum(1)).min())
+        np.testing.assert_allclose(distance_to_curve(P, curves), ref, rtol=0, atol=1e-12)

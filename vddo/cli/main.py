@@ -8,14 +8,20 @@ place (:mod:`vddo.outputs`), which never replaces a folder or file vddo did not 
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
+from vddo.cli.common import (
+    EXIT_BAD_INPUT,
+    EXIT_DIVERGED,
+    EXIT_INTERRUPTED,
+    EXIT_NOT_CONVERGED,
+    EXIT_OK,
+    positive_option,
+)
+from vddo.cli.study import cmd_analyze, cmd_check, cmd_inspect, cmd_sweep
 from vddo.exceptions import ConfigError, DivergenceError, VddoError
 from vddo.outputs import GENERATOR, dumps, write_json
-
-EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_NOT_CONVERGED, EXIT_INTERRUPTED = 0, 2, 3, 4, 130
 
 
 def write_run(sc, tr, summary: dict, out: Path, figures=True, record=True, light=False) -> Path:
@@ -36,12 +42,6 @@ def write_run(sc, tr, summary: dict, out: Path, figures=True, record=True, light
 
             record_html(sc.robot, tr, rd.tmp / "recording.html", cmap=sc.cmap, light=light)
         return rd.commit()
-
-
-def _positive_option(a, name: str, flag: str) -> None:
-    x = getattr(a, name, None)
-    if x is not None and not (math.isfinite(x) and x > 0):
-        raise ConfigError(f"{flag} must be a positive number, got {x!r}")
 
 
 def _print_summary(name: str, summ: dict, out: Path) -> None:
@@ -69,9 +69,9 @@ def cmd_run(a) -> int:
     from vddo.outputs import check_output_file, check_run_dir
 
     # every option and output path is checked before the robot is even loaded
-    _positive_option(a, "t_final", "--t-final")
-    _positive_option(a, "fps", "--fps")
-    _positive_option(a, "speed", "--speed")
+    positive_option(a, "t_final", "--t-final")
+    positive_option(a, "fps", "--fps")
+    positive_option(a, "speed", "--speed")
     if a.out:
         check_run_dir(a.out)
     if a.summary:
@@ -134,66 +134,6 @@ def cmd_run(a) -> int:
     if a.strict and summ["verdict"] != "converged":
         return EXIT_NOT_CONVERGED
     return EXIT_OK
-
-
-def cmd_inspect(a) -> int:
-    from vddo import scenario
-    from vddo.cli.inspect import inspect_robot, parse_q
-    from vddo.model import Robot
-
-    sc = scenario.load(a.scenario) if a.scenario else None
-    robot = sc.robot if sc is not None else Robot.load(a.robot, fixed_base=a.fixed_base)
-    print(inspect_robot(robot, parse_q(a.q), sc))
-    return EXIT_OK
-
-
-def cmd_check(a) -> int:
-    from vddo import scenario
-    from vddo.cli.inspect import check_scenario
-
-    sc = scenario.load(a.scenario)
-    lines, blocking, warns = check_scenario(sc)
-    for line in lines:
-        print(line)
-    for w in warns:
-        print(f"vddo: warning: {w}", file=sys.stderr)
-    if blocking:
-        raise ConfigError(blocking[0])
-    print("  ok: nothing blocks a run" + (f" ({len(warns)} warning(s))" if warns else ""))
-    return EXIT_OK
-
-
-def cmd_analyze(a) -> int:
-    from vddo import scenario
-    from vddo.analysis.analyze import analyze, figures
-    from vddo.outputs import prepare_files_dir
-
-    _positive_option(a, "t_final", "--t-final")
-    sc = scenario.load(a.scenario)
-    res = analyze(sc, a.t_final)
-    public = {k: v for k, v in res.items() if not k.startswith("_")}
-    print(
-        f"{sc.name}: verdict {public['verdict']}, period {_g(public['period'])} s, "
-        f"convergence time {_g(public['convergence_time'])} s"
-    )
-    if public.get("multipliers"):
-        mods = ", ".join(f"{abs(complex(*m)):.4g}" for m in public["multipliers"])
-        print(f"  Floquet multipliers |λ| ({public['map']}): {mods}")
-        print(
-            f"  max nontrivial |λ| = {public['max_nontrivial_modulus']:.4g}, stable = "
-            f"{public['stable']}, trivial |λ − 1| = {public['trivial_multiplier_error']:.2e}, "
-            f"step sizes agree to {public['step_agreement']:.1e}"
-        )
-    if a.json:
-        write_json(a.json, public, "--json")
-    if a.figures:
-        for p in figures(res, sc, prepare_files_dir(a.figures, "--figures")):
-            print(p)
-    return EXIT_OK
-
-
-def _g(x) -> str:
-    return "n/a" if x is None else f"{x:.4g}"
 
 
 def cmd_list(a) -> int:
@@ -337,6 +277,25 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument("--json")
     an.add_argument("--figures")
     an.set_defaults(fn=cmd_analyze)
+    sp = sub.add_parser("sweep", help="a scenario at many points of its keys, on Dask")
+    sp.add_argument("scenario", nargs="?", help="TOML file or example name")
+    sp.add_argument(
+        "--vary",
+        action="append",
+        required=True,
+        metavar="PATH=SPEC",
+        help="e.g. simulation.q0[0]=-0.5:0.5:11 or law.K_omega=50,100,200",
+    )
+    sp.add_argument("--samples", type=int, help="random points from the ranges instead of a grid")
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--workers", type=int, help="LocalCluster worker processes (default: cores)")
+    sp.add_argument("--scheduler", help="an existing Dask scheduler, tcp://HOST:PORT")
+    sp.add_argument("--t-final", type=float, help="override each run's length [s]")
+    sp.add_argument(
+        "--out", help="output folder (default results/<name>_sweep/); resumed if vddo's"
+    )
+    sp.add_argument("--quiet", action="store_true")
+    sp.set_defaults(fn=cmd_sweep)
     s = sub.add_parser("list", help="robots and scenarios")
     s.set_defaults(fn=cmd_list)
     v = sub.add_parser("view", help="re-render figures and the recording of a saved run")

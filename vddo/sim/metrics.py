@@ -96,18 +96,30 @@ def window_mean_abs(t, x, window: float) -> float | None:
 
 
 def distance_to_curve(points: np.ndarray, polylines: list[np.ndarray]) -> np.ndarray:
-    """Euclidean distance of each point (P×2) to the nearest segment of the polylines."""
+    """Euclidean distance of each point (P×2) to the polylines: the nearest vertex found with
+    one matrix product (|p|² + |a|² − 2 p·a), then the exact distance to the 8 segments around
+    it (tested equal to the distance to every segment)."""
     P = np.asarray(points, float).reshape(-1, 2)
     best = np.full(len(P), np.inf)
     for c in polylines:
-        a, b = c[:-1], c[1:]
-        ab = b - a
-        L2 = np.maximum((ab**2).sum(axis=1), 1e-300)
-        for i0 in range(0, len(P), 512):  # chunks keep the P×S temporaries small
-            p = P[i0 : i0 + 512, None, :]
-            s = np.clip(((p - a) * ab).sum(axis=2) / L2, 0.0, 1.0)
-            d = np.sqrt((((a + s[..., None] * ab) - p) ** 2).sum(axis=2)).min(axis=1)
-            best[i0 : i0 + 512] = np.minimum(best[i0 : i0 + 512], d)
+        c = np.asarray(c, float)
+        if len(c) < 2:
+            continue
+        d2 = (P**2).sum(axis=1)[:, None] + (c**2).sum(axis=1)[None, :] - 2.0 * P @ c.T
+        k = np.argmin(d2, axis=1)
+        nseg = len(c) - 1
+        closed = np.allclose(c[0], c[-1])
+        # the segments around the nearest vertex (a window: contour polylines are unevenly
+        # spaced, so the nearest segment need not touch the nearest vertex)
+        for off in range(-4, 4):
+            j = k + off
+            seg0 = np.mod(j, nseg) if closed else np.clip(j, 0, nseg - 1)
+            a, b = c[seg0], c[seg0 + 1]
+            ab = b - a
+            L2 = np.maximum((ab**2).sum(axis=1), 1e-300)
+            s = np.clip(((P - a) * ab).sum(axis=1) / L2, 0.0, 1.0)
+            d = np.sqrt((((a + s[:, None] * ab) - P) ** 2).sum(axis=1))
+            best = np.minimum(best, d)
     return best
 
 

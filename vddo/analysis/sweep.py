@@ -1,0 +1,346 @@
+"""``vddo sweep``: a scenario run at many points of its keys, on Dask distributed.
+
+A point assigns values to key paths of the parsed scenario (``simulation.q0[0]``,
+``law.K_omega``, ``constraint[1].target``); every point is validated (built, not run) before any
+runs. Workers receive the scenario's text and the point and build the robot themselves (nothing
+unpicklable is shipped). Rows are appended to ``results.csv`` as they arrive, so a re-run of the
+same command skips the points already there (resume); a worker that dies mid-point has its point
+rescheduled by Dask, and rows are keyed by point id, so none is lost or duplicated.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import re
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from vddo.exceptions import ConfigError, DivergenceError, VddoError
+
+_SEG = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
+FIELDS = (
+    "verdict",
+    "converged",
+    "orbit_rmse",
+    "orbit_distance_rms",
+    "constraint_error_final",
+    "energy_error_relative",
+    "max_effort_ratio",
+    "incomputable_ticks",
+    "integration_error_max",
+    "sim_seconds",
+    "wall_seconds",
+    "error",
+)
+
+
+def parse_path(text: str) -> list[str | int]:
+    """``constraint[1].target`` → ["constraint", 1, "target"] (ConfigError on bad syntax)."""
+    out: list[str | int] = []
+    if not isinstance(text, str) or not text:
+        raise ConfigError(f"--vary: empty key path {text!r}")
+    for seg in text.split("."):
+        m = _SEG.match(seg)
+        if not m:
+            raise ConfigError(
+                f"--vary: bad key path {text!r} at {seg!r}: use names and [i], e.g. "
+                "simulation.q0[0] or constraint[1].target"
+            )
+        out.append(m.group(1))
+        out += [int(i) for i in re.findall(r"\[(\d+)\]", m.group(2))]
+    return out
+
+
+def parse_spec(text: str) -> list[float]:
+    """``a:b:n`` (n points from a to b inclusive) or ``a,b,c``."""
+    try:
+        if ":" in text:
+            a, b, n = text.split(":")
+            n = int(n)
+            if n < 1:
+                raise ValueError
+            vals = np.linspace(float(a), float(b), n).tolist()
+        else:
+            vals = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ConfigError(f"--vary: bad values {text!r}: give a:b:n or a,b,c") from None
+    if not vals or not all(math.isfinite(v) for v in vals):
+        raise ConfigError(f"--vary: values {text!r} must be finite numbers")
+    return vals
+
+
+def parse_vary(items: list[str]) -> list[tuple[str, list[float]]]:
+    out = []
+    for item in items:
+        path, eq, spec = item.partition("=")
+        if not eq:
+            raise ConfigError(f"--vary {item!r}: give PATH=SPEC, e.g. law.K_omega=50:200:4")
+        parse_path(path)
+        out.append((path, parse_spec(spec)))
+    return out
+
+
+def grid(varies, samples: int | None = None, seed: int = 0) -> list[dict[str, float]]:
+    """The points: the full grid of the values, or ``samples`` random points drawn uniformly
+    from each key's range [min, max]."""
+    if samples is not None:
+        rng = np.random.default_rng(seed)
+        return [{p: float(rng.uniform(min(v), max(v))) for p, v in varies} for _ in range(samples)]
+    pts = [{}]
+    for p, vals in varies:
+        pts = [{**q, p: v} for q in pts for v in vals]
+    return pts
+
+
+def apply(raw: dict, path: str, value) -> None:
+    """Set ``path`` of a parsed scenario to ``value`` (the key must exist, or be a new leaf of
+    an existing table)."""
+    keys = parse_path(path)
+    node = raw
+    for i, k in enumerate(keys):
+        last = i == len(keys) - 1
+        if isinstance(k, int):
+            if not isinstance(node, list) or k >= len(node):
+                raise ConfigError(f"--vary {path!r}: no entry [{k}] there")
+            if last:
+                node[k] = value
+            else:
+                node = node[k]
+        else:
+            if not isinstance(node, dict) or (k not in node and not last):
+                raise ConfigError(f"--vary {path!r}: no key {k!r} there")
+            if last:
+                node[k] = value
+            else:
+                node = node[k]
+
+
+def _point_raw(text: str, point: dict) -> dict:
+    raw = tomllib.loads(text)
+    for p, v in point.items():
+        apply(raw, p, v)
+    return raw
+
+
+def validate(text: str, file: str, points: list[dict]) -> None:
+    """Build every point's scenario (nothing is run); the first that fails is the error."""
+    from vddo.scenario.build import build
+
+    for i, pt in enumerate(points):
+        try:
+            build(_point_raw(text, pt), file)
+        except VddoError as e:
+            raise ConfigError(f"sweep point {i} {pt}: {' '.join(str(e).split())}") from None
+
+
+def run_point(text: str, file: str, point: dict, t_final: float | None = None) -> dict:
+    """One point: its row (the varied values are added by the caller). Never raises for a
+    point's own failure: that is the row's verdict and error."""
+    from vddo.scenario.build import build
+
+    t0 = time.perf_counter()
+    row = dict.fromkeys(FIELDS)
+    try:
+        sc = build(_point_raw(text, point), file)
+        try:
+            tr = sc.run(t_final=t_final)
+            s = sc.summarize(tr)
+        except DivergenceError as e:
+            s = (
+                sc.summarize(e.trajectory, e)
+                if e.trajectory is not None
+                else {"verdict": "diverged"}
+            )
+        for k in FIELDS:
+            if k in s:
+                row[k] = s[k]
+    except VddoError as e:
+        row["verdict"], row["error"] = "error", " ".join(str(e).split())
+    row["wall_seconds"] = time.perf_counter() - t0
+    return row
+
+
+def _read_done(csv_path: Path) -> dict[int, dict]:
+    if not csv_path.is_file():
+        return {}
+    with open(csv_path, newline="") as f:
+        return {int(r["id"]): r for r in csv.DictReader(f)}
+
+
+def sweep(
+    text: str,
+    file: str,
+    points: list[dict],
+    out: Path,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    t_final: float | None = None,
+    progress=None,
+) -> list[dict]:
+    """Run every point not yet in ``out/results.csv`` on Dask; return all rows by id."""
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path = out / "results.csv"
+    keys = list(points[0]) if points else []
+    columns = ["id", *keys, *FIELDS]
+    done = _read_done(csv_path)
+    todo = [i for i in range(len(points)) if i not in done]
+    new_file = not csv_path.is_file()
+    cluster = None
+    if todo:
+        if scheduler:
+            client = Client(scheduler)
+        else:
+            cluster = LocalCluster(
+                n_workers=workers or os.cpu_count() or 1,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=50,
+            )
+            client = Client(cluster)
+        try:
+            futs = {
+                client.submit(
+                    run_point,
+                    text,
+                    file,
+                    points[i],
+                    t_final,
+                    key=f"vddo-point-{i}",
+                    pure=False,
+                    retries=2,
+                ): i
+                for i in todo
+            }
+            with open(csv_path, "a", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=columns)
+                if new_file:
+                    w.writeheader()
+                for fut in as_completed(futs):
+                    i = futs[fut]
+                    if i in done:  # never twice
+                        continue
+                    row = {"id": i, **points[i], **fut.result()}
+                    w.writerow({k: _cell(row.get(k)) for k in columns})
+                    f.flush()
+                    os.fsync(f.fileno())
+                    done[i] = row
+                    if progress is not None:
+                        progress(len(done), len(points))
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    rows = [done[i] for i in sorted(done)]
+    _parquet(csv_path, out / "results.parquet")
+    return rows
+
+
+def _cell(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return ""
+    return "" if x is None else x
+
+
+def _parquet(csv_path: Path, path: Path) -> None:
+    try:
+        import pyarrow.csv as pacsv
+        import pyarrow.parquet as pq
+    except ImportError:  # pragma: no cover - pyarrow is a dependency
+        return
+    tmp = path.with_name(f".{path.name}.tmp")
+    pq.write_table(pacsv.read_csv(csv_path), tmp)
+    tmp.replace(path)
+
+
+def sweep_json(command: list[str], text: str, varies, n: int) -> str:
+    from importlib.metadata import version
+
+    import dask
+    import pinocchio
+
+    return (
+        json.dumps(
+            {
+                "generator": "vddo",
+                "command": command,
+                "scenario_text": text,
+                "vary": [[p, v] for p, v in varies],
+                "points": n,
+                "versions": {
+                    "vddo": version("vddo"),
+                    "pinocchio": pinocchio.__version__,
+                    "dask": dask.__version__,
+                },
+            },
+            indent=2,
+        )
+        + "\n"
+    )
+
+
+VERDICT_COLORS = {
+    "converged": "#2ca02c",
+    "not_converged": "#ff7f0e",
+    "unresolved": "#9467bd",
+    "diverged": "#d62728",
+    "incomputable": "#7f7f7f",
+    "error": "#000000",
+}
+
+
+def figures(rows: list[dict], keys: list[str], out: Path) -> list[Path]:
+    """One or two varied keys: the verdict map and the final error map (the basin of
+    attraction when the keys are initial states)."""
+    if not rows or len(keys) not in (1, 2):
+        return []
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from vddo.viz.figures import save_figure
+
+    def num(r, k):
+        try:
+            return float(r[k])
+        except (TypeError, ValueError):
+            return float("nan")
+
+    x = np.array([num(r, keys[0]) for r in rows])
+    y = np.array([num(r, keys[1]) for r in rows]) if len(keys) == 2 else np.zeros(len(rows))
+    err = np.array([num(r, "orbit_distance_rms") for r in rows])
+    if np.isnan(err).all():
+        err = np.array([num(r, "constraint_error_final") for r in rows])
+    colors = [VERDICT_COLORS.get(r["verdict"], "#17becf") for r in rows]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.4))
+    axes[0].scatter(x, y, c=colors, s=max(4, 2500 / max(1, len(rows))), marker="s")
+    for v, c in VERDICT_COLORS.items():
+        if any(r["verdict"] == v for r in rows):
+            axes[0].plot([], [], "s", color=c, label=v)
+    axes[0].legend(fontsize=8, loc="upper right")
+    axes[0].set_title("verdict", fontsize=9)
+    sc = axes[1].scatter(
+        x,
+        y,
+        c=np.log10(np.maximum(err, 1e-16)),
+        s=max(4, 2500 / max(1, len(rows))),
+        marker="s",
+        cmap="viridis",
+    )
+    fig.colorbar(sc, ax=axes[1], label="log10 final error")
+    axes[1].set_title("final error (orbit distance, else constraint)", fontsize=9)
+    for ax in axes:
+        ax.set_xlabel(keys[0])
+        ax.set_ylabel(keys[1] if len(keys) == 2 else "")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return [save_figure(fig, out / "sweep_map.png")]

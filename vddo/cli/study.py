@@ -1,0 +1,120 @@
+"""The study commands: ``vddo inspect``, ``check``, ``analyze`` and ``sweep``."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from vddo.cli.common import EXIT_OK, positive_option
+from vddo.exceptions import ConfigError
+from vddo.outputs import write_json
+
+
+def cmd_inspect(a) -> int:
+    from vddo import scenario
+    from vddo.cli.inspect import inspect_robot, parse_q
+    from vddo.model import Robot
+
+    sc = scenario.load(a.scenario) if a.scenario else None
+    robot = sc.robot if sc is not None else Robot.load(a.robot, fixed_base=a.fixed_base)
+    print(inspect_robot(robot, parse_q(a.q), sc))
+    return EXIT_OK
+
+
+def cmd_check(a) -> int:
+    from vddo import scenario
+    from vddo.cli.inspect import check_scenario
+
+    sc = scenario.load(a.scenario)
+    lines, blocking, warns = check_scenario(sc)
+    for line in lines:
+        print(line)
+    for w in warns:
+        print(f"vddo: warning: {w}", file=sys.stderr)
+    if blocking:
+        raise ConfigError(blocking[0])
+    print("  ok: nothing blocks a run" + (f" ({len(warns)} warning(s))" if warns else ""))
+    return EXIT_OK
+
+
+def cmd_analyze(a) -> int:
+    from vddo import scenario
+    from vddo.analysis.analyze import analyze, figures
+    from vddo.outputs import prepare_files_dir
+
+    positive_option(a, "t_final", "--t-final")
+    sc = scenario.load(a.scenario)
+    res = analyze(sc, a.t_final)
+    public = {k: v for k, v in res.items() if not k.startswith("_")}
+    print(
+        f"{sc.name}: verdict {public['verdict']}, period {_g(public['period'])} s, "
+        f"convergence time {_g(public['convergence_time'])} s"
+    )
+    if public.get("multipliers"):
+        mods = ", ".join(f"{abs(complex(*m)):.4g}" for m in public["multipliers"])
+        print(f"  Floquet multipliers |λ| ({public['map']}): {mods}")
+        print(
+            f"  max nontrivial |λ| = {public['max_nontrivial_modulus']:.4g}, stable = "
+            f"{public['stable']}, trivial |λ − 1| = {public['trivial_multiplier_error']:.2e}, "
+            f"step sizes agree to {public['step_agreement']:.1e}"
+        )
+    if a.json:
+        write_json(a.json, public, "--json")
+    if a.figures:
+        for p in figures(res, sc, prepare_files_dir(a.figures, "--figures")):
+            print(p)
+    return EXIT_OK
+
+
+def cmd_sweep(a) -> int:
+    from vddo import scenario
+    from vddo.analysis import sweep as sw
+    from vddo.outputs import RunDir, check_run_dir, is_vddo_dir, write_text_atomic
+
+    positive_option(a, "t_final", "--t-final")
+    if a.workers is not None and a.workers < 1:
+        raise ConfigError(f"--workers must be ≥ 1, got {a.workers}")
+    varies = sw.parse_vary(a.vary)
+    sc = scenario.load(a.scenario)
+    out = Path(a.out) if a.out else Path("results") / f"{sc.name}_sweep"
+    out = check_run_dir(out)
+    points = sw.grid(varies, a.samples, a.seed)
+    sw.validate(sc.text, sc.file, points)  # every point before any runs
+    if not is_vddo_dir(out):  # a new sweep folder, marked; a marked one is resumed in place
+        with RunDir(out) as rd:
+            rd.commit()
+    write_text_atomic(out / "sweep.json", sw.sweep_json(sys.argv, sc.text, varies, len(points)))
+    bar = None
+    if not a.quiet and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(points), unit="point", leave=False)
+
+    def progress(done, total):
+        if bar is not None:
+            bar.n = done
+            bar.refresh()
+
+    t0 = time.perf_counter()
+    try:
+        rows = sw.sweep(sc.text, sc.file, points, out, a.workers, a.scheduler, a.t_final, progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t0
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[r["verdict"]] = counts.get(r["verdict"], 0) + 1
+    print(
+        f"{sc.name}: {len(rows)} points in {wall:.1f} s: "
+        + ", ".join(f"{n} {v}" for v, n in sorted(counts.items()))
+    )
+    for p in sw.figures(rows, [p for p, _ in varies], out):
+        print(p)
+    print(f"  outputs {out}/")
+    return EXIT_OK
+
+
+def _g(x) -> str:
+    return "n/a" if x is None else f"{x:.4g}"
