@@ -76,7 +76,7 @@ def figures(res: dict, sc: Scenario, out: Path) -> list[Path]:
             fontsize=9,
         )
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="lower left", framealpha=0.7)  # the multipliers sit near 0, 1
         fig.tight_layout()
         paths.append(save_figure(fig, out / "floquet_multipliers.png"))
     fig, ax = plt.subplots(figsize=(5, 4.4))
