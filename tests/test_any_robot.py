@@ -31,7 +31,7 @@ def test_new_robot_examples_use_automatic_gains_and_stay_within_limits(name):
     K = sc.controller.constraint.K_x
     assert np.allclose(K, K.T) and np.linalg.eigvalsh(K).min() > 0
     s = sc.summarize(sc.run(t_final=3.0))
-    assert s["max_effort_ratio"] <= 1.0 and s["joint_limit_excursion_max"] <= 1e-6  # the tolerance
+    assert s["max_effort_ratio"] <= 1.0 and s["joint_limit_excursion_max"] <= 1e-6
     assert s["constraint_error_final"] < 1e-3 and s["incomputable_ticks"] == 0
 
 

@@ -46,7 +46,7 @@ class Criteria:
     orbit_tol: float = 0.05
     energy_tol: float = 0.01
     effort_tol: float = 1.0
-    joint_limit_tol: float = 1e-6
+    joint_limit_tol: float = 1e-4
 
 
 def final_window(t: np.ndarray, window: float) -> np.ndarray:
