@@ -277,3 +277,19 @@ q0 = [0.4, 0.0, 0.0]
     assert abs(period(tr.t_ticks, tr.q[:-1, 0]) - 3.0) < 3e-3
     assert s["energy_error_relative"] < 1e-3 and s["verdict"] == "converged", s["reasons"]
     assert any("from period = 3 s" in n for n in sc.notes)
+
+
+def test_mimic_joints_noted_or_built_as_pinocchio_mimics(tmp_path):
+    import vddo
+    from vddo.model import urdf_dir
+
+    s = (urdf_dir() / "planar_3dof.urdf").read_text()
+    j = s.index("</joint>", s.index('<joint name="joint3"'))
+    s = s[:j] + '  <mimic joint="joint2" multiplier="1.0" offset="0.0"/>\n  ' + s[j:]
+    f = tmp_path / "mimic.urdf"
+    f.write_text(s)
+    free = vddo.Robot.load(f)
+    assert free.nv == 3 and any("mimic joints joint3" in n for n in free.notes)
+    tied = vddo.Robot.load(f, mimic=True)
+    assert tied.nv == 2 and tied.notes == []
+    assert tied.model.joints[3].shortname() == "JointModelMimic"

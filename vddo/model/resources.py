@@ -53,6 +53,7 @@ class RobotSource:
     locked: dict[str, float] = field(default_factory=dict)
     base_pose: list[float] | None = None  # the welded free-flyer root, if any
     package_dirs: list[str] = field(default_factory=list)  # where package:// meshes are
+    mimic: bool = False  # URDF <mimic> joints as Pinocchio mimic joints
 
 
 def _read_description(path: Path) -> dict:
@@ -76,7 +77,7 @@ def _read_description(path: Path) -> dict:
     return desc
 
 
-def _urdf_models(path: str, visual: bool = False, geometry=None):
+def _urdf_models(path: str, visual: bool = False, geometry=None, mimic: bool = False):
     p = Path(path)
     if not p.is_file():
         raise RobotError(f"URDF file {path!r} does not exist")
@@ -84,7 +85,7 @@ def _urdf_models(path: str, visual: bool = False, geometry=None):
         if visual or geometry is not None:
             kind = pin.GeometryType.VISUAL if geometry is None else geometry
             return pin.buildModelsFromUrdf(str(p), str(p.parent), geometry_types=kind)
-        return pin.buildModelFromUrdf(str(p)), None
+        return pin.buildModelFromUrdf(str(p), mimic=mimic), None
     except Exception as e:  # Pinocchio raises ValueError/RuntimeError with its parser's text
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise RobotError(f"URDF file {path!r} is malformed: {first}") from None
@@ -94,11 +95,24 @@ def _build_model(source: RobotSource) -> tuple[pin.Model, np.ndarray | None]:
     """The model (no geometry: meshes are built only for meshcat, see
     :meth:`Robot.visual_model`) and the robot's reference posture where it has one."""
     if source.kind == "urdf":
-        return _urdf_models(source.path)[0], None
-    return erd_model(source.path)
+        return _urdf_models(source.path, mimic=source.mimic)[0], None
+    return erd_model(source.path, source.mimic)
 
 
-def erd_model(name: str) -> tuple[pin.Model, np.ndarray | None]:
+_MIMIC = re.compile(
+    r"<joint\b[^>]*\bname\s*=\s*[\"']([^\"']+)[\"'](?:(?!</joint>).)*<mimic\b", re.S
+)
+
+
+def mimic_joints(urdf_path: str) -> list[str]:
+    """Names of the URDF's joints that carry a <mimic> tag."""
+    try:
+        return _MIMIC.findall(Path(urdf_path).read_text())
+    except OSError:
+        return []
+
+
+def erd_model(name: str, mimic: bool = False) -> tuple[pin.Model, np.ndarray | None]:
     """An example-robot-data model built from its URDF without meshes (a few ms instead of the
     loader's ~1 s), with the SRDF's reference posture (e.g. TALOS' half_sitting); robots whose
     loader does more than build the URDF go through the loader."""
@@ -117,9 +131,9 @@ def erd_model(name: str) -> tuple[pin.Model, np.ndarray | None]:
     root = L.model_path or rl.getModelPath(df)
     path = join(root, df)
     if L.free_flyer:
-        model = pin.buildModelFromUrdf(path, pin.JointModelFreeFlyer())
+        model = pin.buildModelFromUrdf(path, pin.JointModelFreeFlyer(), mimic=mimic)
     else:
-        model = pin.buildModelFromUrdf(path)
+        model = pin.buildModelFromUrdf(path, mimic=mimic)
     q0 = None
     if L.srdf_filename:
         srdf = join(root, L.path, L.srdf_subpath, L.srdf_filename)

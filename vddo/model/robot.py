@@ -26,6 +26,7 @@ from vddo.model.resources import (
     _read_description,
     _urdf_models,
     erd_names,
+    mimic_joints,
     robot_names,
     robots_dir,
     urdf_dir,
@@ -63,6 +64,7 @@ class Robot:
         self.q_default = self.check_q(q_default, "q_default")
         self.state = RobotState(self)
         self.geometry_warnings: list[str] = []  # meshes visual_model could not find
+        self.notes: list[str] = []  # what loading chose for the user (printed by the CLI)
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -75,6 +77,7 @@ class Robot:
         ee_frame: str | None = None,
         q_default=None,
         package_dirs=(),
+        mimic: bool = False,
     ) -> Robot:
         """Load a robot from a URDF path, a ``robots/`` name or an example-robot-data name.
 
@@ -88,6 +91,9 @@ class Robot:
             q_default: the default configuration (nq entries of the final model).
             package_dirs: folders to look for ``package://`` meshes in (besides
                 ROS_PACKAGE_PATH and the URDF's own ancestors); meshes matter only to meshcat.
+            mimic: build URDF ``<mimic>`` joints as Pinocchio mimic joints (their followers
+                then have no DOF of their own); without it the followers are independent
+                joints and :attr:`notes` says so.
 
         Raises:
             RobotError: missing/malformed URDF, unknown name or joint, or a floating base
@@ -124,6 +130,7 @@ class Robot:
             )
         source.locked = locked
         source.package_dirs = [str(p) for p in package_dirs]
+        source.mimic = bool(mimic)
         full, q_ref = _build_model(source)
         if q_default is None and q_ref is not None:
             q_default = q_ref
@@ -161,7 +168,14 @@ class Robot:
                     f"robot {name!r}: q_default has {len(q_default)} entries, the model has "
                     f"nq = {model.nq}"
                 )
-        return cls(model, name, ee_frame, q_default, source)
+        robot = cls(model, name, ee_frame, q_default, source)
+        followers = mimic_joints(source.path) if source.kind == "urdf" else []
+        if followers and not mimic:
+            robot.notes.append(
+                f"robot {name!r}: mimic joints {', '.join(followers)} are loaded as independent "
+                "joints (set [robot] mimic = true for Pinocchio's mimic joints)"
+            )
+        return robot
 
     def tip_frames(self) -> list[str]:
         """Body and operational frames on the joints without a child joint, the deepest chain

@@ -83,6 +83,7 @@ def build(raw: dict, file: str) -> Scenario:
     ctrl_robot, fcomp = _controller(top.table("controller", default={}), robot)
     st = top.table("simulation")
     s = _simulation(st, robot)
+    s.notes += robot.notes
     orbits, coords, cmap = [], [], None
     if top.has("joint_orbit"):
         if top.has("constraint") or top.has("nullspace"):
@@ -148,6 +149,7 @@ def _robot(rt: Table, file: str) -> tuple[Robot, str]:
         rt.fail("base_pose", "applies with fixed_base = true")
     ee = rt.get("ee_frame", str, default=default_of(Robot.load, "ee_frame"))
     q_default = rt.get("q_default", "vector", default=default_of(Robot.load, "q_default"))
+    mimic = rt.get("mimic", bool, default=default_of(Robot.load, "mimic"))
     dirs = rt.get("package_dirs", list, default=[])
     if not all(isinstance(d, str) for d in dirs):
         rt.fail("package_dirs", "must be a list of folder paths")
@@ -161,6 +163,7 @@ def _robot(rt: Table, file: str) -> tuple[Robot, str]:
         ee_frame=ee,
         q_default=q_default,
         package_dirs=dirs,
+        mimic=mimic,
     )
     return robot, spec
 

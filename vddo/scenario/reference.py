@@ -58,7 +58,13 @@ COVERAGE = {
         },
         {"orbit!": {"type": "ellipse", "a": 1.0, "b": 0.8}, "law!": {"type": "vddo"}},
         {"orbit!": {"type": "superellipse", "n": 4.0}},
-        {"robot!": {"urdf": "../urdf/planar_3dof.urdf", "package_dirs": ["../urdf"]}},
+        {
+            "robot!": {
+                "urdf": "../urdf/planar_3dof.urdf",
+                "package_dirs": ["../urdf"],
+                "mimic": False,
+            }
+        },
         {
             "nullspace!": {
                 "type": "energy",
@@ -164,6 +170,10 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
     (R, "base_pose"): ("m, quaternion", "x, y, z, qx, qy, qz, qw of the welded base"),
     (R, "ee_frame"): ("", "the end-effector frame: default for frame-less terms and the trace"),
     (R, "q_default"): ("rad or m", "default configuration (nq; continuous joints as cos, sin)"),
+    (R, "mimic"): (
+        "",
+        "build URDF <mimic> joints as Pinocchio mimic joints (followers have no DOF of their own); otherwise independent, with a note",
+    ),
     (R, "package_dirs"): (
         "",
         "folders holding package:// meshes (also ROS_PACKAGE_PATH and the URDF's ancestors); a missing mesh is a warning and a plain box",
