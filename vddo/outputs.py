@@ -101,7 +101,7 @@ class RunDir:
         self.out = check_run_dir(out, flag)
         self.flag = flag
         parent = self.out.parent
-        self._made_parents = _makedirs(parent)
+        _makedirs(parent)
         self.tmp = Path(
             tempfile.mkdtemp(prefix=f".{self.out.name}.", suffix=".staging", dir=parent)
         )

@@ -87,21 +87,15 @@ def _orbit_range(sc: Scenario) -> tuple[float, float] | None:
 
 
 def _reach(sc: Scenario, theta: float, q0: np.ndarray) -> tuple[np.ndarray | None, float]:
-    """A configuration with x(q) = 0 and s(q) = θ (Newton on the n stacked rows), and cond(J)."""
-    cmap = sc.cmap
-    coord = sc.controller.nullspace.coord
-    m = cmap.robot.model
-    ts, q = TaskState(cmap), q0.copy()
-    xs, S, Sd = np.zeros(1), np.zeros((1, m.nv)), np.zeros((1, m.nv))
-    for _ in range(60):
-        s = ts.update(q, np.zeros(m.nv))
-        coord.fill(s.rs, xs, S, Sd)
-        r = np.r_[s.x, xs[0] - theta]
-        if np.abs(r).max() < 1e-10:
-            return q, float(np.linalg.cond(s.J))
-        A = np.vstack([s.J, S])
-        q = pin.integrate(m, q, -np.linalg.lstsq(A, r, rcond=None)[0])
-    return None, float("nan")
+    """The point of the submanifold where the phase coordinate is θ, and cond(J) there."""
+    try:
+        q = project(
+            sc.cmap, q0, tol=1e-10, iterations=60, extra=(sc.controller.nullspace.coord, theta)
+        )
+    except VddoError:
+        return None, float("nan")
+    s = TaskState(sc.cmap).update(q, np.zeros(sc.cmap.robot.nv))
+    return q, float(np.linalg.cond(s.J))
 
 
 def check_scenario(sc: Scenario) -> tuple[list[str], list[str], list[str]]:

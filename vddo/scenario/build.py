@@ -27,18 +27,10 @@ from vddo.plant.interaction import ExternalTorque, Hold
 from vddo.plant.plant import Plant
 from vddo.scenario import readers
 from vddo.scenario.scenario import Scenario
-from vddo.scenario.table import Table, default_of
+from vddo.scenario.table import Table, default_of, nonnegative, positive
 from vddo.sim.simulator import Simulator
 from vddo.task.projection import project
 from vddo.task.state import ConstraintMap, TaskState
-
-
-def _pos(x):
-    return None if x > 0 else "must be > 0"
-
-
-def _nonneg(x):
-    return None if np.all(np.asarray(x) >= 0) else "must be ≥ 0"
 
 
 def _after(t0):
@@ -170,7 +162,7 @@ def _robot(rt: Table, file: str) -> tuple[Robot, str]:
 
 def _controller(ct: Table, robot: Robot) -> tuple[Robot, Friction | None]:
     """[controller]: the controller's model (inertia scale) and its friction compensation."""
-    inertia_scale = ct.get("inertia_scale", float, default=1.0, check=_pos)
+    inertia_scale = ct.get("inertia_scale", float, default=1.0, check=positive)
     fc_t = ct.table("friction_compensation", default=None)
     fcomp = readers.friction(fc_t) if fc_t is not None else None
     ct.done()
@@ -178,7 +170,7 @@ def _controller(ct: Table, robot: Robot) -> tuple[Robot, Friction | None]:
 
 
 def _simulation(st: Table, robot: Robot) -> _Sim:
-    dt = st.get("dt", float, default=default_of(Simulator, "dt"), check=_pos)
+    dt = st.get("dt", float, default=default_of(Simulator, "dt"), check=positive)
     substeps = st.get(
         "substeps",
         (int, str),
@@ -186,7 +178,7 @@ def _simulation(st: Table, robot: Robot) -> _Sim:
         check=_substeps_ok,
         desc="an integer ≥ 1 or 'auto'",
     )
-    t_final = st.get("t_final", float, check=_pos, desc="the run length [s]")
+    t_final = st.get("t_final", float, check=positive, desc="the run length [s]")
     q0_given = st.has("q0")
     q0 = st.get("q0", "vector", default=robot.q_default.copy())
     v0 = st.get("v0", "vector", default=np.zeros(robot.nv))
@@ -202,13 +194,15 @@ def _simulation(st: Table, robot: Robot) -> _Sim:
     if predict and not sampled:
         st.fail("predict", "applies to sampled controllers only (sampled = false here)")
     saturate = st.get("saturate", bool, default=default_of(Plant, "saturate"))
-    noise = st.get("noise_std", float, default=default_of(Simulator, "noise_std"), check=_nonneg)
+    noise = st.get(
+        "noise_std", float, default=default_of(Simulator, "noise_std"), check=nonnegative
+    )
     seed = st.get("seed", int, default=default_of(Simulator, "seed"))
     incomputable = st.get(
         "incomputable", str, default=default_of(Simulator, "incomputable"), choices=("hold", "stop")
     )
     pt = st.table("plant", default={})
-    plant_scale = pt.get("inertia_scale", float, default=1.0, check=_pos)
+    plant_scale = pt.get("inertia_scale", float, default=1.0, check=positive)
     plant_friction = readers.friction(pt, allow=("inertia_scale",))
     holds = [_hold(h, robot) for h in st.tables("hold")]
     external = [_external(e, robot) for e in st.tables("external")]
@@ -247,19 +241,19 @@ def _q_layout(robot: Robot) -> str:
 
 
 def _hold(h: Table, robot: Robot) -> Hold:
-    t0 = h.get("t_start", float, check=_nonneg)
+    t0 = h.get("t_start", float, check=nonnegative)
     t1 = h.get("t_end", float, check=_after(t0))
     joints = h.get("joints", list, default=default_of(Hold, "joints"))
     for j in joints or ():
         if not isinstance(j, str) or j not in robot.joint_names:
             h.fail("joints", f"unknown joint {j!r}; joints: {', '.join(robot.joint_names)}")
-    omega = h.get("omega", float, default=default_of(Hold, "omega"), check=_pos)
+    omega = h.get("omega", float, default=default_of(Hold, "omega"), check=positive)
     h.done()
     return Hold(t0, t1, joints, omega)
 
 
 def _external(e: Table, robot: Robot) -> ExternalTorque:
-    t0 = e.get("t_start", float, check=_nonneg)
+    t0 = e.get("t_start", float, check=nonnegative)
     t1 = e.get("t_end", float, check=_after(t0))
     tau = e.get("tau", "vector")
     if tau.shape != (robot.nv,):
@@ -335,8 +329,8 @@ def _constraint_gains(cc: Table, cmap: ConstraintMap, q_star: np.ndarray, s: _Si
         law = ConstraintPD(cmap.m, cc.get("K_x", "gain"), cc.get("D_x", "gain"))
         cc.done()
         return law, {"mode": "explicit"}
-    omega = cc.get("omega_x", float, default=OMEGA_X_DT / s.dt, check=_pos)
-    zeta = cc.get("zeta", float, default=ZETA, check=_pos)
+    omega = cc.get("omega_x", float, default=OMEGA_X_DT / s.dt, check=positive)
+    zeta = cc.get("zeta", float, default=ZETA, check=positive)
     cc.done()
     L = TaskState(cmap).update(q_star, np.zeros(cmap.robot.nv)).Lambda_x
     K_x, D_x = inertia_shaped(L, omega, zeta)
@@ -362,7 +356,7 @@ def _energy(nt: Table, robot: Robot, q_star, cmap: ConstraintMap, notes, q0, v0)
     pot_kind = nt.get("potential", str, choices=("joint", "task"))
     if nt.has("k_n") == nt.has("period"):
         nt.fail("k_n", "give exactly one of k_n or period")
-    H_d = nt.get("H_d", float, check=_pos)
+    H_d = nt.get("H_d", float, check=positive)
     ts = TaskState(cmap).update(q_star, np.zeros(robot.nv))
     task = readers.term(nt.table("task"), robot) if pot_kind == "task" else None
     sigma = 1.0
@@ -373,13 +367,13 @@ def _energy(nt: Table, robot: Robot, q_star, cmap: ConstraintMap, notes, q0, v0)
         if abs(sigma) < 1e-9 and nt.has("period"):
             nt.fail("period", "the task coordinate does not move along the submanifold at q*")
     if nt.has("period"):
-        T = nt.get("period", float, check=_pos)
+        T = nt.get("period", float, check=positive)
         k_n = ts.Lambda_n * (2 * np.pi / T) ** 2 / sigma**2
         notes.append(
             f"energy law: k_n = {k_n:.4g} from period = {T:g} s (Λ_n(q*) = {ts.Lambda_n:.4g})"
         )
     else:
-        k_n = nt.get("k_n", float, check=_pos)
+        k_n = nt.get("k_n", float, check=positive)
         T = 2 * np.pi * np.sqrt(ts.Lambda_n / (k_n * sigma**2)) if sigma else None
     if pot_kind == "joint":
         # on the submanifold by default (Garofalo et al., Remark 3): x(q_d) = 0
@@ -393,7 +387,7 @@ def _energy(nt: Table, robot: Robot, q_star, cmap: ConstraintMap, notes, q0, v0)
     else:
         pot = TaskCoordinatePotential(robot, k_n, task)
     if nt.has("d_n") or T is None:
-        d_n = nt.get("d_n", float, check=_pos)
+        d_n = nt.get("d_n", float, check=positive)
     else:
         d_n = ts.Lambda_n / (H_d * T)
         notes.append(f"energy law: d_n = Λ_n/(H_d T) = {d_n:.4g}")

@@ -28,28 +28,24 @@ from vddo.phase.orbits import (
     SuperEllipse,
     closed_orbit_problem,
 )
-from vddo.scenario.table import Table, default_of
+from vddo.scenario.table import Table, default_of, nonnegative, positive
 from vddo.task.terms import ConstraintTerm, FramePlanarAngle, FramePosition, JointOffset
 
 AXES = ("x", "y", "z")
 SIGNED_AXES = ("x", "y", "z", "-x", "-y", "-z")
 
 
-def _pos(x):
-    return None if x > 0 else "must be > 0"
-
-
-def _nonneg(x):
-    return None if np.all(np.asarray(x) >= 0) else "must be ≥ 0"
-
-
 def friction(t: Table, allow=()) -> Friction:
     for k in allow:
         t.used.add(k)
     fr = Friction(
-        t.get("viscous", "num_or_vector", default=default_of(Friction, "viscous"), check=_nonneg),
-        t.get("coulomb", "num_or_vector", default=default_of(Friction, "coulomb"), check=_nonneg),
-        t.get("eps", float, default=default_of(Friction, "eps"), check=_pos),
+        t.get(
+            "viscous", "num_or_vector", default=default_of(Friction, "viscous"), check=nonnegative
+        ),
+        t.get(
+            "coulomb", "num_or_vector", default=default_of(Friction, "coulomb"), check=nonnegative
+        ),
+        t.get("eps", float, default=default_of(Friction, "eps"), check=positive),
     )
     t.done()
     return fr
@@ -156,15 +152,15 @@ def orbit(t: Table) -> Orbit:
     kind = t.get("type", str, choices=tuple(ORBITS))
     N = Normalisation
     norm = N(
-        t.get("alpha_theta", float, default=default_of(N, "alpha_theta"), check=_pos),
-        t.get("alpha_omega", float, default=default_of(N, "alpha_omega"), check=_pos),
+        t.get("alpha_theta", float, default=default_of(N, "alpha_theta"), check=positive),
+        t.get("alpha_omega", float, default=default_of(N, "alpha_omega"), check=positive),
         t.get("theta_c", float, default=default_of(N, "theta_c")),
         t.get("omega_c", float, default=default_of(N, "omega_c")),
     )
     if kind in ("circle", "ellipse"):
         o = Ellipse(
-            t.get("a", float, default=default_of(Ellipse, "a"), check=_pos),
-            t.get("b", float, default=default_of(Ellipse, "b"), check=_pos),
+            t.get("a", float, default=default_of(Ellipse, "a"), check=positive),
+            t.get("b", float, default=default_of(Ellipse, "b"), check=positive),
             norm=norm,
         )
     elif kind == "superellipse":
@@ -189,7 +185,7 @@ def orbit(t: Table) -> Orbit:
                 t.get("formula", str),
                 norm=norm,
                 extent=t.get(
-                    "extent", float, default=default_of(FormulaOrbit, "extent"), check=_pos
+                    "extent", float, default=default_of(FormulaOrbit, "extent"), check=positive
                 ),
             )
         except ScenarioError:
@@ -207,7 +203,11 @@ def law(t: Table, orbit: Orbit) -> PhaseLaw:
     kind = t.get("type", str, choices=tuple(LAWS))
     gain = Gain(
         t.get(
-            "K_omega", float, default=default_K_omega(orbit), check=_pos, desc="a gain > 0 [1/s]"
+            "K_omega",
+            float,
+            default=default_K_omega(orbit),
+            check=positive,
+            desc="a gain > 0 [1/s]",
         ),
         t.get("gain", str, default=default_of(Gain, "kind"), choices=("omega_squared", "constant")),
     )
@@ -215,12 +215,12 @@ def law(t: Table, orbit: Orbit) -> PhaseLaw:
         law: PhaseLaw = ZDAVDDO(
             orbit,
             gain,
-            t.get("w_F", float, default=default_of(ZDAVDDO, "w_F"), check=_pos),
+            t.get("w_F", float, default=default_of(ZDAVDDO, "w_F"), check=positive),
             t.get("u0", float, default=orbit_acceleration(orbit)),
         )
     elif kind == "vddo_ir":
         law = VDDOIR(
-            orbit, gain, t.get("w_u", float, default=default_of(VDDOIR, "w_u"), check=_pos)
+            orbit, gain, t.get("w_u", float, default=default_of(VDDOIR, "w_u"), check=positive)
         )
     else:
         law = VDDO(orbit, gain)

@@ -136,11 +136,13 @@ def _kind_name(kind):
     }.get(kind, getattr(kind, "__name__", str(kind)))
 
 
-def _pos(x):
+def positive(x):
+    """A getter check: None if x > 0, else the complaint."""
     return None if x > 0 else "must be > 0"
 
 
-def _nonneg(x):
+def nonnegative(x):
+    """A getter check: None if every entry is ≥ 0, else the complaint."""
     return None if np.all(np.asarray(x) >= 0) else "must be ≥ 0"
 
 

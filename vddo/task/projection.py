@@ -10,9 +10,16 @@ from vddo.exceptions import ConfigError, SingularityError
 from vddo.task.state import ConstraintMap, TaskState
 
 
-def project(cmap: ConstraintMap, q0: np.ndarray, tol: float = 1e-12, iterations: int = 100):
+def project(
+    cmap: ConstraintMap,
+    q0: np.ndarray,
+    tol: float = 1e-12,
+    iterations: int = 100,
+    extra: tuple | None = None,
+):
     """q* ∈ R^nq on x(q) = 0 near ``q0`` (each step the least-norm change that zeroes the
-    linearised x).
+    linearised x). ``extra = (term, value)`` adds the row term(q) − value (e.g. a phase
+    coordinate at a given θ: then q* is the point of the submanifold where s = θ).
 
     Raises:
         ConfigError: no convergence within ``iterations`` steps (names the residual).
@@ -20,18 +27,27 @@ def project(cmap: ConstraintMap, q0: np.ndarray, tol: float = 1e-12, iterations:
     """
     model = cmap.robot.model
     ts, q, zero = TaskState(cmap), np.array(q0, float), np.zeros(model.nv)
+    n = model.nv
+    xe, Je, Jde = np.zeros(1), np.zeros((1, n)), np.zeros((1, n))
+
+    def residual():
+        s = ts.update(q, zero)
+        if extra is None:
+            return s.x, s.J
+        extra[0].fill(s.rs, xe, Je, Jde)
+        return np.r_[s.x, xe[0] - extra[1]], np.vstack([s.J, Je])
+
     res = np.inf
     for _ in range(iterations):
-        s = ts.update(q, zero)
-        res = float(np.abs(s.x).max())
+        r, J = residual()
+        res = float(np.abs(r).max())
         if res < tol:
             return q
-        step = np.linalg.lstsq(s.J, s.x, rcond=None)[0]
+        step = np.linalg.lstsq(J, r, rcond=None)[0]
         # a damped step when far away keeps Gauss–Newton from overshooting on curved maps
         scale = min(1.0, 0.5 / max(float(np.abs(step).max()), 1e-300))
         q = pin.integrate(model, q, -scale * step)
-    s = ts.update(q, zero)
-    res = float(np.abs(s.x).max())
+    res = float(np.abs(residual()[0]).max())
     if res < 1e-9:
         return q
     raise ConfigError(
