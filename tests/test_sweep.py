@@ -10,6 +10,7 @@ import pytest
 
 from vddo import scenario
 from vddo.analysis import sweep as sw
+from vddo.analysis.sweep_figures import figures
 from vddo.cli import main
 from vddo.exceptions import ConfigError
 
@@ -137,3 +138,31 @@ def test_a_killed_worker_loses_no_point(tmp_path):
     assert killed["done_then"] < 10  # the kill came mid-sweep
     ids = sorted(int(r["id"]) for r in _rows(tmp_path / "k" / "results.csv"))
     assert ids == list(range(10)) and len(rows) == 10
+
+
+def test_toml_array_values_vary_tables_and_names(tmp_path):
+    laws = sw.parse_spec('[{type = "zda", K_omega = 100.0}, {type = "vddo", K_omega = 100.0}]')
+    assert laws == [{"type": "zda", "K_omega": 100.0}, {"type": "vddo", "K_omega": 100.0}]
+    assert sw.parse_spec('["hold", "stop"]') == ["hold", "stop"]
+    for bad in ("[]", "[1, "):
+        with pytest.raises(ConfigError, match="--vary"):
+            sw.parse_spec(bad)
+    pts = sw.grid([("law", laws), ("simulation.incomputable", ["hold", "stop"])])
+    assert len(pts) == 4
+    rows = sw.sweep(SCEN.text, SCEN.file, pts, tmp_path / "s", workers=1, t_final=0.2)
+    got = _rows(tmp_path / "s" / "results.csv")
+    assert {r["law"] for r in got} == {sw._cell(v) for v in laws}  # a table is one JSON cell
+    assert all(r["verdict"] != "error" for r in rows)
+    # a random draw from a list keeps its values
+    drawn = sw.grid([("law", laws), ("law.K_omega", [10.0, 20.0])], samples=6, seed=3)
+    assert all(p["law"] in laws and 10.0 <= p["law.K_omega"] <= 20.0 for p in drawn)
+
+
+def test_three_keys_draw_parallel_coordinates(tmp_path):
+    rows = [
+        {"a": float(i), "b": float(i % 2), "c": "x" if i % 3 else "y", "verdict": v,
+         "orbit_distance_rms": 10.0 ** -i}
+        for i, v in enumerate(["converged", "not_converged", "diverged", "converged"])
+    ]
+    (p,) = figures(rows, ["a", "b", "c"], tmp_path)
+    assert p.name == "sweep_parallel.png" and p.stat().st_size > 10_000

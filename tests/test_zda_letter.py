@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from vddo import NotSupportedError, Robot
+from vddo.analysis import sweep as sw
 from vddo.reproduce import zda_letter as z
+from vddo.sim.metrics import final_window
 
 
 @pytest.fixture(scope="module")
@@ -120,3 +122,57 @@ def test_power_is_x_to_the_e(e, rng):
 
     x = np.abs(rng.normal(size=200)) * 3
     np.testing.assert_allclose(power(x, e), x**e, rtol=4e-16 * max(e, 1))
+
+
+def _letter_sweep_set(orbit, controller):
+    from vddo.reproduce import zda_letter_sweep as zs
+
+    pts, sets = zs.points()
+    rows = []
+    for i, (p, s) in enumerate(zip(pts, sets, strict=True)):
+        if s == (orbit, controller):
+            rows.append({"id": i, **sw.run_point(zs.SCENARIO, "<zda-letter>", p)})
+    return zs.table_from_rows(rows, sets)[orbit][controller]
+
+
+@pytest.mark.parametrize("orbit,controller", [("spiric", "P-WO"), ("circle", "VDDO")])
+def test_a_set_run_as_scenarios_equals_the_batch(results, orbit, controller):
+    """Each trial a full scenario run (computed torque, RK4 under ZOH): the set's e_W, e_WO
+    and counts equal the batch's to round-off (both sets have still trials)."""
+    got, ref = _letter_sweep_set(orbit, controller), results[orbit][controller]
+    assert (got.incomputable, got.still) == (ref.incomputable, ref.still)
+    assert got.still > 0
+    assert got.e_W == pytest.approx(ref.e_W, rel=1e-9)
+    assert got.e_WO == pytest.approx(ref.e_WO, rel=1e-9)
+
+
+@pytest.mark.slow
+def test_table_ii_through_the_sweep_on_two_workers(results, tmp_path, capsys):
+    """`vddo reproduce zda-letter --sweep`: the printed table equals the batch's, except the
+    round-off driven VDDO super-ellipse e values (its incomputable count equal)."""
+    from vddo.cli import main
+
+    assert main(["reproduce", "zda-letter", "--sweep", "--workers", "2",
+                 "--out", str(tmp_path / "t")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    ref = z.table(results).splitlines()
+    for got, want in zip(lines[:7], ref, strict=True):
+        if got.startswith("VDDO "):
+            g, w = got.split(), want.split()
+            assert g[:5] == w[:5] and g[7:] == w[7:]  # super-ellipse e_W, e_WO are g[5:7]
+        else:
+            assert got == want
+
+
+def test_fine_basin_holds_the_tables_starts(results):
+    b = z.basins(9)
+    for o in z.ORBIT_NAMES:
+        for c in z.CONTROLLERS:
+            cell = results[o][c]
+            w = final_window(cell.batch.t, 2.0)
+            with np.errstate(over="ignore", invalid="ignore"):
+                r = np.sqrt(np.mean(cell.xi[w] ** 2, axis=0))
+            coarse = b[o][c].rmse[::2, ::2].ravel()  # θ̄₀ major, as initial_states()
+            np.testing.assert_array_equal(np.isnan(coarse), ~cell.batch.computable)
+            ok = cell.batch.computable
+            np.testing.assert_allclose(coarse[ok], r[ok], rtol=1e-12)

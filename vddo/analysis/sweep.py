@@ -33,6 +33,8 @@ FIELDS = (
     "energy_error_relative",
     "max_effort_ratio",
     "incomputable_ticks",
+    "stopped_incomputable_at",
+    "state_moved",
     "integration_error_max",
     "sim_seconds",
     "wall_seconds",
@@ -57,8 +59,17 @@ def parse_path(text: str) -> list[str | int]:
     return out
 
 
-def parse_spec(text: str) -> list[float]:
-    """``a:b:n`` (n points from a to b inclusive) or ``a,b,c``."""
+def parse_spec(text: str) -> list:
+    """``a:b:n`` (n points from a to b inclusive), ``a,b,c``, or a TOML array of any values
+    (``[{type = "zda"}, {type = "vddo"}]``, ``["stop", "hold"]``)."""
+    if text.lstrip().startswith("["):
+        try:
+            vals = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError as e:
+            raise ConfigError(f"--vary: bad TOML array {text!r}: {e}") from None
+        if not vals:
+            raise ConfigError(f"--vary: the array {text!r} is empty")
+        return vals
     try:
         if ":" in text:
             a, b, n = text.split(":")
@@ -88,10 +99,16 @@ def parse_vary(items: list[str]) -> list[tuple[str, list[float]]]:
 
 def grid(varies, samples: int | None = None, seed: int = 0) -> list[dict[str, float]]:
     """The points: the full grid of the values, or ``samples`` random points drawn uniformly
-    from each key's range [min, max]."""
+    from each key's range [min, max] (from its list, for keys given as a TOML array)."""
     if samples is not None:
         rng = np.random.default_rng(seed)
-        return [{p: float(rng.uniform(min(v), max(v))) for p, v in varies} for _ in range(samples)]
+
+        def draw(v):
+            if all(isinstance(x, float) for x in v):
+                return float(rng.uniform(min(v), max(v)))
+            return v[int(rng.integers(len(v)))]
+
+        return [{p: draw(v) for p, v in varies} for _ in range(samples)]
     pts = [{}]
     for p, vals in varies:
         pts = [{**q, p: v} for q in pts for v in vals]
@@ -245,6 +262,8 @@ def sweep(
 
 
 def _cell(x):
+    if isinstance(x, dict | list):  # a varied table or array: one JSON cell
+        return json.dumps(x, sort_keys=True)
     if isinstance(x, float) and not math.isfinite(x):
         return ""
     return "" if x is None else x
@@ -285,62 +304,3 @@ def sweep_json(command: list[str], text: str, varies, n: int) -> str:
         )
         + "\n"
     )
-
-
-VERDICT_COLORS = {
-    "converged": "#2ca02c",
-    "not_converged": "#ff7f0e",
-    "unresolved": "#9467bd",
-    "diverged": "#d62728",
-    "incomputable": "#7f7f7f",
-    "error": "#000000",
-}
-
-
-def figures(rows: list[dict], keys: list[str], out: Path) -> list[Path]:
-    """One or two varied keys: the verdict map and the final error map (the basin of
-    attraction when the keys are initial states)."""
-    if not rows or len(keys) not in (1, 2):
-        return []
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from vddo.viz.figures import save_figure
-
-    def num(r, k):
-        try:
-            return float(r[k])
-        except (TypeError, ValueError):
-            return float("nan")
-
-    x = np.array([num(r, keys[0]) for r in rows])
-    y = np.array([num(r, keys[1]) for r in rows]) if len(keys) == 2 else np.zeros(len(rows))
-    err = np.array([num(r, "orbit_distance_rms") for r in rows])
-    if np.isnan(err).all():
-        err = np.array([num(r, "constraint_error_final") for r in rows])
-    colors = [VERDICT_COLORS.get(r["verdict"], "#17becf") for r in rows]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.4))
-    axes[0].scatter(x, y, c=colors, s=max(4, 2500 / max(1, len(rows))), marker="s")
-    for v, c in VERDICT_COLORS.items():
-        if any(r["verdict"] == v for r in rows):
-            axes[0].plot([], [], "s", color=c, label=v)
-    axes[0].legend(fontsize=8, loc="upper right")
-    axes[0].set_title("verdict", fontsize=9)
-    sc = axes[1].scatter(
-        x,
-        y,
-        c=np.log10(np.maximum(err, 1e-16)),
-        s=max(4, 2500 / max(1, len(rows))),
-        marker="s",
-        cmap="viridis",
-    )
-    fig.colorbar(sc, ax=axes[1], label="log10 final error")
-    axes[1].set_title("final error (orbit distance, else constraint)", fontsize=9)
-    for ax in axes:
-        ax.set_xlabel(keys[0])
-        ax.set_ylabel(keys[1] if len(keys) == 2 else "")
-        ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return [save_figure(fig, out / "sweep_map.png")]

@@ -171,22 +171,65 @@ def cmd_view(a) -> int:
     return 0
 
 
+def _letter_sweep(a):
+    """Table II with every trial a scenario run, through ``vddo sweep``'s machinery."""
+    import tempfile
+    import time
+
+    from vddo.analysis.sweep import sweep
+    from vddo.outputs import RunDir, check_run_dir, is_vddo_dir
+    from vddo.reproduce import zda_letter_sweep as zs
+
+    if a.workers is not None and a.workers < 1:
+        raise ConfigError(f"--workers must be ≥ 1, got {a.workers}")
+    pts, sets = zs.points()
+    t0 = time.perf_counter()
+    if a.out:  # kept, and resumed by the same command
+        out = check_run_dir(Path(a.out))
+        if not is_vddo_dir(out):
+            with RunDir(out) as rd:
+                rd.commit()
+        rows = sweep(zs.SCENARIO, "<zda-letter>", pts, out, a.workers, a.scheduler)
+    else:
+        with tempfile.TemporaryDirectory(prefix="vddo-letter-") as tmp:
+            rows = sweep(zs.SCENARIO, "<zda-letter>", pts, Path(tmp), a.workers, a.scheduler)
+    return zs.table_from_rows(rows, sets), time.perf_counter() - t0
+
+
 def cmd_reproduce(a) -> int:
     from vddo.outputs import prepare_files_dir
 
+    letter_only = [o for o in ("sweep", "basin", "workers", "scheduler", "out") if getattr(a, o)]
+    if letter_only and a.name != "zda-letter":
+        raise ConfigError(f"--{letter_only[0]} applies to zda-letter only")
+    if a.basin is not None and (a.basin < 5 or (a.basin - 1) % 4 or not a.figures):
+        raise ConfigError(
+            f"--basin {a.basin}: give N ≥ 5 with N − 1 divisible by 4 (the grid then holds the "
+            "letter's 25 starts), together with --figures DIR"
+        )
     if a.name == "zda-letter":
         from vddo.reproduce import zda_letter as z
 
-        res, sec = z.timed_run()
-        print(z.table(res))
-        print(f"(375 trials in {sec:.2f} s)")
+        if a.sweep:
+            res, sec = _letter_sweep(a)
+            print(z.table(res))
+            print(f"(375 runs in {sec:.1f} s, one scenario run per trial, on Dask)")
+        else:
+            res, sec = z.timed_run()
+            print(z.table(res))
+            print(f"(375 trials in {sec:.2f} s)")
         if a.json:
             write_json(a.json, z.as_json(res), "--json")
         if a.figures:
             from vddo.reproduce.zda_figures import letter_figures
 
-            for p in letter_figures(res, prepare_files_dir(a.figures, "--figures")):
+            fdir = prepare_files_dir(a.figures, "--figures")
+            for p in letter_figures(res, fdir):
                 print(p)
+            if a.basin:
+                from vddo.reproduce.zda_figures import basin_figure
+
+                print(basin_figure(z.basins(a.basin), fdir))
     elif a.name == "zda-interaction":
         from vddo.reproduce import zda_interaction as zi
 
@@ -309,6 +352,20 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--json")
     rp.add_argument("--figures")
     rp.add_argument("--quiet", action="store_true")
+    rp.add_argument(
+        "--sweep",
+        action="store_true",
+        help="zda-letter: every trial a scenario run, on Dask (like vddo sweep)",
+    )
+    rp.add_argument(
+        "--basin",
+        type=int,
+        metavar="N",
+        help="zda-letter with --figures: also each set from N × N starts (zda_letter_basins.png)",
+    )
+    rp.add_argument("--workers", type=int, help="--sweep: local worker processes (default: cores)")
+    rp.add_argument("--scheduler", help="--sweep: address of an existing Dask scheduler")
+    rp.add_argument("--out", help="--sweep: keep the rows here (resumed by the same command)")
     rp.set_defaults(fn=cmd_reproduce)
     b = sub.add_parser("bench", help="speed figures (ratios against bare Pinocchio calls)")
     b.add_argument("--json")

@@ -70,6 +70,7 @@ def cmd_analyze(a) -> int:
 def cmd_sweep(a) -> int:
     from vddo import scenario
     from vddo.analysis import sweep as sw
+    from vddo.analysis.sweep_figures import figures as sweep_figures
     from vddo.outputs import RunDir, check_run_dir, is_vddo_dir, write_text_atomic
 
     positive_option(a, "t_final", "--t-final")
@@ -110,7 +111,7 @@ def cmd_sweep(a) -> int:
         f"{sc.name}: {len(rows)} points in {wall:.1f} s: "
         + ", ".join(f"{n} {v}" for v, n in sorted(counts.items()))
     )
-    for p in sw.figures(rows, [p for p, _ in varies], out):
+    for p in sweep_figures(rows, [p for p, _ in varies], out):
         print(p)
     print(f"  outputs {out}/")
     return EXIT_OK

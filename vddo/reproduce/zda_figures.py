@@ -69,3 +69,40 @@ def letter_figures(results, out: Path) -> list[Path]:
         p = out / f"zda_letter_{oname}.png"
         paths.append(save_figure(fig, p, dpi=90))
     return paths
+
+
+def basin_figure(basins, out: Path) -> Path:
+    """Per orbit (rows) and controller (columns): log10 of each start's sqrt(mean ξ²) over the
+    last 2 s on the (θ̄₀, ω̄₀) grid; grey where the trial became incomputable."""
+    orb = orbits()
+    fig, axes = plt.subplots(3, 5, figsize=(15.5, 9.6), sharex=True, sharey=True)
+    cmap = plt.get_cmap("viridis").with_extremes(bad="0.6")
+    im = None
+    for i, oname in enumerate(ORBIT_NAMES):
+        for j, cname in enumerate(CONTROLLERS):
+            b, ax = basins[oname][cname], axes[i, j]
+            g = b.grid
+            h = 0.5 * (g[1] - g[0])
+            with np.errstate(divide="ignore"):
+                z = np.log10(np.maximum(b.rmse, 1e-6))
+            im = ax.imshow(
+                np.ma.masked_invalid(z).T,
+                origin="lower",
+                extent=(g[0] - h, g[-1] + h, g[0] - h, g[-1] + h),
+                cmap=cmap,
+                vmin=-4,
+                vmax=1,
+                interpolation="nearest",
+            )
+            for c in orb[oname][0].curve_bar():
+                ax.plot(c[:, 0], c[:, 1], "w", lw=1.0)
+            n_inc = int((b.incomputable_at >= 0).sum())
+            ax.set_title(f"{cname} ({n_inc} incomputable)", fontsize=9)
+            if i == 2:
+                ax.set_xlabel(r"$\bar\theta_0$")
+            if j == 0:
+                ax.set_ylabel(oname + "\n" + r"$\bar\omega_0$")
+    fig.colorbar(im, ax=axes, shrink=0.6, label=r"log10 RMS $\xi$ over the last 2 s (grey: incomputable)")
+    n = basins[ORBIT_NAMES[0]][CONTROLLERS[0]].grid.size
+    fig.suptitle(f"Masuya letter Sec. IV from {n} × {n} starts per set (white: desired orbit)")
+    return save_figure(fig, out / "zda_letter_basins.png", dpi=80)

@@ -20,7 +20,7 @@ import numpy as np
 from vddo.model import Robot
 from vddo.phase.laws import VDDO, VDDOIR, ZDAVDDO, Gain, PhaseLaw
 from vddo.phase.orbits import Ellipse, Normalisation, Orbit, SpiricSection, SuperEllipse
-from vddo.sim.metrics import orbit_rmse_batch
+from vddo.sim.metrics import final_window, orbit_rmse_batch
 from vddo.sim.phase_batch import PhaseBatch, one_dof_inertia, simulate_phase_batch
 
 DT = 0.002
@@ -107,6 +107,42 @@ def run(robot: Robot | None = None, backend: str = "auto") -> dict[str, dict[str
             incomputable_from_start=int((b.incomputable_at == 0).sum()),
             still=int(still.sum()),
         )
+    return out
+
+
+@dataclass
+class Basin:
+    """Per-trial outcome on an n × n grid of starts (θ̄₀, ω̄₀) ∈ [−2, 2]² of one set.
+
+    grid: (n,) the θ̄₀ and ω̄₀ values; rmse: (n, n) per-trial sqrt(mean ξ² over the last 2 s)
+    [-], NaN where the trial became incomputable; incomputable_at: (n, n) tick index or −1;
+    indexed [θ̄₀, ω̄₀].
+    """
+
+    grid: np.ndarray
+    rmse: np.ndarray
+    incomputable_at: np.ndarray
+
+
+def basins(n: int = 41, backend: str = "auto") -> dict[str, dict[str, Basin]]:
+    """The letter's set-up from n × n starts per orbit and controller (the 25 of Table II are
+    the n = 5 grid; an odd n ≥ 5 with (n − 1) divisible by 4 contains them)."""
+    robot = Robot.load("vertical_1dof")
+    g = np.linspace(-2.0, 2.0, n)
+    TB, WB = np.meshgrid(g, g, indexing="ij")
+    th0, om0 = NORM.theta(TB.ravel()), NORM.omega(WB.ravel())
+    pairs = [(o, c) for o in ORBIT_NAMES for c in CONTROLLERS]
+    orb = orbits()
+    laws = [make_law(c, *orb[o]) for o, c in pairs]
+    batches = simulate_phase_batch(laws, th0, om0, robot, dt=DT, t_final=T_FINAL, backend=backend)
+    out: dict[str, dict[str, Basin]] = {o: {} for o in ORBIT_NAMES}
+    w = final_window(batches[0].t, 2.0)
+    for (oname, cname), b in zip(pairs, batches, strict=True):
+        with np.errstate(over="ignore", invalid="ignore"):
+            xi = orb[oname][0].xi(b.theta[w], b.omega[w])
+            r = np.sqrt(np.mean(xi * xi, axis=0))
+        r[~b.computable] = np.nan
+        out[oname][cname] = Basin(g, r.reshape(n, n), b.incomputable_at.reshape(n, n))
     return out
 
 

@@ -245,6 +245,11 @@ def summarize(
             "warnings",
         )
     }
+    # an equilibrium of the law (the letter's "still" trials): the state never left its start
+    out["state_moved"] = bool(
+        len(tr.q) > 1
+        and (np.nanmax(np.abs(tr.q - tr.q[0])) > 1e-12 or np.nanmax(np.abs(tr.v - tr.v[0])) > 1e-12)
+    )
     out["incomputable_ticks"] = int(tr.incomputable_ticks)
     out["stopped_incomputable_at"] = tr.stopped_incomputable_at
     out["sim_seconds"] = float(tr.t[-1])
