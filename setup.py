@@ -1,9 +1,16 @@
-"""The C extensions and package discovery live here; everything else is in pyproject.toml.
+"""The compiled parts and package discovery live here; everything else is in pyproject.toml.
 
-All are optional: without a C compiler the install still succeeds, ``vddo.task.TaskState``
-uses its NumPy reference path (slower, same results to round-off), and ``vddo.dynamics.rk4_step``
-and ``vddo.sim.simulate_phase_batch`` their NumPy arithmetic (same results bit for bit).
+``vddo.core._core`` (C++17 on Pinocchio's and Eigen's own API, pybind11) builds against the
+Pinocchio of the build environment: the ``pin`` wheel ships its headers and libraries under its
+cmeel prefix, Eigen's headers come from ``cmeel-eigen`` (build requirements in pyproject.toml).
+``vddo.dynamics._rk4`` and ``vddo.sim._phase`` are small C files. Every extension is optional:
+where one cannot be built the install still succeeds and vddo runs its Python twin (same
+results to round-off; a run says so in one line).
 """
+
+import importlib.util
+import sys
+from pathlib import Path
 
 from setuptools import Extension, find_packages, setup
 
@@ -11,15 +18,63 @@ from setuptools import Extension, find_packages, setup
 # the repository and ship as vddo.robots, vddo.urdf, vddo.examples (package-dir in pyproject)
 PACKAGES = [*find_packages(include=["vddo", "vddo.*"]), "vddo.robots", "vddo.urdf", "vddo.examples"]
 
+
+def cmeel_prefix() -> Path | None:
+    """site-packages/cmeel.prefix of the environment that has Pinocchio (``pin``)."""
+    spec = importlib.util.find_spec("pinocchio")
+    if spec is None or not spec.origin:
+        return None
+    for parent in Path(spec.origin).resolve().parents:
+        if parent.name == "cmeel.prefix":
+            return parent
+    return None
+
+
+def core_extension() -> list[Extension]:
+    prefix = cmeel_prefix()
+    try:
+        import pybind11
+    except ImportError:
+        pybind11 = None
+    if prefix is None or pybind11 is None or not (prefix / "include/eigen3").is_dir():
+        print("vddo: the compiled core is not built (needs pin, cmeel-eigen and pybind11)")
+        return []
+    py = f"{sys.version_info.major}{sys.version_info.minor}"
+    return [
+        Extension(
+            "vddo.core._core",
+            ["vddo/core/_core.cpp"],
+            include_dirs=[
+                str(prefix / "include"),
+                str(prefix / "include/eigen3"),
+                pybind11.get_include(),
+            ],
+            library_dirs=[str(prefix / "lib")],
+            libraries=["pinocchio_default", f"boost_python{py}"],
+            # Pinocchio's exported definitions (lib/cmake/pinocchio): its algorithms are
+            # instantiated in libpinocchio_default, which keeps this one file's compile short
+            define_macros=[
+                ("NDEBUG", None),  # Eigen's bounds assertions off in the hot path
+                ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", None),
+                ("BOOST_MPL_LIMIT_LIST_SIZE", "30"),
+                ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
+                ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None),
+                ("BOOST_FUSION_INVOKE_MAX_ARITY", "12"),
+            ],
+            extra_compile_args=["-O2", "-std=c++17", "-fvisibility=hidden"],
+            # installed: site-packages/vddo/core/_core.so next to site-packages/cmeel.prefix;
+            # in place (editable), the libraries are the ones `import pinocchio` loaded first
+            extra_link_args=["-Wl,-rpath,$ORIGIN/../../cmeel.prefix/lib"],
+            optional=True,
+            language="c++",
+        )
+    ]
+
+
 setup(
     packages=PACKAGES,
     ext_modules=[
-        Extension(
-            "vddo.task._kernel",
-            ["vddo/task/_kernel.c"],
-            extra_compile_args=["-O2", "-std=c99"],
-            optional=True,
-        ),
+        *core_extension(),
         # no fused multiply-add: the C stages must equal rk4_step's NumPy branch bit for bit
         Extension(
             "vddo.dynamics._rk4",

@@ -15,6 +15,7 @@ PKG = Path(vddo.__file__).resolve().parent
 RANKS = {
     "exceptions": 0,
     "outputs": 0.5,  # file safety; uses the exceptions
+    "core": 0.75,  # the compiled core (C++ on Pinocchio); its wrapper imports nothing of vddo
     "model": 1,
     "task": 2,
     "phase": 2,

@@ -4,7 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from vddo import ConfigError, NotSupportedError, SingularityError, scenario
+from vddo import ConfigError, NotSupportedError, Robot, RobotError, SingularityError, scenario
 from vddo.task import (
     ConstraintMap,
     FramePlanarAngle,
@@ -14,7 +14,6 @@ from vddo.task import (
     UserTerm,
     check_user_term,
 )
-from vddo.task import state as task_state
 
 
 def _panda_terms(r):
@@ -183,9 +182,11 @@ def test_user_term_checker(robots):
 QUANTITIES = TaskState.QUANTITIES
 
 
-def test_compiled_kernel_is_built():
+def test_compiled_core_is_built():
     # setup.py builds it as an optional extension; a silent fallback would lose the speed
-    assert task_state._kernel is not None, "vddo.task._kernel was not built (is gcc there?)"
+    from vddo.core import core, unavailable
+
+    assert core is not None, unavailable
 
 
 class _PlainPosition(FramePosition):
@@ -221,7 +222,7 @@ def test_compiled_equals_numpy(which, robots, rng):
     a, b = TaskState(cm, backend="compiled"), TaskState(cm, backend="numpy")
     assert a.backend == "compiled" and b.backend == "numpy"
     if which == "mixed":
-        assert len(a._python_terms) == 2 and len(a._frames) == 2
+        assert len(a._python_terms) == 2
     compared = 0
     for q, v in _states(r, rng, 12):
         if _update(b, q, v) is None:
@@ -300,33 +301,60 @@ def test_speed_budgets_of_the_compiled_paths():
     assert figs["task_update_numpy_over_computeAllTerms"]["value"] > 3 * ratio
 
 
-def test_kernel_checks_its_spec_and_reports_bad_mass_matrix(robots):
-    """The C entry points refuse inconsistent specs (no out-of-bounds writes) and report a
-    mass matrix that is not positive definite instead of returning garbage. This one reads the
-    extension's private layout on purpose: it tests the C file's bounds checks, and goes with
-    the C file when the compiled core replaces it."""
-    kernel = task_state._kernel
+def test_core_checks_its_inputs_and_reports_bad_mass_matrix(robots):
+    """The C++ TaskKernel refuses inconsistent specs and sizes (no out-of-bounds writes) and
+    reports a mass matrix that is not positive definite instead of returning garbage."""
+    from vddo.core import core
+
     r = robots["planar_3dof"]
     cm = ConstraintMap(r, [FramePosition(r, "ee", "x", 0.85), JointOffset(r, "joint3")])
     ts = TaskState(cm, backend="compiled")
-    rs = ts.rs.update(np.array([0.3, 0.5, -0.4]), np.zeros(3))
-    args = [ts._ws, ts._spec_i, ts._spec_f, rs.q, rs.v, rs.M, rs.C]
-    with pytest.raises(ValueError, match="workspace size"):
-        kernel.bind(ts._ws[:-1], *args[1:])
-    bad_row = ts._spec_i.copy()
-    bad_row[16 + 1] = 5  # first term's row beyond m = 2
-    with pytest.raises(ValueError, match="row"):
-        kernel.bind(ts._ws, bad_row, *args[2:])
-    with pytest.raises(ValueError, match="float64"):
-        kernel.bind(*args[:5], rs.M.astype(np.float32), rs.C)
-    fid = r.frame_id("ee")
-    frames = (rs.data.oMf[fid].homogeneous, rs.frame_jacobian(fid), rs.frame_jacobian_dot(fid))
-    bound = kernel.bind(*args[:5], -np.eye(3), rs.C)
-    assert kernel.update(bound, *frames)[0] == 3
-    with pytest.raises(TypeError, match="frame arrays"):
-        kernel.update(bound)
-    status, Ln, nu, Gn = kernel.update(kernel.bind(*args), *frames)
-    assert status == 0 and Ln > 0 and np.isfinite([nu, Gn]).all()
+    m, d = r.model, ts.rs.data
+    spec = [(2, 0, r.frame_id("ee"), [0, 0, 0, 0], [0.85, 0, 0, 0])]
+    offs = [0] * 10
+    with pytest.raises(ValueError, match="workspace too small"):
+        core.TaskKernel(m, d, spec, 1e6, np.zeros(3), offs)
+    with pytest.raises(ValueError, match="one offset per output block"):
+        core.TaskKernel(m, d, spec, 1e6, ts._ws, offs[:-1])
+    with pytest.raises(ValueError, match="bad term spec"):
+        core.TaskKernel(m, d, [(2, 5, 1, [0] * 4, [0.0] * 4)], 1e6, ts._ws, offs)
+    with pytest.raises(ValueError, match="bad frame id"):
+        core.TaskKernel(m, d, [(2, 0, 999, [0] * 4, [0.0] * 4)], 1e6, ts._ws, offs)
+    with pytest.raises(TypeError, match=r"pinocchio\.Model"):
+        core.TaskKernel(d, d, spec, 1e6, ts._ws, offs)
+    with pytest.raises(ValueError, match="sizes"):
+        ts._kernel.update(np.zeros(2), np.zeros(3))
+    # a massless last link: M is singular, the kernel says so and TaskState raises
+    bad = r.model.copy()
+    bad.inertias[3] = pin.Inertia.Zero()
+    robot = Robot.load("planar_3dof")
+    robot.model = bad
+    ts_bad = TaskState(ConstraintMap(robot, [FramePosition(robot, "ee", "x", 0.85),
+                                             JointOffset(robot, "joint3")]), backend="compiled")
+    with pytest.raises(RobotError, match="not positive definite"):
+        ts_bad.update(np.array([0.3, 0.5, -0.4]), np.zeros(3))
+
+
+def test_a_20_dof_chain_needs_no_svd(monkeypatch, rng):
+    """The condition bound ‖JJᵀ‖_F·trace((JJᵀ)⁻¹) stays within m^{3/2} of cond(J)²: a
+    well-conditioned 20-DOF chain with 19 constraints decides without an SVD on both paths
+    (the former bound |J|_F^{2m}/det(JJᵀ) failed for every m ≥ 12)."""
+    from vddo.cli.bench import chain_robot
+
+    r = chain_robot(20)
+    terms = [FramePosition(r, "tip", "x", 1.0), FramePosition(r, "tip", "z", 1.0)]
+    terms += [JointOffset(r, f"j{i}", 0.1) for i in range(3, 20)]
+    cm = ConstraintMap(r, terms)
+    a, b = TaskState(cm, backend="compiled"), TaskState(cm, backend="numpy")
+
+    def no_svd(*_a, **_k):
+        raise AssertionError("an SVD ran")
+
+    monkeypatch.setattr(np.linalg, "svd", no_svd)
+    for q, v in _states(r, rng, 5):
+        a.update(q, v)
+        b.update(q, v)
+        np.testing.assert_allclose(a.N, b.N, rtol=1e-9, atol=1e-12)
 
 
 def test_bench_check_fails_on_a_missed_budget(monkeypatch, capsys):

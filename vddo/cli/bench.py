@@ -36,6 +36,7 @@ GROUPS = ("rk4", "task", "zda", "monitor")
 BUDGETS = {
     "rk4_step_over_4_aba": ("max", 1.5),
     "task_update_over_computeAllTerms": ("max", 6.0),
+    "task_update_over_computeAllTerms_chain20": ("max", 4.0),
     "zda_letter_batch_speedup": ("min", 30.0),
 }
 
@@ -93,6 +94,40 @@ def _rk4_figures(figs: dict, reps: int, quick: bool) -> None:
     figs["rk4_step_over_4_aba"] = dict(figs["rk4_step_over_4_aba_panda"])
 
 
+def chain_urdf(n: int) -> str:
+    """A planar chain of n revolute joints j1 … jn about y (links 1/n m, 1 kg each) ending in
+    the frame "tip": the bench's robot of any size."""
+    L = 1.0 / n
+    parts = [f'<robot name="chain{n}"><link name="l0"/>']
+    for i in range(1, n + 1):
+        parts.append(
+            f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
+            f'<origin xyz="0 0 {L if i > 1 else 0}"/><axis xyz="0 1 0"/>'
+            '<limit lower="-3" upper="3" effort="100" velocity="10"/></joint>'
+            f'<link name="l{i}"><inertial><origin xyz="0 0 {L / 2}"/><mass value="1"/>'
+            f'<inertia ixx="{L * L / 12}" iyy="{L * L / 12}" izz="1e-4" ixy="0" ixz="0" '
+            'iyz="0"/></inertial></link>'
+        )
+    parts.append(
+        f'<joint name="tip_joint" type="fixed"><parent link="l{n}"/><child link="tip"/>'
+        f'<origin xyz="0 0 {L}"/></joint><link name="tip"/></robot>'
+    )
+    return "".join(parts)
+
+
+def chain_robot(n: int):
+    """:func:`chain_urdf` loaded as a Robot (through a temporary file, removed at once)."""
+    import tempfile
+    from pathlib import Path
+
+    from vddo.model import Robot
+
+    with tempfile.TemporaryDirectory(prefix="vddo-chain-") as tmp:
+        path = Path(tmp) / f"chain{n}.urdf"
+        path.write_text(chain_urdf(n))
+        return Robot.load(path)
+
+
 def _task_figures(figs: dict, reps: int, quick: bool) -> None:
     from vddo import scenario
     from vddo.task.state import TaskState
@@ -116,6 +151,21 @@ def _task_figures(figs: dict, reps: int, quick: bool) -> None:
         }
     compiled = TaskState(cm).backend == "compiled"
     figs["task_backend_compiled"] = {"value": float(compiled), "unit": "bool"}
+    # a 20-DOF chain, 19 constraints (tip x and z, joints 3 … 19 held)
+    from vddo.task.state import ConstraintMap
+    from vddo.task.terms import FramePosition, JointOffset
+
+    r = chain_robot(20)
+    terms = [FramePosition(r, "tip", "x", 0.5), FramePosition(r, "tip", "z", 0.5)]
+    cm = ConstraintMap(r, terms + [JointOffset(r, f"j{i}", 0.1) for i in range(3, 20)])
+    d = r.model.createData()
+    q, v = r.random_state(rng)
+    ts = TaskState(cm)
+    t_task, t_all = _ratio(
+        lambda: ts.update(q, v), lambda: pin.computeAllTerms(r.model, d, q, v), reps
+    )
+    figs["task_update_chain20_us"] = {"value": t_task * 1e6, "unit": "us"}
+    figs["task_update_over_computeAllTerms_chain20"] = {"value": t_task / t_all, "unit": "ratio"}
 
 
 def _zda_figures(figs: dict, reps: int, quick: bool) -> None:

@@ -19,7 +19,7 @@ from vddo.cli.common import (
     EXIT_OK,
     positive_option,
 )
-from vddo.cli.study import cmd_analyze, cmd_check, cmd_inspect, cmd_sweep
+from vddo.cli.study import cmd_analyze, cmd_check, cmd_inspect, cmd_sweep, letter_sweep
 from vddo.exceptions import ConfigError, DivergenceError, VddoError
 from vddo.outputs import GENERATOR, dumps, write_json
 
@@ -45,7 +45,11 @@ def write_run(sc, tr, summary: dict, out: Path, figures=True, record=True, light
 
 
 def _print_summary(name: str, summ: dict, out: Path) -> None:
-    print(f"{name}: {summ['sim_seconds']:.2f} s simulated in {summ['wall_seconds']:.2f} s")
+    loop = summ.get("loop")
+    how = "compiled loop" if loop == "compiled" else f"Python loop: {summ.get('loop_note')}"
+    print(
+        f"{name}: {summ['sim_seconds']:.2f} s simulated in {summ['wall_seconds']:.2f} s ({how})"
+    )
     shown = (
         "orbit_rmse",
         "orbit_distance_rms",
@@ -171,31 +175,6 @@ def cmd_view(a) -> int:
     return 0
 
 
-def _letter_sweep(a):
-    """Table II with every trial a scenario run, through ``vddo sweep``'s machinery."""
-    import tempfile
-    import time
-
-    from vddo.analysis.sweep import sweep
-    from vddo.outputs import RunDir, check_run_dir, is_vddo_dir
-    from vddo.reproduce import zda_letter_sweep as zs
-
-    if a.workers is not None and a.workers < 1:
-        raise ConfigError(f"--workers must be ≥ 1, got {a.workers}")
-    pts, sets = zs.points()
-    t0 = time.perf_counter()
-    if a.out:  # kept, and resumed by the same command
-        out = check_run_dir(Path(a.out))
-        if not is_vddo_dir(out):
-            with RunDir(out) as rd:
-                rd.commit()
-        rows = sweep(zs.SCENARIO, "<zda-letter>", pts, out, a.workers, a.scheduler)
-    else:
-        with tempfile.TemporaryDirectory(prefix="vddo-letter-") as tmp:
-            rows = sweep(zs.SCENARIO, "<zda-letter>", pts, Path(tmp), a.workers, a.scheduler)
-    return zs.table_from_rows(rows, sets), time.perf_counter() - t0
-
-
 def cmd_reproduce(a) -> int:
     from vddo.outputs import prepare_files_dir
 
@@ -211,7 +190,7 @@ def cmd_reproduce(a) -> int:
         from vddo.reproduce import zda_letter as z
 
         if a.sweep:
-            res, sec = _letter_sweep(a)
+            res, sec = letter_sweep(a)
             print(z.table(res))
             print(f"(375 runs in {sec:.1f} s, one scenario run per trial, on Dask)")
         else:

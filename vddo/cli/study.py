@@ -119,3 +119,28 @@ def cmd_sweep(a) -> int:
 
 def _g(x) -> str:
     return "n/a" if x is None else f"{x:.4g}"
+
+
+def letter_sweep(a):
+    """Table II with every trial a scenario run, through ``vddo sweep``'s machinery."""
+    import tempfile
+    import time
+
+    from vddo.analysis.sweep import sweep
+    from vddo.outputs import RunDir, check_run_dir, is_vddo_dir
+    from vddo.reproduce import zda_letter_sweep as zs
+
+    if a.workers is not None and a.workers < 1:
+        raise ConfigError(f"--workers must be ≥ 1, got {a.workers}")
+    pts, sets = zs.points()
+    t0 = time.perf_counter()
+    if a.out:  # kept, and resumed by the same command
+        out = check_run_dir(Path(a.out))
+        if not is_vddo_dir(out):
+            with RunDir(out) as rd:
+                rd.commit()
+        rows = sweep(zs.SCENARIO, "<zda-letter>", pts, out, a.workers, a.scheduler)
+    else:
+        with tempfile.TemporaryDirectory(prefix="vddo-letter-") as tmp:
+            rows = sweep(zs.SCENARIO, "<zda-letter>", pts, Path(tmp), a.workers, a.scheduler)
+    return zs.table_from_rows(rows, sets), time.perf_counter() - t0

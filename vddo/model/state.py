@@ -82,6 +82,17 @@ class RobotState:
         self._Jd.clear()
         return self
 
+    def adopt(self, q: np.ndarray, v: np.ndarray) -> RobotState:
+        """Take (q, v) as this snapshot's state for a pass that the compiled core runs on
+        ``data`` itself (the same calls as :meth:`update` with ``with_dJ``)."""
+        np.copyto(self.q, q)
+        np.copyto(self.v, v)
+        self._h_current = False
+        self._has_dJ = True
+        self._J.clear()
+        self._Jd.clear()
+        return self
+
     @property
     def h(self) -> np.ndarray:
         """h = C v + g ∈ R^n [N·m] (Pinocchio's nonlinear effects), read-only use."""

@@ -100,6 +100,8 @@ class Scenario:
             divergence,
             [(h.t_start, h.t_end) for h in self.simulator.plant.holds],
         )
+        if out.get("loop") == "python":
+            out["loop_note"] = self.simulator.loop_note
         out["gains"] = self.gains
         out["q0"] = np.asarray(self.q0).tolist()
         return out

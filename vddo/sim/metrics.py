@@ -253,6 +253,7 @@ def summarize(
     out["incomputable_ticks"] = int(tr.incomputable_ticks)
     out["stopped_incomputable_at"] = tr.stopped_incomputable_at
     out["sim_seconds"] = float(tr.t[-1])
+    out["loop"] = tr.meta.get("loop")  # "compiled" or "python" (vddo.sim.compiled)
     out["wall_seconds"] = float(tr.wall_seconds)
 
     if divergence is not None:

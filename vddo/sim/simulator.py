@@ -13,6 +13,7 @@ from vddo.control.base import Controller
 from vddo.dynamics.rk4 import integrator, rk4_step
 from vddo.exceptions import ConfigError, DivergenceError, IncomputableError
 from vddo.plant.plant import Plant
+from vddo.sim import compiled
 from vddo.sim.stability import CHECK_EVERY, Analysis, analyse
 from vddo.sim.trajectory import Trajectory
 
@@ -37,6 +38,10 @@ class Simulator:
         seed: seed of the noise generator.
         incomputable: ``"stop"`` ends the run at the first incomputable tick (recorded in the
             trajectory), ``"hold"`` keeps the previous torque and counts the tick.
+        loop: ``"auto"`` runs the whole loop in the compiled core where the controller, laws
+            and plant are built-in ones (:mod:`vddo.sim.compiled`; the trajectory's
+            ``meta["loop"]`` and :attr:`loop_note` say which ran and why), ``"python"`` always
+            the Python loop below, the reference.
     """
 
     def __init__(
@@ -48,7 +53,12 @@ class Simulator:
         noise_std: float = 0.0,
         seed: int = 0,
         incomputable: str = "hold",
+        loop: str = "auto",
     ):
+        if loop not in ("auto", "python"):
+            raise ConfigError(f"loop must be 'auto' or 'python', got {loop!r}")
+        self.loop = loop
+        self.loop_note: str | None = None
         if not (isinstance(dt, int | float) and np.isfinite(dt) and dt > 0):
             raise ConfigError(f"dt must be a positive number of seconds, got {dt!r}")
         if substeps != "auto" and not (
@@ -123,6 +133,32 @@ class Simulator:
             from tqdm import tqdm
 
             bar = tqdm(total=K, unit="tick", leave=False, mininterval=0.5)
+        meta = {
+            "robot": robot.name,
+            "dt": self.dt,
+            "substeps": self.substeps,
+            "sampled": ctrl.sampled,
+            "integration": analysis.as_dict(),
+        }
+        args, why = compiled.plan(self) if self.loop == "auto" else (None, "loop = 'python'")
+        self.loop_note = why
+        if args is not None:
+            try:
+                tr = compiled.run(self, args, q, v, K, T, meta, observer, observe_every, bar)
+            except BaseException:
+                if bar is not None:
+                    bar.close()
+                raise
+            if tr is not None:
+                if bar is not None:
+                    bar.close()
+                return tr
+            if bar is not None:
+                bar.reset()
+            self.loop_note = "a state the compiled snapshot refused; rerun on the Python path"
+            ctrl.reset()
+            plant.reset()
+        meta["loop"] = "python"
         dv = np.zeros(n)  # this tick's velocity-measurement noise, held across its RK4 stages
 
         def control(ts, qs, vs):
@@ -150,13 +186,6 @@ class Simulator:
                 step_errors=np.array(checks, float).reshape(-1, 3),
             )
 
-        meta = {
-            "robot": robot.name,
-            "dt": self.dt,
-            "substeps": self.substeps,
-            "sampled": ctrl.sampled,
-            "integration": analysis.as_dict(),
-        }
         try:
             # overflow/invalid arithmetic anywhere in the loop means the run diverged
             with np.errstate(over="raise", invalid="raise"):

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from vddo.core import core as _core
 from vddo.exceptions import (
     ConfigError,
     DivergenceError,
@@ -28,11 +29,6 @@ from vddo.exceptions import (
 )
 from vddo.model import Robot, RobotState
 from vddo.task.terms import ConstraintTerm
-
-try:  # the optional C extension (setup.py); without it TaskState uses its NumPy path
-    from vddo.task import _kernel
-except ImportError:  # pragma: no cover - depends on the install
-    _kernel = None
 
 
 class ConstraintMap:
@@ -83,17 +79,15 @@ def _shape(block: str, n: int, m: int) -> tuple[int, ...]:
     return {
         "J": (m, n),
         "Jd": (m, n),
-        "Minv": (n, n),
         "Lambda_x": (m, m),
         "J_pinv_M": (n, m),
-        "Gamma_x": (m, m),
         "Z": (n,),
         "Zd": (n,),
         "N": (n,),
     }.get(block, (m,))
 
 
-# output blocks of the compiled kernel's workspace, in its order (see _kernel.c)
+# output blocks of the workspace, in the compiled core's order (TaskKernel in core/_core.cpp)
 _BLOCKS = (
     "x",
     "xd",
@@ -101,11 +95,9 @@ _BLOCKS = (
     "Jd",
     "Z",
     "Zd",
-    "Minv",
     "Lambda_x",
     "J_pinv_M",
     "N",
-    "Gamma_x",
     "Gamma_xn",
 )
 
@@ -114,7 +106,8 @@ class TaskState:
     """All task-layer quantities at one state, computed once per control tick.
 
     ``update(q, v)`` refreshes the robot snapshot (M, C, g, frames, J̇) and then x, ẋ, J, J̇, Z,
-    Ż, M⁻¹, Λ_x, J^{+M}, Λ_n, N, ν, Γ_x, Γ_xn, Γ_n (see the module docstring).
+    Ż, Λ_x, J^{+M}, Λ_n, N, ν, Γ_xn, Γ_n (see the module docstring); M⁻¹ and Γ_x, which no
+    controller uses, are formed when read.
 
     One contract on both backends: the arrays are *read-only views* into storage the task state
     owns, valid until the next ``update``, which overwrites them in place (a kept ``ts.N``
@@ -123,16 +116,17 @@ class TaskState:
     Args:
         cmap: the constraint map.
         robot_state: share an existing :class:`RobotState` (default: a new one).
-        backend: ``"compiled"`` (the C kernel ``vddo.task._kernel``: built-in constraint rows
-            and all null-space quantities in one call), ``"numpy"`` (the reference
-            implementation below, about 8× slower) or ``"auto"`` (compiled where built and
-            n ≤ its size limit). Both agree to round-off (tested).
+        backend: ``"compiled"`` (``TaskKernel`` of the compiled core, ``vddo/core/_core.cpp``:
+            Pinocchio's pass, the built-in constraint rows and every null-space quantity in one
+            C++ call, on the RobotState's own Pinocchio data), ``"numpy"`` (the reference
+            implementation below, its Python twin) or ``"auto"`` (compiled where built).
+            Both agree to round-off (tested).
 
     Raises:
         SingularityError: cond(J) > ``cond_max`` (rank loss).
     """
 
-    QUANTITIES = (*_BLOCKS, "Lambda_n", "nu", "Gamma_n")
+    QUANTITIES = (*_BLOCKS, "Minv", "Gamma_x", "Lambda_n", "nu", "Gamma_n")
     """Names of everything an update computes (arrays, then the three floats)."""
 
     def __init__(
@@ -145,10 +139,12 @@ class TaskState:
         self.n, self.m = n, m
         if backend not in BACKENDS:
             raise ConfigError(f"unknown task-state backend {backend!r}; choices: {BACKENDS}")
-        fits = _kernel is not None and n <= _kernel.NMAX
+        fits = _core is not None and self.rs._views
         if backend == "compiled" and not fits:
-            why = "was not built" if _kernel is None else f"handles n ≤ {_kernel.NMAX}, not {n}"
-            raise NotSupportedError(f"the compiled task-state kernel {why}; use backend='numpy'")
+            from vddo.core import unavailable
+
+            why = unavailable or "needs Pinocchio data whose M, C, g eigenpy shows as views"
+            raise NotSupportedError(f"backend='compiled': {why}; use backend='numpy'")
         self.backend = "compiled" if backend != "numpy" and fits else "numpy"
         if self.backend == "compiled":
             self._setup_kernel()
@@ -174,53 +170,40 @@ class TaskState:
             for b, o, k in zip(_BLOCKS, offsets, sizes, strict=False)
         }
         self._publish()
-        frames: list[int] = []
-        ints, floats, self._python_terms = [], [], []
+        specs, self._python_terms = [], []
         for t, sl in zip(cm.terms, cm.slices, strict=True):
             spec = t.kernel_spec()
             if spec is None:
                 self._python_terms.append((t, sl))
                 continue
             kind, fid, ti, tf = spec
-            head = [kind, sl.start]
-            if fid is not None:
-                if fid not in frames:
-                    frames.append(fid)
-                head.append(frames.index(fid))
-            ints.append((head + ti + [0] * 8)[:8])
-            floats.append((list(tf) + [0.0] * 4)[:4])
-        if len(frames) > _kernel.MAXFRAMES:
-            raise NotSupportedError(
-                f"{len(frames)} constrained frames; the compiled kernel takes at most "
-                f"{_kernel.MAXFRAMES} (use backend='numpy')"
+            specs.append(
+                (kind, sl.start, -1 if fid is None else fid, (ti + [0] * 4)[:4], (tf + [0.0] * 4)[:4])
             )
-        self._frames = frames
-        hdr = [n, m, len(ints), len(frames), *offsets[:-1].tolist()]
-        self._spec_i = np.array(hdr + [i for row in ints for i in row], dtype=np.int64)
-        self._spec_f = np.array([cm.cond_max**2] + [f for row in floats for f in row])
         rs = self.rs
-        # rs.q, rs.v, rs.M, rs.C keep their storage across updates (RobotState's contract)
-        bound = _kernel.bind(self._ws, self._spec_i, self._spec_f, rs.q, rs.v, rs.M, rs.C)
-        self._args = [bound] + [None] * (3 * len(frames))
+        self._kernel = _core.TaskKernel(
+            rs.model, rs.data, specs, cm.cond_max, self._ws, offsets[:-1].tolist()
+        )
 
     def update(self, q: np.ndarray, v: np.ndarray) -> TaskState:
-        rs = self.rs.update(q, v, with_dJ=True)
         w = self._w
         x, J, Jd = w["x"], w["J"], w["Jd"]
+        if self.backend == "compiled":  # Pinocchio's pass in C++, on rs's own data
+            rs = self.rs.adopt(q, v)
+            if self._python_terms:  # their rows need Pinocchio's pass first
+                self._kernel.robot_update(rs.q, rs.v)
+                for t, sl in self._python_terms:
+                    t.fill(rs, x[sl], J[sl], Jd[sl])
+        else:
+            rs = self.rs.update(q, v, with_dJ=True)
         if self.backend == "numpy":
             for t, sl in zip(self.cmap.terms, self.cmap.slices, strict=True):
                 t.fill(rs, x[sl], J[sl], Jd[sl])
-            w["Minv"][:] = pin.computeMinverse(self.robot.model, rs.data, rs.q)
-            self._null_space()
+            self._null_space(pin.computeMinverse(self.robot.model, rs.data, rs.q))
             return self
-        args, oMf = self._args, rs.data.oMf
-        for k, fid in enumerate(self._frames):
-            args[1 + 3 * k] = oMf[fid].homogeneous
-            args[2 + 3 * k] = rs.frame_jacobian(fid)
-            args[3 + 3 * k] = rs.frame_jacobian_dot(fid)
-        for t, sl in self._python_terms:
-            t.fill(rs, x[sl], J[sl], Jd[sl])
-        status, self.Lambda_n, self.nu, self.Gamma_n = _kernel.update(*args)
+        status, self.Lambda_n, self.nu, self.Gamma_n = self._kernel.update(
+            rs.q, rs.v, not self._python_terms
+        )
         if status:
             if status == 4:  # the Python rows raise the precise error
                 for t, sl in zip(self.cmap.terms, self.cmap.slices, strict=True):
@@ -233,7 +216,7 @@ class TaskState:
 
     def _check_rank(self, certain: bool = False) -> None:
         """Raise SingularityError if cond(J) > cond_max (an SVD; only called when the cheap
-        bound cond(J)² ≤ |J|_F^{2m} / det(JJᵀ) failed, or ``certain`` the rank is lost)."""
+        bound cond(J)² ≤ ‖J‖_F²·trace((JJᵀ)⁻¹) failed, or ``certain`` the rank is lost)."""
         cm, J = self.cmap, self.J
         if not np.isfinite(J).all():  # before the SVD, which would fail to converge
             what = "state" if not np.isfinite(self.rs.q).all() else "constraint Jacobian"
@@ -260,19 +243,25 @@ class TaskState:
                 cond_max=cm.cond_max,
             )
 
-    def _null_space(self) -> None:
+    def _null_space(self, Minv: np.ndarray) -> None:
         w = self._w
-        rs, J, Jd, Minv = self.rs, w["J"], w["Jd"], w["Minv"]
+        rs, J, Jd = self.rs, w["J"], w["Jd"]
         M, C, v = rs.M, rs.C, rs.v
         cm = self.cmap
         # signed maximal minors: z_i = (−1)^i det(J without column i)
         z = cm.minor_sign * np.linalg.det(J[:, cm.minor_cols].transpose(1, 0, 2))
         z2 = float(z @ z)  # = det(J Jᵀ) = Π σᵢ² (Cauchy–Binet)
-        # cond(J)² ≤ |J|_F^{2m} / det(JJᵀ); only when this cheap bound is too large is the exact
-        # condition number needed (an SVD), so the fast path decides nothing the SVD would not.
-        fro2 = float(np.einsum("ij,ij->", J, J))
-        if not z2 > 0 or fro2**self.m / z2 > cm.cond_max**2:
-            self._check_rank(certain=not z2 > 0)
+        # cond(J)² = cond(JJᵀ) ≤ ‖J‖_F²·trace((JJᵀ)⁻¹), at most m² above the truth; only when
+        # this cheap bound is too large is the exact condition number needed (an SVD), so the
+        # fast path decides nothing the SVD would not.
+        if not z2 > 0:
+            self._check_rank(certain=True)
+        try:
+            bound = float(np.einsum("ij,ij->", J, J)) * np.trace(np.linalg.inv(J @ J.T))
+        except np.linalg.LinAlgError:
+            bound = np.inf
+        if not bound <= cm.cond_max**2:
+            self._check_rank(certain=not bound < np.inf)
         Z = w["Z"]
         np.divide(z, np.sqrt(z2), out=Z)
         JMinv = J @ Minv  # (M⁻¹Jᵀ)ᵀ, M⁻¹ symmetric
@@ -290,11 +279,21 @@ class TaskState:
         w["xd"][...] = J @ v
         self.nu = float(N @ v)
         A = JMinv @ C - Jd  # JM⁻¹C − J̇
-        w["Gamma_x"][...] = Lx @ (A @ Jp)
         w["Gamma_xn"][...] = Lx @ (A @ Z)  # ∈ R^m (one column)
         self.Gamma_n = float(Z @ (C @ Z + M @ w["Zd"]))
 
     # ------------------------------------------------------------ derived views
+    @property
+    def Minv(self) -> np.ndarray:
+        """M⁻¹ ∈ R^{n×n} [1/(kg·m²)] (a new array; formed on access)."""
+        Mi = np.linalg.inv(self.rs.M)
+        return 0.5 * (Mi + Mi.T)
+
+    @property
+    def Gamma_x(self) -> np.ndarray:
+        """Γ_x = Λ_x(JM⁻¹C − J̇)J^{+M} ∈ R^{m×m} (a new array; formed on access)."""
+        return self.Lambda_x @ ((self.J @ self.Minv @ self.rs.C - self.Jd) @ self.J_pinv_M)
+
     @property
     def Gamma_nx(self) -> np.ndarray:
         """Γ_nx = −Γ_xnᵀ ∈ R^{1×m}."""

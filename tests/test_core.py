@@ -1,0 +1,187 @@
+"""Issue 14: the compiled core's closed loop against its Python twin (the reference).
+
+Every example scenario the core takes runs on both paths and must agree to 1e-9 relative on
+the states, torques and logs; so must runs with the parts the examples leave out (friction,
+noise, prediction, incomputable ticks held or stopping the run, a divergence), the controller
+called alone, and runs on two threads."""
+
+import threading
+
+import numpy as np
+import pytest
+
+from vddo import scenario
+from vddo.control.constraint import ConstraintPD
+from vddo.control.nullspace import PhaseNullSpaceLaw
+from vddo.control.task_controller import TaskController
+from vddo.core import core
+from vddo.dynamics.friction import Friction
+from vddo.exceptions import DivergenceError
+from vddo.phase.laws import VDDO, Gain
+from vddo.plant.plant import Plant
+from vddo.sim import compiled
+from vddo.sim.simulator import Simulator
+
+pytestmark = pytest.mark.skipif(core is None, reason="the compiled core is not built")
+
+ELIGIBLE = [n for n in scenario.example_names() if compiled.plan(scenario.load(n).simulator)[0]]
+
+
+def _close(a, b, what, rtol=1e-9):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    assert a.shape == b.shape, what
+    np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=what)
+    ok = ~np.isnan(b)
+    scale = max(1.0, float(np.abs(b[ok]).max(initial=0.0)))
+    err = float(np.abs(a[ok] - b[ok]).max(initial=0.0)) / scale
+    assert err <= rtol, f"{what}: {err:.2e}"
+
+
+def _both(make, t_final):
+    """(compiled, python) trajectories of the simulator ``make(loop)`` builds."""
+    a = make("auto")
+    assert compiled.plan(a)[0] is not None, compiled.plan(a)[1]
+    ta = a.run(*make.start, t_final)
+    assert ta.meta["loop"] == "compiled"
+    tb = make("python").run(*make.start, t_final)
+    assert tb.meta["loop"] == "python"
+    return ta, tb
+
+
+def _same(ta, tb):
+    _close(ta.t, tb.t, "t", 0)
+    for k in ("q", "v", "tau"):
+        _close(getattr(ta, k), getattr(tb, k), k)
+    assert set(ta.logs) == set(tb.logs)
+    for k in tb.logs:
+        _close(ta.logs[k], tb.logs[k], f"log {k}")
+    assert ta.incomputable_ticks == tb.incomputable_ticks
+    assert ta.stopped_incomputable_at == tb.stopped_incomputable_at
+    _close(ta.step_errors[:, 0], tb.step_errors[:, 0], "step-error times", 0)
+    # the step-doubling differences are round-off sized themselves: compared absolutely
+    np.testing.assert_allclose(ta.step_errors[:, 1:], tb.step_errors[:, 1:], atol=1e-12)
+
+
+class _Make:
+    """A simulator of scenario ``name`` with some parts replaced, for either loop."""
+
+    def __init__(self, name, friction=None, noise=0.0, predict=0.0, law=None, stop=False, **sim):
+        self.sc = scenario.load(name)
+        self.kw = dict(friction=friction, noise=noise, predict=predict, law=law, stop=stop, **sim)
+        self.start = (self.sc.q0, self.sc.v0)
+
+    def __call__(self, loop):
+        sc, kw = self.sc, self.kw
+        old = sc.simulator
+        c = old.controller
+        ns = c.nullspace
+        nullspace = PhaseNullSpaceLaw(c.robot, ns.coord, kw["law"] or ns.law, ns.sigma_min)
+        K_x = kw.get("K_x")
+        constraint = ConstraintPD(c.cmap.m, K_x, K_x / 10) if K_x else c.constraint
+        ctrl = TaskController(c.robot, c.cmap, constraint, nullspace, predict_dt=kw["predict"])
+        saturate = kw.get("saturate", old.plant.saturate)
+        plant = Plant(old.plant.robot, friction=kw["friction"], saturate=saturate)
+        return Simulator(
+            plant,
+            ctrl,
+            kw.get("dt", old.dt),
+            substeps=kw.get("substeps", "auto"),
+            noise_std=kw["noise"],
+            seed=7,
+            incomputable="stop" if kw["stop"] else "hold",
+            loop=loop,
+        )
+
+
+def test_the_benchmarked_examples_take_the_compiled_loop():
+    assert {"planar3_joint_spiric", "panda_line_circle"} <= set(ELIGIBLE)
+    why = compiled.plan(scenario.load("ur5_line_energy").simulator)[1]
+    assert "EnergyLaw" in why
+
+
+@pytest.mark.parametrize("name", ELIGIBLE)
+def test_examples_equal_on_both_loops(name):
+    sc = scenario.load(name)
+    ta = sc.run(t_final=1.0)
+    sc.simulator.loop = "python"
+    tb = sc.run(t_final=1.0)
+    _same(ta, tb)
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [
+        {"friction": Friction(viscous=0.2, coulomb=0.1, eps=0.05)},
+        {"noise": 0.02},
+        {"predict": 0.0005, "noise": 0.01},
+    ],
+    ids=["friction", "noise", "prediction"],
+)
+def test_plant_and_sensing_parts_equal(extra):
+    _same(*_both(_Make("planar3_joint_spiric", **extra), 1.0))
+
+
+def test_panda_with_prediction_and_friction_equal():
+    make = _Make("panda_line_circle", predict=0.0005, friction=Friction(viscous=0.1, coulomb=0.05))
+    _same(*_both(make, 0.5))
+
+
+@pytest.mark.parametrize("stop", [False, True], ids=["hold", "stop"])
+def test_incomputable_ticks_equal(stop):
+    """VDDO with a constant gain (not the cancelled form) divides by ξ_ω = 0 at ω̄ = 0: the
+    start at rest is incomputable."""
+    sc = scenario.load("planar3_joint_spiric")
+    orbit = sc.simulator.controller.nullspace.law.orbit
+    make = _Make("planar3_joint_spiric", law=VDDO(orbit, Gain(50.0, "constant")), stop=stop)
+    ta, tb = _both(make, 1.0)
+    _same(ta, tb)
+    assert ta.incomputable_ticks >= 1
+    assert (ta.stopped_incomputable_at == 0.0) == stop
+
+
+def test_a_divergence_equal():
+    make = _Make("planar3_joint_spiric", K_x=1e9, substeps=1, saturate=False)
+    errs = []
+    for loop in ("auto", "python"):
+        with pytest.raises(DivergenceError) as e:
+            make(loop).run(*make.start, 1.0)
+        errs.append(e.value)
+    a, b = errs
+    assert a.t == b.t and a.trajectory.meta["loop"] == "compiled"
+    _close(a.trajectory.q, b.trajectory.q, "q before the divergence")
+
+
+def test_the_controller_alone_equals_compute():
+    sc = scenario.load("panda_line_circle")
+    args, _ = compiled.plan(sc.simulator)
+    loop = core.ClosedLoop(
+        **args, dt=0.001, substeps=1, check_every=64, stop=False, vector_space=True
+    )
+    ctrl = sc.simulator.controller
+    ctrl.reset()
+    rng = np.random.default_rng(1)
+    q, v = sc.q0.copy(), np.zeros(7)
+    for _ in range(5):
+        tau_c = loop.control(q, v)
+        tau_p = ctrl.compute(0.0, q, v)
+        ctrl.commit()
+        _close(tau_c, tau_p, "tau")
+        q, v = q + 0.01 * rng.standard_normal(7), v + 0.05 * rng.standard_normal(7)
+
+
+def test_runs_on_two_threads_equal_serial_runs():
+    scs = [scenario.load(None) for _ in range(2)]
+    serial = [sc.run(t_final=0.5) for sc in scs]
+    out = [None, None]
+
+    def go(i):
+        out[i] = scs[i].run(t_final=0.5)
+
+    ths = [threading.Thread(target=go, args=(i,)) for i in range(2)]
+    for t in ths:
+        t.start()
+    for t in ths:
+        t.join()
+    for a, b in zip(out, serial, strict=True):
+        assert a.meta["loop"] == "compiled"
+        np.testing.assert_array_equal(a.q, b.q)

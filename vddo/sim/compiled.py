@@ -1,0 +1,230 @@
+"""The closed loop in the compiled core: which runs qualify, and running one.
+
+``ClosedLoop`` (``vddo/core/_core.cpp``) is the twin of :meth:`Simulator.run` for the built-in
+parts: a sampled :class:`~vddo.control.TaskController` with :class:`ConstraintPD` and a
+:class:`PhaseNullSpaceLaw` (ZDA-VDDO, VDDO-IR or VDDO on an ellipse, super-ellipse or spiric
+section, a built-in phase coordinate), built-in constraint terms, optional mid-interval
+prediction, on a :class:`Plant` with saturation and friction, velocity noise, "hold" or "stop"
+at incomputable ticks, step doubling and divergence detection. Anything else (a Python-defined
+term or law, an energy law, the per-joint controller, external torques, holds, friction
+compensation) runs on the Python path; :func:`plan` says why in one line. The Python path is
+the reference: ``tests/test_core.py`` compares the two on the example scenarios.
+
+The run goes to the core in chunks (all of it at once unless an observer or a progress bar
+wants to see ticks), with the GIL released, so runs on several threads proceed in parallel.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from vddo.control import logs
+from vddo.control.constraint import ConstraintPD
+from vddo.control.nullspace import PhaseNullSpaceLaw
+from vddo.control.task_controller import TaskController
+from vddo.core import core, unavailable
+from vddo.dynamics.friction import Friction
+from vddo.phase.laws import VDDO, VDDOIR, ZDAVDDO
+from vddo.phase.orbits import Ellipse, SpiricSection, SuperEllipse
+from vddo.plant.plant import Plant
+from vddo.sim.trajectory import Trajectory
+
+# the core's log arrays, by the schema's names (control/logs.py)
+LOG_NAMES = {
+    "x": logs.X,
+    "x_dot": logs.X_DOT,
+    "nu": logs.NU,
+    "V_x": logs.V_X,
+    "s": logs.S,
+    "s_dot": logs.S_DOT,
+    "u": logs.U,
+    "sigma": logs.SIGMA,
+    "xi": logs.XI,
+}
+CHUNK = 500  # ticks per call when a progress bar is shown
+
+
+def _term_spec(term, row: int):
+    spec = term.kernel_spec()
+    if spec is None:
+        return None
+    kind, fid, ti, tf = spec
+    return (kind, row, -1 if fid is None else fid, (ti + [0] * 4)[:4], (tf + [0.0] * 4)[:4])
+
+
+def _law(law) -> dict | str:
+    o = law.orbit
+    if type(o) is Ellipse:
+        kind, consts = 0, [o.a, o.b, 0.0]
+    elif type(o) is SuperEllipse:
+        kind, consts = 1, [o.n, 0.0, 0.0]
+    elif type(o) is SpiricSection:
+        kind, consts = 2, [o.C1, o.C2, o.C3]
+    else:
+        return f"the orbit {type(o).__name__}"
+    if type(law) is ZDAVDDO:
+        code, w, u0 = 0, law.w_F, law.u0
+    elif type(law) is VDDOIR:
+        code, w, u0 = 1, law.w_u, 0.0
+    elif type(law) is VDDO:
+        code, w, u0 = 2, 0.0, 0.0
+    else:
+        return f"the law {type(law).__name__}"
+    n = o.norm
+    return {
+        "orbit": kind,
+        "orbit_constants": consts,
+        "norm": [n.alpha_theta, n.alpha_omega, n.theta_c, n.omega_c],
+        "gain": 0 if law.gain.kind == "omega_squared" else 1,
+        "K_omega": law.gain.K_omega,
+        "law": code,
+        "w": w,
+        "u0": u0,
+        "cancelled": bool(getattr(law, "cancelled", False)),
+    }
+
+
+def plan(sim) -> tuple[dict | None, str | None]:
+    """(the ClosedLoop's arguments, None) where the run qualifies, else (None, why not)."""
+    if core is None:
+        return None, unavailable
+    ctrl, plant = sim.controller, sim.plant
+    if type(ctrl) is not TaskController:
+        return None, f"the controller {type(ctrl).__name__} is not built into the core"
+    if not ctrl.sampled or ctrl.additive:
+        return None, "the controller is continuous or has additive torques"
+    if type(ctrl.constraint) is not ConstraintPD:
+        return None, f"the constraint law {type(ctrl.constraint).__name__} is not built in"
+    ns = ctrl.nullspace
+    if type(ns) is not PhaseNullSpaceLaw:
+        return None, f"the null-space law {type(ns).__name__} is not built into the core"
+    if ctrl.ts.backend != "compiled":
+        return None, "the task state runs on NumPy"
+    terms = [
+        _term_spec(t, sl.start) for t, sl in zip(ctrl.cmap.terms, ctrl.cmap.slices, strict=True)
+    ]
+    coord = _term_spec(ns.coord, 0)
+    if any(t is None for t in terms) or coord is None:
+        return None, "a constraint term or the phase coordinate is defined in Python"
+    law = _law(ns.law)
+    if isinstance(law, str):
+        return None, f"{law} is not built into the core"
+    if type(plant) is not Plant or plant.external or plant.holds:
+        return None, "the plant has external torques or holds"
+    if type(plant.friction) is not Friction:
+        return None, "the plant's friction is not the built-in model"
+    f = plant.friction
+    n = plant.model.nv
+    limit = np.asarray(plant.limit, float) if plant._clip else np.full(n, np.inf)
+    args = dict(
+        ctrl_model=ctrl.robot.model,
+        plant_model=plant.model,
+        terms=terms,
+        cond_max=ctrl.cmap.cond_max,
+        coordinate=coord,
+        K_x=np.asarray(ctrl.constraint.K_x, float),
+        D_x=np.asarray(ctrl.constraint.D_x, float),
+        law=law,
+        sigma_min=ns.sigma_min,
+        predict_dt=ctrl.predict_dt,
+        limit=limit,
+        clip=bool(plant._clip),
+        viscous=f._bv,
+        coulomb=f._bc,
+        eps=float(f.eps),
+        friction=bool(f.active),
+    )
+    return args, None
+
+
+def run(sim, args: dict, q, v, K: int, T, meta: dict, observer, observe_every: int, bar):
+    """One run on the core; the same Trajectory (or DivergenceError) as the Python loop."""
+    from vddo.exceptions import DivergenceError
+
+    plant = sim.plant
+    n, nq = plant.model.nv, plant.model.nq
+    loop = core.ClosedLoop(
+        **args,
+        dt=sim.dt,
+        substeps=sim.substeps,
+        check_every=sim.check_every,
+        stop=sim.incomputable == "stop",
+        vector_space=sim._integrate is np.add,
+    )
+    start = time.perf_counter()
+    Q = np.empty((K + 1, nq))
+    V = np.empty((K + 1, n))
+    TAU = np.empty((K, n))
+    Q[0], V[0] = q, v
+    m = args["K_x"].shape[0]
+    arrays = {c: np.full((K, m) if c in ("x", "x_dot") else K, np.nan) for c in LOG_NAMES}
+    checks = np.full((-(-K // sim.check_every), 3), np.nan)
+    rng = np.random.default_rng(sim.seed)
+    noise = rng.normal(0.0, sim.noise_std, (K, n)) if sim.noise_std > 0 else np.empty((0, n))
+    tau = np.zeros(n)
+    every = K
+    if observer is not None:
+        every = observe_every
+        observer(0.0, q)
+    elif bar is not None:
+        every = CHUNK
+    k, n_incomp, stopped = 0, 0, None
+    while k < K:
+        k1 = min(K, k + every)
+        done, status, inc, msg = loop.run(k, k1, Q, V, TAU, noise, arrays, checks, tau)
+        n_incomp += inc
+        k += done
+        if k > 0:
+            tau = TAU[k - 1].copy()
+        if bar is not None:
+            bar.update(done)
+        if status == 1:
+            stopped = float(T[k])
+            break
+        if status == 2:
+            traj = _trajectory(T, Q, V, TAU, arrays, checks, k, meta, n_incomp, start, sim)
+            if msg == "non-finite torque":
+                err = DivergenceError(
+                    f"non-finite torque {TAU[k]} at t = {T[k]:.4f} s, q = {Q[k]}, v = {V[k]}",
+                    float(T[k]),
+                    Q[k].copy(),
+                    V[k].copy(),
+                )
+            else:
+                err = DivergenceError(
+                    f"simulation diverged at t = {T[k + 1]:.4f} s: q = {Q[k + 1]}, "
+                    f"v = {V[k + 1]} (last torque {TAU[k]})",
+                    float(T[k + 1]),
+                    Q[k + 1].copy(),
+                    V[k + 1].copy(),
+                )
+            err.trajectory = traj
+            raise err
+        if status == 3:
+            return None  # a snapshot refused the state: the Python path says precisely why
+        if observer is not None and k % observe_every == 0:
+            observer(float(T[k]), Q[k])
+    if stopped is not None:
+        T, Q, V, TAU = T[: k + 1], Q[: k + 1], V[: k + 1], TAU[:k]
+    traj = _trajectory(T, Q, V, TAU, arrays, checks, k, meta, n_incomp, start, sim)
+    traj.stopped_incomputable_at = stopped
+    return traj
+
+
+def _trajectory(T, Q, V, TAU, arrays, checks, k, meta, n_incomp, start, sim) -> Trajectory:
+    computed = k - n_incomp
+    lg = {LOG_NAMES[c]: a[:k] for c, a in arrays.items()} if computed > 0 else {}
+    n_checks = -(-k // sim.check_every) if k else 0
+    return Trajectory(
+        t=T[: k + 1],
+        q=Q[: k + 1],
+        v=V[: k + 1],
+        tau=TAU[:k],
+        logs=lg,
+        meta={**meta, "loop": "compiled"},
+        incomputable_ticks=n_incomp,
+        wall_seconds=time.perf_counter() - start,
+        step_errors=checks[:n_checks],
+    )
