@@ -3,9 +3,8 @@
 ``vddo.core._core`` (C++17 on Pinocchio's and Eigen's own API, pybind11) builds against the
 Pinocchio of the build environment: the ``pin`` wheel ships its headers and libraries under its
 cmeel prefix, Eigen's headers come from ``cmeel-eigen`` (build requirements in pyproject.toml).
-``vddo.dynamics._rk4`` and ``vddo.sim._phase`` are small C files. Every extension is optional:
-where one cannot be built the install still succeeds and vddo runs its Python twin (same
-results to round-off; a run says so in one line).
+It is optional: where it cannot be built the install still succeeds and vddo runs its Python
+twin (same results to round-off; a run says so in one line).
 """
 
 import importlib.util
@@ -61,7 +60,8 @@ def core_extension() -> list[Extension]:
                 ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None),
                 ("BOOST_FUSION_INVOKE_MAX_ARITY", "12"),
             ],
-            extra_compile_args=["-O2", "-std=c++17", "-fvisibility=hidden"],
+            # no fused multiply-add: the phase batch equals its NumPy twin bit for bit
+            extra_compile_args=["-O2", "-std=c++17", "-fvisibility=hidden", "-ffp-contract=off"],
             # installed: site-packages/vddo/core/_core.so next to site-packages/cmeel.prefix;
             # in place (editable), the libraries are the ones `import pinocchio` loaded first
             extra_link_args=["-Wl,-rpath,$ORIGIN/../../cmeel.prefix/lib"],
@@ -73,20 +73,5 @@ def core_extension() -> list[Extension]:
 
 setup(
     packages=PACKAGES,
-    ext_modules=[
-        *core_extension(),
-        # no fused multiply-add: the C stages must equal rk4_step's NumPy branch bit for bit
-        Extension(
-            "vddo.dynamics._rk4",
-            ["vddo/dynamics/_rk4.c"],
-            extra_compile_args=["-O2", "-std=c99", "-ffp-contract=off"],
-            optional=True,
-        ),
-        Extension(
-            "vddo.sim._phase",
-            ["vddo/sim/_phase.c"],
-            extra_compile_args=["-O2", "-std=c99", "-ffp-contract=off"],
-            optional=True,
-        ),
-    ],
+    ext_modules=core_extension(),
 )

@@ -172,31 +172,24 @@ def test_viscous_friction_decay(robots):
         Plant(r, friction=Friction(viscous=-1.0))
 
 
-def test_compiled_rk4_stages_equal_numpy_bit_for_bit(robots, monkeypatch):
-    """rk4_step's C stage arithmetic (vddo/_rk4.c) and its NumPy branch give identical bits,
-    on a whole closed-loop run with a state-dependent torque, friction and a hold."""
-    import vddo.dynamics.rk4 as rk4
+def test_core_rk4_step_equals_numpy(robots):
+    """A held torque on a quiet plant steps in the core (Rk4: aba stages composed with
+    pinocchio::integrate); equal to the NumPy branches to round-off, vector-space and manifold
+    models alike (Kinova's continuous joints)."""
+    from vddo.dynamics.rk4 import Held, integrator, rk4_step
 
-    assert rk4._rk4 is not None, "vddo.dynamics._rk4 was not built (is gcc there?)"
-    runs = {}
-    for label in ("compiled", "numpy"):
-        if label == "numpy":
-            monkeypatch.setattr(rk4, "_rk4", None)
-        for name in ("planar_3dof", "panda"):
-            r = robots[name]
-            n = r.nv
-            plant = Plant(
-                r,
-                friction=Friction(viscous=0.3 * np.ones(n)),
-                holds=[Hold(0.05, 0.1, joints=r.joint_names[:1])],
-            )
-            runs[label, name] = Simulator(plant, _SpringDamper(r), dt=2e-3, substeps=2).run(
-                r.q_default + 0.1, np.full(n, 0.2), 0.2
-            )
-    for name in ("planar_3dof", "panda"):
-        a, b = runs["compiled", name], runs["numpy", name]
-        assert np.array_equal(a.q, b.q) and np.array_equal(a.v, b.v)
-        assert np.abs(a.v).max() > 0.05  # it moved
+    for name in ("planar_3dof", "panda", "kinova"):
+        r = robots[name] if name in robots else Robot.load(name)
+        plant = Plant(r, saturate=False)
+        assert plant.quiet and plant._core_rk4 is not None
+        rng = np.random.default_rng(0)
+        q, v = r.random_state(rng)
+        tau = rng.standard_normal(r.nv)
+        integ = integrator(r.model)
+        a = rk4_step(plant, 0.0, q, v, 2e-3, Held(tau), integ)
+        b = rk4_step(plant, 0.0, q, v, 2e-3, lambda *_, tau=tau: tau, integ)  # NumPy branch
+        np.testing.assert_allclose(a[0], b[0], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(a[1], b[1], rtol=1e-12, atol=1e-12)
 
 
 class _SpringDamper(Controller):

@@ -362,6 +362,8 @@ def test_bench_check_fails_on_a_missed_budget(monkeypatch, capsys):
     from vddo.cli.main import main
 
     monkeypatch.setitem(bench.BUDGETS, "task_update_over_computeAllTerms", ("max", 1e-3))
+    # the other figure of the group cannot miss (timings are not unit-test assertions)
+    monkeypatch.setitem(bench.BUDGETS, "task_update_over_computeAllTerms_chain20", ("max", 1e9))
     assert main(["bench", "--quick", "--only", "task", "--check"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["vddo: error: budget missed: task_update_over_computeAllTerms"]

@@ -82,14 +82,14 @@ def _batch_arrays(batches):
 
 
 def test_compiled_batch_equals_numpy_bit_for_bit():
-    """vddo/_phase.c runs the exact-step batch with the NumPy branch's arithmetic: identical
+    """The core's phase_batch runs the exact-step batch with the NumPy branch's arithmetic: identical
     bits on the letter's 375 trials and on variants (constant gain, shifted centre, a ≠ b,
     a cubic super-ellipse); a fractional exponent takes the NumPy branch."""
     import vddo.sim.phase_batch as sim
     from vddo.phase.laws import VDDO, VDDOIR, ZDAVDDO, Gain
     from vddo.phase.orbits import Ellipse, Normalisation, SpiricSection, SuperEllipse
 
-    assert sim._phase is not None, "vddo.sim._phase was not built (is gcc there?)"
+    assert sim._core is not None, "the compiled core was not built"
     robot = Robot.load("vertical_1dof")
     th0, om0 = z.initial_states()
     orb = z.orbits()

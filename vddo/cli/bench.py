@@ -30,7 +30,7 @@ def _ratio(fn, ref, reps: int, rounds: int = 7) -> tuple[float, float]:
     return t_fn, t_ref
 
 
-GROUPS = ("rk4", "task", "zda", "monitor")
+GROUPS = ("rk4", "task", "zda", "monitor", "loop")
 
 # the issues' speed budgets: (figure, "max" or "min", bound)
 BUDGETS = {
@@ -38,6 +38,9 @@ BUDGETS = {
     "task_update_over_computeAllTerms": ("max", 6.0),
     "task_update_over_computeAllTerms_chain20": ("max", 4.0),
     "zda_letter_batch_speedup": ("min", 30.0),
+    "loop_tick_over_pinocchio_floor_planar": ("max", 1.0),
+    "loop_tick_over_pinocchio_floor_panda": ("max", 1.0),
+    "threads2_over_threads1_throughput": ("min", 1.7),
 }
 
 
@@ -63,6 +66,7 @@ def run_bench(quick: bool = False, only: tuple[str, ...] = GROUPS) -> dict:
         ("task", _task_figures),
         ("zda", _zda_figures),
         ("monitor", _monitor_figures),
+        ("loop", _loop_figures),
     ):
         if group in only:
             fn(figs, reps, quick)
@@ -71,7 +75,7 @@ def run_bench(quick: bool = False, only: tuple[str, ...] = GROUPS) -> dict:
 
 def _rk4_figures(figs: dict, reps: int, quick: bool) -> None:
     from vddo.control.simple import ZeroTorque
-    from vddo.dynamics.rk4 import rk4_step
+    from vddo.dynamics.rk4 import Held, rk4_step
     from vddo.model import Robot
     from vddo.plant.plant import Plant
     from vddo.sim.simulator import Simulator
@@ -85,7 +89,7 @@ def _rk4_figures(figs: dict, reps: int, quick: bool) -> None:
         tau = np.zeros(r.nv)
         d = r.model.createData()
         t_rk4, t_aba = _ratio(
-            lambda: rk4_step(plant, 0.0, q, v, 1e-3, lambda *_: tau, sim._integrate),
+            lambda: rk4_step(plant, 0.0, q, v, 1e-3, Held(tau), sim._integrate),
             lambda: pin.aba(r.model, d, q, v, tau),
             reps,
         )
@@ -186,7 +190,7 @@ def _monitor_figures(figs: dict, reps: int, quick: bool) -> None:
     substeps RK4 steps of half the length, on one tick in CHECK_EVERY) amortised per tick, over
     the whole closed-loop tick; and the start-state analysis."""
     from vddo import scenario
-    from vddo.dynamics.rk4 import integrator, rk4_step
+    from vddo.dynamics.rk4 import Held, integrator, rk4_step
 
     sc = scenario.load(None)
     sim, plant = sc.simulator, sc.simulator.plant
@@ -200,7 +204,7 @@ def _monitor_figures(figs: dict, reps: int, quick: bool) -> None:
     def check():
         qq, vv = q, v
         for s in range(2 * analysis.substeps):
-            qq, vv = rk4_step(plant, 0.5 * s * h, qq, vv, 0.5 * h, lambda *_: tau, integrate)
+            qq, vv = rk4_step(plant, 0.5 * s * h, qq, vv, 0.5 * h, Held(tau), integrate)
 
     def tick():
         sim.run(sc.q0, sc.v0, t_final, analysis=analysis)
@@ -221,3 +225,70 @@ def _time(fn) -> float:
     t0 = time.perf_counter()
     fn()
     return time.perf_counter() - t0
+
+
+def _loop_figures(figs: dict, reps: int, quick: bool) -> None:
+    """The closed-loop tick (1 ms, 1 substep, logging on, step doubling on one tick in 64) of
+    the two benchmarked examples over the bare Python-called Pinocchio work of one tick: 4 aba
+    (the RK4 stages), computeAllTerms, computeCoriolisMatrix, and the constrained frames'
+    Jacobians and J̇ (computeJointJacobiansTimeVariation + one getFrameJacobian and
+    getFrameJacobianTimeVariation per frame); and the throughput of 8 default-scenario runs on
+    2 threads over 1."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from vddo import scenario
+
+    ticks = 2000 if quick else 5000
+    for name, key in (("planar3_joint_spiric", "planar"), ("panda_line_circle", "panda")):
+        sc = scenario.load(name)
+        sim = sc.simulator
+        analysis = sim.analyse(sc.q0, sc.v0)
+        assert analysis.substeps == 1, analysis.substeps
+        m = sim.plant.model
+        d = m.createData()
+        frames = sorted({t.fid for t in sc.cmap.terms if hasattr(t, "fid")})
+        q, v = sc.q0.copy(), np.zeros(m.nv)
+        tau = np.zeros(m.nv)
+        LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+        def floor():
+            for _ in range(4):
+                pin.aba(m, d, q, v, tau)
+            pin.computeAllTerms(m, d, q, v)
+            pin.computeCoriolisMatrix(m, d, q, v)
+            pin.computeJointJacobiansTimeVariation(m, d, q, v)
+            for f in frames:
+                pin.getFrameJacobian(m, d, f, LWA)
+                pin.getFrameJacobianTimeVariation(m, d, f, LWA)
+
+        def run():
+            return sim.run(sc.q0, sc.v0, ticks * sim.dt, analysis=analysis)
+
+        assert run().meta["loop"] == "compiled", sim.loop_note
+        t_tick, t_floor = np.inf, np.inf
+        for _ in range(3 if quick else 5):  # in alternation
+            t_tick = min(t_tick, _time(run) / ticks)
+            t_floor = min(t_floor, _per_call(floor, reps))
+        figs[f"loop_tick_{key}_us"] = {"value": 1e6 * t_tick, "unit": "us"}
+        figs[f"pinocchio_floor_{key}_us"] = {"value": 1e6 * t_floor, "unit": "us"}
+        figs[f"loop_tick_over_pinocchio_floor_{key}"] = {
+            "value": t_tick / t_floor,
+            "unit": "ratio",
+        }
+    scs = [scenario.load(None) for _ in range(8)]
+    for sc in scs:  # warm: the first run builds what a run builds once
+        sc.run(t_final=0.1)
+
+    def batch(threads: int) -> float:
+        t0 = time.perf_counter()
+        with ThreadPoolExecutor(threads) as ex:
+            list(ex.map(lambda sc: sc.run(), scs))
+        return time.perf_counter() - t0
+
+    t1, t2 = np.inf, np.inf
+    for _ in range(2 if quick else 3):
+        t1 = min(t1, batch(1))
+        t2 = min(t2, batch(2))
+    figs["runs_per_second_threads1"] = {"value": 8 / t1, "unit": "1/s"}
+    figs["runs_per_second_threads2"] = {"value": 8 / t2, "unit": "1/s"}
+    figs["threads2_over_threads1_throughput"] = {"value": t1 / t2, "unit": "ratio"}

@@ -352,7 +352,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument(
         "--only",
         nargs="+",
-        choices=["rk4", "task", "zda", "monitor"],
+        choices=["rk4", "task", "zda", "monitor", "loop"],
         help="figure groups (default all)",
     )
     b.add_argument("--check", action="store_true", help="exit 1 if a budget is missed")

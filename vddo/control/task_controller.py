@@ -9,7 +9,7 @@ from vddo.control import logs
 from vddo.control.base import Controller, ensure_finite
 from vddo.control.constraint import ConstraintSpaceLaw
 from vddo.control.nullspace import NullSpaceLaw
-from vddo.dynamics.rk4 import ModelDynamics, integrator, rk4_step
+from vddo.dynamics.rk4 import Held, ModelDynamics, integrator, rk4_step
 from vddo.exceptions import ConfigError
 from vddo.model import Robot
 from vddo.task.state import ConstraintMap, TaskState
@@ -69,9 +69,8 @@ class TaskController(Controller):
 
     def _predict(self, q, v):
         """One RK4 step of length predict_dt of the controller's own model under the held τ."""
-        tau = self._tau_prev
         return rk4_step(
-            self._model_plant, 0.0, q, v, self.predict_dt, lambda *_: tau, self._integrate
+            self._model_plant, 0.0, q, v, self.predict_dt, Held(self._tau_prev), self._integrate
         )
 
     def compute(self, t, q, v):

@@ -1,7 +1,9 @@
 """RK4 on the configuration manifold, and the plain forward dynamics of a model it integrates.
 
-Positions advance with ``pin.integrate`` (``np.add`` where every joint is revolute or prismatic:
-the fast path, whose stage arithmetic runs in ``_rk4.c`` when built, bit for bit the NumPy code).
+Positions advance with ``pin.integrate`` (``np.add`` where every joint is revolute or prismatic).
+A :class:`Held` torque on dynamics with nothing else acting (``quiet``) takes one call of the
+compiled core's ``Rk4`` (the same stages in C++ on Pinocchio's aba and integrate; equal to
+round-off, tested); the NumPy branches below are the reference and serve every other case.
 """
 
 from __future__ import annotations
@@ -11,11 +13,7 @@ from functools import partial
 import numpy as np
 import pinocchio as pin
 
-try:  # optional C extension (setup.py); without it the NumPy branches run
-    from vddo.dynamics import _rk4
-except ImportError:  # pragma: no cover - depends on the install
-    _rk4 = None
-
+from vddo.core import core as _core
 
 _VECTOR_JOINTS = {
     "JointModelRX",
@@ -33,14 +31,16 @@ class ModelDynamics:
     """q̈ = aba(q, v, τ) ∈ R^n of a robot's model and nothing else: what RK4 integrates for a
     controller's own state prediction, and the base of the simulated :class:`~vddo.Plant`.
 
-    ``acceleration(t, q, v, tau)`` is the interface :func:`rk4_step` integrates."""
+    ``acceleration(t, q, v, tau)`` is the interface :func:`rk4_step` integrates; ``quiet``
+    says that it is aba of the actuator torque alone (a held torque then steps in the core)."""
+
+    quiet = True
 
     def __init__(self, robot):
         self.robot = robot
         self.model = robot.model
         self.data = self.model.createData()
-        # the C RK4 stages' storage (vector-space models only take that path; nq = nv there)
-        self._rk4_ws = _RK4Workspace(self.model.nv) if _rk4 is not None else None
+        self._core_rk4 = _core.Rk4(self.model) if _core is not None else None
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         return pin.aba(self.model, self.data, q, v, tau)
@@ -55,14 +55,16 @@ def integrator(model: pin.Model):
     return partial(pin.integrate, model)
 
 
-class _RK4Workspace:
-    """Storage of one RK4 step in C (see ``vddo/_rk4.c``): qs, vs are the stage state handed to
-    the torque and to aba, overwritten stage by stage."""
+class Held:
+    """A torque τ ∈ R^n [N·m] held over a step (zero-order hold), called like any torque law."""
 
-    def __init__(self, n: int):
-        self.buf = np.zeros(14 * n)
-        self.qs, self.vs = self.buf[2 * n : 3 * n], self.buf[3 * n : 4 * n]
-        self.bound = _rk4.bind(self.buf, n)
+    __slots__ = ("tau",)
+
+    def __init__(self, tau: np.ndarray):
+        self.tau = tau
+
+    def __call__(self, *_):
+        return self.tau
 
 
 def rk4_step(plant: ModelDynamics, t, q, v, h, torque, integrate, tau1=None):
@@ -74,16 +76,8 @@ def rk4_step(plant: ModelDynamics, t, q, v, h, torque, integrate, tau1=None):
     stacked state x = (q, v) in fewer array operations). Returns (q, v) at t + h.
     """
     acc = plant.acceleration
-    if integrate is np.add and _rk4 is not None:
-        # the stage arithmetic in C (vddo/_rk4.c), bit for bit the NumPy branch below
-        ws = plant._rk4_ws
-        bound, qs, vs, th = ws.bound, ws.qs, ws.vs, t + 0.5 * h
-        _rk4.begin(bound, q, v)
-        _rk4.stage(bound, 0, acc(t, qs, vs, torque(t, qs, vs) if tau1 is None else tau1), h)
-        _rk4.stage(bound, 1, acc(th, qs, vs, torque(th, qs, vs)), h)
-        _rk4.stage(bound, 2, acc(th, qs, vs, torque(th, qs, vs)), h)
-        _rk4.stage(bound, 3, acc(t + h, qs, vs, torque(t + h, qs, vs)), h)
-        return qs.copy(), vs.copy()
+    if type(torque) is Held and plant.quiet and plant._core_rk4 is not None:
+        return plant._core_rk4.step(q, v, torque.tau, h)
     if integrate is np.add:
         n = v.size
         x = np.concatenate((q, v))

@@ -60,6 +60,12 @@ class Plant(ModelDynamics):
         self._tf = np.zeros(n)
         self.reset()
 
+    @property
+    def quiet(self) -> bool:
+        """Nothing but the actuator torque acts in this tick (no friction, external torque or
+        hold): the acceleration is aba of it alone."""
+        return self._quiet
+
     def reset(self) -> None:
         self._anchor: dict[int, tuple] = {}
         self._ext_now, self._holds_now = None, []

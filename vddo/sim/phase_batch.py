@@ -1,5 +1,5 @@
 """The 1-DOF phase batch: many trials of VDDO-family laws on a 1-DOF inertia advanced together with
-the exact held-acceleration step (the letter's Table II), compiled in ``_phase.c`` when built."""
+the exact held-acceleration step (the letter's Table II), in the compiled core where built."""
 
 from __future__ import annotations
 
@@ -7,19 +7,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vddo.core import core as _core
 from vddo.dynamics.friction import Friction
 from vddo.exceptions import ConfigError, NotSupportedError
 from vddo.model import Robot
 from vddo.phase.laws import VDDO, VDDOIR, ZDAVDDO, cancelled_from, normalised_terms
 
-try:
-    from vddo.sim import _phase
-except ImportError:  # pragma: no cover
-    _phase = None
-
 
 def _phase_columns_known(laws) -> bool:
-    """Whether ``vddo/_phase.c`` evaluates every law's orbit (the built-in ones, not
+    """Whether the compiled batch (``phase_batch`` in ``vddo/core/_core.cpp``) evaluates every law's orbit (the built-in ones, not
     subclasses or formulas)."""
     from vddo.phase.orbits import INT_POWER_MAX, Ellipse, SpiricSection, SuperEllipse
 
@@ -32,7 +28,7 @@ def _phase_columns_known(laws) -> bool:
 
 
 def _phase_columns(laws, col_of: dict, B: int, w, wm, div, canc) -> tuple[np.ndarray, np.ndarray]:
-    """Per-column parameters of ``_phase.run`` (layout in its header), with the Python-side
+    """Per-column parameters of the compiled ``phase_batch`` (layout in its comment), with the Python-side
     constants computed exactly as the NumPy branch computes them; w, w_m and the VDDO and
     cancelled-form masks are the set-up's per-column arrays."""
     from vddo.phase.orbits import Ellipse, SuperEllipse
@@ -137,7 +133,8 @@ def simulate_phase_batch(
     and no friction this is the letter's ideal plant M1. A trial whose law becomes incomputable
     is frozen from that tick.
 
-    ``backend``: ``"numpy"`` (the per-tick array loop below), ``"compiled"`` (``vddo/_phase.c``,
+    ``backend``: ``"numpy"`` (the per-tick array loop below), ``"compiled"`` (the core's
+    ``phase_batch``,
     the same arithmetic bit for bit; for the exact step, no b̂, built-in orbits with a whole
     super-ellipse exponent) or ``"auto"`` (compiled where it applies).
 
@@ -203,16 +200,16 @@ def simulate_phase_batch(
     def acc(wv, tau):
         return (tau - fr._bv[0] * wv - fr._bc[0] * np.tanh(wv / fr.eps)) / I
 
-    applies = exact and b_hat is None and _phase is not None and _phase_columns_known(laws)
+    applies = exact and b_hat is None and _core is not None and _phase_columns_known(laws)
     if backend == "compiled" and not applies:
         raise NotSupportedError(
-            "the compiled phase batch needs vddo._phase built, no friction, no b̂ and built-in "
+            "the compiled phase batch needs the compiled core (vddo.core), no friction, no b̂ and built-in "
             "orbits with a whole super-ellipse exponent; use backend='numpy'"
         )
     if applies and backend != "numpy":
         ci, cf = _phase_columns(laws, col_of, B, w, wm, div, canc_col)
         c2 = 0.5 * dt * dt
-        _phase.run(ci, cf, th, om, u_prev, TH, OM, U, inc, K, float(dt), c2, I, float(I_hat))
+        _core.phase_batch(ci, cf, th, om, u_prev, TH, OM, U, inc, K, float(dt), c2, I, float(I_hat))
         K_loop = 0  # done in C, bit for bit the loop below (tested)
     else:
         K_loop = K

@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 
 from vddo.control.base import Controller
-from vddo.dynamics.rk4 import integrator, rk4_step
+from vddo.dynamics.rk4 import Held, integrator, rk4_step
 from vddo.exceptions import ConfigError, DivergenceError, IncomputableError
 from vddo.plant.plant import Plant
 from vddo.sim import compiled
@@ -218,7 +218,7 @@ class Simulator:
                         )
                     # saturation is the actuator's: once per tick for a held torque, per stage otherwise
                     tau_app = plant.saturated(tau)
-                    held = _constant(tau_app) if ctrl.sampled else actuated
+                    held = Held(tau_app) if ctrl.sampled else actuated
                     q_k, v_k = q, v
                     for s in range(self.substeps):
                         q, v = rk4_step(
@@ -330,10 +330,3 @@ class Simulator:
                 "use a larger dt or a shorter t_final"
             )
         return K
-
-
-def _constant(tau: np.ndarray):
-    def held(*_):
-        return tau
-
-    return held
