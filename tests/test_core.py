@@ -129,11 +129,12 @@ def test_panda_with_prediction_and_friction_equal():
 @pytest.mark.parametrize("stop", [False, True], ids=["hold", "stop"])
 def test_incomputable_ticks_equal(stop):
     """VDDO with a constant gain (not the cancelled form) divides by ξ_ω = 0 at ω̄ = 0: the
-    start at rest is incomputable."""
+    start at rest is incomputable. (Its torques reach 7e3 N·m and the run is chaotic: beyond
+    about 0.4 s the two loops' round-off differences grow past 1e-9, so 0.3 s are compared.)"""
     sc = scenario.load("planar3_joint_spiric")
     orbit = sc.simulator.controller.nullspace.law.orbit
     make = _Make("planar3_joint_spiric", law=VDDO(orbit, Gain(50.0, "constant")), stop=stop)
-    ta, tb = _both(make, 1.0)
+    ta, tb = _both(make, 0.3)
     _same(ta, tb)
     assert ta.incomputable_ticks >= 1
     assert (ta.stopped_incomputable_at == 0.0) == stop

@@ -91,9 +91,15 @@ Term parse_term(const py::handle &item, int rows, int nframes) {
 // the null-space quantities (vddo.task.state), into ten output blocks at ptr[].
 class Snapshot {
  public:
+  // all_frames: every frame placement is updated (the Python side may read any); otherwise
+  // only the frames the terms use
   Snapshot(const pin::Model &model, pin::Data &data, const std::vector<Term> &terms,
-           double cond_max)
-      : model_(model), data_(data), cond_max_(cond_max), cond2_max_(cond_max * cond_max) {
+           double cond_max, bool all_frames = true)
+      : model_(model),
+        data_(data),
+        cond_max_(cond_max),
+        cond2_max_(cond_max * cond_max),
+        all_frames_(all_frames) {
     n_ = model_.nv;
     m_ = n_ - 1;
     for (Term tm : terms) {
@@ -137,7 +143,10 @@ class Snapshot {
     data_.M.triangularView<Eigen::StrictlyLower>() =
         data_.M.transpose().triangularView<Eigen::StrictlyLower>();
     pin::computeCoriolisMatrix(model_, data_, q, v);
-    pin::updateFramePlacements(model_, data_);
+    if (all_frames_)
+      pin::updateFramePlacements(model_, data_);
+    else
+      for (int f : frames_) pin::updateFramePlacement(model_, data_, f);
     pin::computeGeneralizedGravity(model_, data_, q);
   }
 
@@ -225,7 +234,8 @@ class Snapshot {
     Z *= sign;
     // ---- condition: cond(J)² = cond(JJᵀ) ≤ ‖J‖_F² · trace((JJᵀ)⁻¹), trace((RᵀR)⁻¹) =
     // ‖R⁻¹‖_F² (at most m² above the truth: an orthonormal J gives m², not 1)
-    Ri_ = R.solve(MatrixXd::Identity(m, m));
+    Ri_.setIdentity(m, m);
+    R.solveInPlace(Ri_);
     const int status = J.squaredNorm() * Ri_.squaredNorm() > cond2_max_ ? 1 : 0;
     // ---- with M = LLᵀ and W = L⁻¹Jᵀ: J M⁻¹ Jᵀ = WᵀW, M⁻¹Jᵀ = L⁻ᵀW; Λ_x = (WᵀW)⁻¹ through
     // its Cholesky factor; J^{+M} = M⁻¹ Jᵀ Λ_x (M⁻¹ itself, which no controller uses, is formed
@@ -236,24 +246,40 @@ class Snapshot {
     if (llt_.info() != Eigen::Success) return 3;
     W_ = J.transpose();
     llt_.matrixL().solveInPlace(W_);
-    A0_.setZero(m, m);
-    A0_.selfadjointView<Eigen::Lower>().rankUpdate(W_.transpose());
+    // small matrices: lazy products (the blocked kernels' set-up costs more than they save);
+    // larger: the symmetric rank update, half the work
+    const bool small = m <= 8;
+    if (small) {
+      A0_.noalias() = W_.transpose().lazyProduct(W_);
+    } else {
+      A0_.setZero(m, m);
+      A0_.selfadjointView<Eigen::Lower>().rankUpdate(W_.transpose());
+    }
     MiJt_ = W_;
     llt_.matrixU().solveInPlace(MiJt_);
     l0_.compute(A0_);  // reads the lower triangle
     if (l0_.info() != Eigen::Success) return 2;
-    Li0_ = l0_.matrixL().solve(MatrixXd::Identity(m, m));
-    tmp_m_.setZero(m, m);  // Λ_x = L₀⁻ᵀL₀⁻¹: its lower triangle, mirrored (exactly symmetric)
-    tmp_m_.selfadjointView<Eigen::Lower>().rankUpdate(Li0_.transpose());
+    Li0_.setIdentity(m, m);
+    l0_.matrixL().solveInPlace(Li0_);
+    if (small) {  // Λ_x = L₀⁻ᵀL₀⁻¹: its lower triangle, mirrored (exactly symmetric)
+      tmp_m_.noalias() = Li0_.transpose().lazyProduct(Li0_);
+    } else {
+      tmp_m_.setZero(m, m);
+      tmp_m_.selfadjointView<Eigen::Lower>().rankUpdate(Li0_.transpose());
+    }
     Lx = tmp_m_.selfadjointView<Eigen::Lower>();
-    Jp.noalias() = MiJt_ * Lx;
+    if (small)
+      Jp.noalias() = MiJt_.lazyProduct(Lx);
+    else
+      Jp.noalias() = MiJt_ * Lx;
     // ---- Żᵀ = Z (Z·y) − y, y = J^{+M} J̇ Zᵀ
-    const VectorXd yv = Jp * (Jd * Z);
-    Zd = Z * Z.dot(yv) - yv;
+    tm_.noalias() = Jd * Z;
+    yv_.noalias() = Jp * tm_;
+    Zd = Z * Z.dot(yv_) - yv_;
     // ---- Λ_n = Z M Zᵀ, N = Z M / Λ_n, ẋ = J v, ν = N v
-    const VectorXd MZ = M * Z;
-    Ln = Z.dot(MZ);
-    N = MZ / Ln;
+    MZ_.noalias() = M * Z;
+    Ln = Z.dot(MZ_);
+    N = MZ_ / Ln;
     xd = J * v;
     nu = N.dot(v);
     // ---- Γ_xn = Λ_x (J M⁻¹ C − J̇) Zᵀ (Γ_x, which no controller uses, is formed in Python
@@ -261,6 +287,14 @@ class Snapshot {
     Gxn = Lx * (MiJt_.transpose() * (C * Z) - Jd * Z);
     Gn = Z.dot(C * Z + M * Zd);
     return status;
+  }
+
+  // q̈ = M⁻¹(τ − C v − g) from this snapshot's factorised M, C and g (the state of its last
+  // update): the forward dynamics of the same model at the same state, without a pass
+  void forward(const VectorXd &v, const VectorXd &tau, VectorXd &a) {
+    a.noalias() = tau - data_.g;
+    a.noalias() -= data_.C * v;
+    llt_.solveInPlace(a);
   }
 
   // whether an update's status lets the tick go on: 0, or 1 with the exact condition number
@@ -287,6 +321,7 @@ class Snapshot {
   const pin::Model &model_;
   pin::Data &data_;
   double cond_max_, cond2_max_;
+  bool all_frames_;
   int n_ = 0, m_ = 0;
   double *ptr_[NBLOCKS] = {};
   std::vector<double> buf_;
@@ -296,6 +331,7 @@ class Snapshot {
   Eigen::HouseholderQR<MatrixXd> qr_;
   Eigen::LLT<MatrixXd> llt_, l0_;
   MatrixXd Ri_, W_, Li0_, MiJt_, A0_, tmp_m_;
+  VectorXd tm_, yv_, MZ_;
 };
 
 std::vector<Term> parse_terms(const py::list &terms, int rows, int nframes) {
@@ -491,7 +527,7 @@ class ClosedLoop {
              Eigen::Ref<const MatrixXd> Dx, py::dict law, double sigma_min, double predict_dt,
              Eigen::Ref<const VectorXd> limit, bool clip, Eigen::Ref<const VectorXd> viscous,
              Eigen::Ref<const VectorXd> coulomb, double eps, bool friction, double dt,
-             int substeps, int check_every, bool stop, bool vector_space)
+             int substeps, int check_every, bool stop, bool vector_space, bool same_model)
       : cm_obj_(ctrl_model),
         pm_obj_(plant_model),
         cm_(from_python<pin::Model>(ctrl_model, "pinocchio.Model")),
@@ -514,15 +550,16 @@ class ClosedLoop {
         substeps_(substeps),
         check_every_(check_every),
         stop_(stop),
-        vector_(vector_space) {
+        vector_(vector_space),
+        same_model_(same_model) {
     n_ = pm_.nv;
     nq_ = pm_.nq;
     m_ = n_ - 1;
     if (cm_.nv != n_ || cm_.nq != nq_) throw py::value_error("ClosedLoop: models differ in size");
     auto ts = parse_terms(terms, m_, cm_.nframes);
-    snap_ = std::make_unique<Snapshot>(cm_, cd_, ts, cond_max);
+    snap_ = std::make_unique<Snapshot>(cm_, cd_, ts, cond_max, false);
     snap_->own();
-    meas_ = std::make_unique<Snapshot>(cm_, cd_meas_, ts, cond_max);
+    meas_ = std::make_unique<Snapshot>(cm_, cd_meas_, ts, cond_max, false);
     meas_->own();
     coord_ = parse_term(coordinate, 1, cm_.nframes);
     coord_meas_ = coord_;
@@ -542,6 +579,8 @@ class ClosedLoop {
     law_.u0 = law["u0"].cast<double>();
     law_.cancelled = law["cancelled"].cast<bool>();
     has_memory_ = law_.law == 0;
+    for (VectorXd *w : {&a_first_, &a1_, &a2_, &a3_, &a4_, &v2_, &v3_, &v4_, &dq_}) w->setZero(n_);
+    for (VectorXd *w : {&q2_, &q3_, &q4_, &qn_}) w->setZero(nq_);
     S_.setZero(n_);
     Sd_.setZero(n_);
     Sm_.setZero(n_);
@@ -577,6 +616,7 @@ class ClosedLoop {
     need(checks, (k1 + check_every_ - 1) / check_every_, 3, "checks");
     if (tau0.size() != n) throw py::value_error("ClosedLoop.run: tau0 size");
     const bool noisy = noise.size() > 0;
+    noisy_ = noisy;
     if (noisy) need(noise, k1, n, "noise");
     double *L[11];
     const char *names[11] = {"x", "x_dot", "nu", "V_x", "s", "s_dot", "u", "sigma", "xi"};
@@ -624,11 +664,21 @@ class ClosedLoop {
         tau_app = clip_ ? tau.cwiseMax(-limit_).cwiseMin(limit_) : tau;
         const VectorXd qk = q, vk = v;
         const double h = dt_ / substeps_;
-        for (int s = 0; s < substeps_; ++s) step(q, v, tau_app, h);
+        // the first RK4 stage is at the tick's state: where the controller's snapshot is of
+        // that very state and model, its M, C, g give q̈ without another pass (same numbers to
+        // round-off as aba)
+        const bool known = first_known_ && c != 2;
+        if (known) {
+          VectorXd tt = tau_app;
+          if (friction_) tt -= bv_.cwiseProduct(v) + bc_.cwiseProduct((v / eps_).array().tanh().matrix());
+          snap_->forward(v, tt, a_first_);
+        }
+        for (int s = 0; s < substeps_; ++s) step(q, v, tau_app, h, false, known && s == 0);
         if (k % check_every_ == 0) {  // step doubling: the same tick at h/2
           q2 = qk;
           v2 = vk;
-          for (int s = 0; s < 2 * substeps_; ++s) step(q2, v2, tau_app, 0.5 * h);
+          for (int s = 0; s < 2 * substeps_; ++s)
+            step(q2, v2, tau_app, 0.5 * h, false, known && s == 0);
           VectorXd dq(n);
           if (vector_)
             dq = q - q2;
@@ -678,30 +728,44 @@ class ClosedLoop {
     }
   }
 
-  // one RK4 step (rk4_step's manifold branch) of the plant, or of the controller's model
-  void step(VectorXd &q, VectorXd &v, const VectorXd &tau, double h, bool model = false) {
-    const int nq = nq_;
-    VectorXd a1(n_), a2(n_), a3(n_), a4(n_), q2(nq), q3(nq), q4(nq), qn(nq);
+  // q ⊕ dq: a sum on vector-space models (revolute and prismatic joints), else Pinocchio's
+  void integrate(const pin::Model &pm, const VectorXd &q, const VectorXd &dq, VectorXd &out) {
+    if (vector_)
+      out.noalias() = q + dq;
+    else
+      pin::integrate(pm, q, dq, out);
+  }
+
+  // one RK4 step (rk4_step) of the plant, or of the controller's model, under a held torque
+  void step(VectorXd &q, VectorXd &v, const VectorXd &tau, double h, bool model = false,
+            bool first = false) {
+    const pin::Model &pm = model ? cm_ : pm_;
     auto A = [&](const VectorXd &qq, const VectorXd &vv, VectorXd &a) {
       if (model)
         a = pin::aba(cm_, md_, qq, vv, tau);
       else
         acc(qq, vv, tau, a);
     };
-    const pin::Model &pm = model ? cm_ : pm_;
-    A(q, v, a1);
-    const VectorXd v2 = v + 0.5 * h * a1;
-    pin::integrate(pm, q, (0.5 * h) * v, q2);
-    A(q2, v2, a2);
-    const VectorXd v3 = v + 0.5 * h * a2;
-    pin::integrate(pm, q, (0.5 * h) * v2, q3);
-    A(q3, v3, a3);
-    const VectorXd v4 = v + h * a3;
-    pin::integrate(pm, q, h * v3, q4);
-    A(q4, v4, a4);
-    pin::integrate(pm, q, (h / 6.0) * (v + 2.0 * (v2 + v3) + v4), qn);
-    v = v + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4);
-    q = qn;
+    if (first)
+      a1_ = a_first_;
+    else
+      A(q, v, a1_);
+    v2_.noalias() = v + (0.5 * h) * a1_;
+    dq_.noalias() = (0.5 * h) * v;
+    integrate(pm, q, dq_, q2_);
+    A(q2_, v2_, a2_);
+    v3_.noalias() = v + (0.5 * h) * a2_;
+    dq_.noalias() = (0.5 * h) * v2_;
+    integrate(pm, q, dq_, q3_);
+    A(q3_, v3_, a3_);
+    v4_.noalias() = v + h * a3_;
+    dq_.noalias() = h * v3_;
+    integrate(pm, q, dq_, q4_);
+    A(q4_, v4_, a4_);
+    dq_.noalias() = (h / 6.0) * (v + 2.0 * (v2_ + v3_) + v4_);
+    integrate(pm, q, dq_, qn_);
+    v.noalias() += (h / 6.0) * (a1_ + 2.0 * (a2_ + a3_) + a4_);
+    q.swap(qn_);
   }
 
   // TaskController.compute + log: 0 computed (tau set, logs row k written), 1 incomputable
@@ -714,7 +778,9 @@ class ClosedLoop {
     if (predicted) step(q, v, tau_prev_, predict_dt_, true);
     if (!q.allFinite() || !v.allFinite()) return 2;
     Snapshot &ts = *snap_;
+    first_known_ = false;
     if (!ts.accepted(ts.update(q, v))) return 2;
+    first_known_ = same_model_ && !predicted && !noisy_;
     auto x = ts.vec(B_X, m), xd = ts.vec(B_XD, m), Z = ts.vec(B_Z, n), Zd = ts.vec(B_ZD, n),
          N = ts.vec(B_N, n), Gxn = ts.vec(B_GXN, m);
     auto J = ts.mat(B_J, m, n), Jp = ts.mat(B_JPM, n, m);
@@ -780,11 +846,13 @@ class ClosedLoop {
   bool friction_;
   double dt_;
   int substeps_, check_every_;
-  bool stop_, vector_;
+  bool stop_, vector_, same_model_;
+  bool first_known_ = false;  // the snapshot is of this tick's plant state: its q̈ is known
   int n_ = 0, nq_ = 0, m_ = 0;
-  bool has_memory_ = false, have_tau_prev_ = false;
+  bool has_memory_ = false, have_tau_prev_ = false, noisy_ = false;
   double u_prev_ = 0, u_now_ = 0;
   VectorXd tau_prev_, S_, Sd_, tt_;
+  VectorXd a_first_, a1_, a2_, a3_, a4_, v2_, v3_, v4_, q2_, q3_, q4_, qn_, dq_;
   VectorXd Sm_, Sdm_;
 };
 
@@ -904,13 +972,14 @@ PYBIND11_MODULE(_core, mod) {
       .def(py::init<py::object, py::object, py::list, double, py::tuple,
                     Eigen::Ref<const MatrixXd>, Eigen::Ref<const MatrixXd>, py::dict, double,
                     double, Eigen::Ref<const VectorXd>, bool, Eigen::Ref<const VectorXd>,
-                    Eigen::Ref<const VectorXd>, double, bool, double, int, int, bool, bool>(),
+                    Eigen::Ref<const VectorXd>, double, bool, double, int, int, bool, bool,
+                    bool>(),
            py::arg("ctrl_model"), py::arg("plant_model"), py::arg("terms"), py::arg("cond_max"),
            py::arg("coordinate"), py::arg("K_x"), py::arg("D_x"), py::arg("law"),
            py::arg("sigma_min"), py::arg("predict_dt"), py::arg("limit"), py::arg("clip"),
            py::arg("viscous"), py::arg("coulomb"), py::arg("eps"), py::arg("friction"),
            py::arg("dt"), py::arg("substeps"), py::arg("check_every"), py::arg("stop"),
-           py::arg("vector_space"))
+           py::arg("vector_space"), py::arg("same_model") = false)
       .def("reset", &ClosedLoop::reset)
       .def("run", &ClosedLoop::run, py::arg("k0"), py::arg("k1"), py::arg("Q"), py::arg("V"),
            py::arg("TAU"), py::arg("noise"), py::arg("logs"), py::arg("checks"),

@@ -152,6 +152,7 @@ def run(sim, args: dict, q, v, K: int, T, meta: dict, observer, observe_every: i
         check_every=sim.check_every,
         stop=sim.incomputable == "stop",
         vector_space=sim._integrate is np.add,
+        same_model=bool(args["ctrl_model"] == args["plant_model"]),
     )
     start = time.perf_counter()
     Q = np.empty((K + 1, nq))

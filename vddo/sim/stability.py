@@ -90,41 +90,54 @@ def auto_substeps(dt: float, rates: np.ndarray, margin: float = MARGIN) -> int |
 
 def zoh_matrix(dt: float, A_K: np.ndarray, A_D: np.ndarray) -> np.ndarray:
     """The exact one-tick map of ẍ = −A_K x_k − A_D ẋ_k held over dt (m×m blocks)."""
+    return zoh_matrices(np.array([dt]), A_K, A_D)[0]
+
+
+def zoh_matrices(dts: np.ndarray, A_K: np.ndarray, A_D: np.ndarray) -> np.ndarray:
+    """:func:`zoh_matrix` at each of the periods ``dts`` (a stack, (len, 2m, 2m))."""
     m = A_K.shape[0]
-    eye = np.eye(m)
-    return np.block(
-        [
-            [eye - 0.5 * dt**2 * A_K, dt * eye - 0.5 * dt**2 * A_D],
-            [-dt * A_K, eye - dt * A_D],
-        ]
-    )
+    T = np.asarray(dts, float)[:, None, None]
+    out = np.empty((T.shape[0], 2 * m, 2 * m))  # block by block (np.block costs 10× more)
+    h2 = 0.5 * T**2
+    np.multiply(-h2, A_K, out=out[:, :m, :m])
+    np.multiply(-h2, A_D, out=out[:, :m, m:])
+    np.multiply(-T, A_K, out=out[:, m:, :m])
+    np.multiply(-T, A_D, out=out[:, m:, m:])
+    idx = np.arange(m)
+    out[:, idx, idx] += 1.0
+    out[:, idx, m + idx] += T[:, :, 0]
+    out[:, m + idx, m + idx] += 1.0
+    return out
 
 
 def zoh_spectral_radius(dt: float, A_K: np.ndarray, A_D: np.ndarray) -> float:
-    return float(np.abs(np.linalg.eigvals(zoh_matrix(dt, A_K, A_D))).max())
+    return float(_radii(np.array([dt]), A_K, A_D)[0])
+
+
+def _radii(dts, A_K, A_D) -> np.ndarray:
+    return np.abs(np.linalg.eigvals(zoh_matrices(dts, A_K, A_D))).max(axis=1)
 
 
 def zoh_stability_limit(dt: float, A_K: np.ndarray, A_D: np.ndarray) -> float:
-    """The smallest ΔT [s] at which the sampled loop's spectral radius reaches 1 (geometric
-    scan from dt/1000 up to 1000·dt, then bisection); inf if none in that range."""
-
-    def unstable(T):
-        return zoh_spectral_radius(T, A_K, A_D) >= 1.0 - 1e-12
-
-    prev = dt * 1e-3
-    if unstable(prev):
+    """The smallest ΔT [s] at which the sampled loop's spectral radius reaches 1 (a geometric
+    scan by 1.25 from dt/1000 up to 1000·dt, then six 64-point refinements of the bracket:
+    ~1e-11 relative); inf if none in that range. Each stage is one batched eigvals call."""
+    tol = 1.0 - 1e-12
+    T0 = dt * 1e-3
+    if _radii(np.array([T0]), A_K, A_D)[0] >= tol:
         return 0.0
-    T = prev
-    while T < 1e3 * dt:
-        T = prev * 1.25
-        if unstable(T):
-            lo, hi = prev, T
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
-            return hi
-        prev = T
-    return float("inf")
+    Ts = T0 * 1.25 ** np.arange(1, int(np.ceil(np.log(1e6) / np.log(1.25))) + 2)
+    Ts = Ts[Ts <= 1e3 * dt * 1.25]
+    bad = np.flatnonzero(_radii(Ts, A_K, A_D) >= tol)
+    if not bad.size:
+        return float("inf")
+    j = bad[0]
+    lo, hi = (Ts[j - 1] if j else T0), Ts[j]
+    for _ in range(6):
+        grid = np.linspace(lo, hi, 65)[1:]  # ends at hi, which is unstable
+        j = np.flatnonzero(_radii(grid, A_K, A_D) >= tol)[0]
+        lo, hi = (grid[j - 1] if j else lo), grid[j]
+    return float(hi)
 
 
 @dataclass
@@ -290,9 +303,9 @@ def _zoh(a: Analysis, sim, states) -> None:
             worst = (limit, A_K, A_D)
     if worst is None:
         return
-    _, A_K, A_D = worst
+    limit, A_K, A_D = worst
     a.zoh_rho = zoh_spectral_radius(sim.dt, A_K, A_D)
-    a.zoh_dt_limit = zoh_stability_limit(sim.dt, A_K, A_D)
+    a.zoh_dt_limit = limit
     if sim.dt >= ZOH_DT_MARGIN * a.zoh_dt_limit:
         state = "unstable" if a.zoh_rho >= 1.0 else "close to instability"
         a.warnings.append(
