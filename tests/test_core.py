@@ -186,3 +186,38 @@ def test_runs_on_two_threads_equal_serial_runs():
     for a, b in zip(out, serial, strict=True):
         assert a.meta["loop"] == "compiled"
         np.testing.assert_array_equal(a.q, b.q)
+
+
+def test_per_joint_controller_with_friction_and_noise_equal():
+    """JointPhaseController (computed torque, one law per joint, held joints) with friction
+    compensation, plant friction and velocity noise, on both loops."""
+    from vddo.control.joint_space import JointPhaseController
+
+    sc = scenario.load("double_pendulum_per_joint")
+    old = sc.simulator
+    laws = dict(zip(old.controller.names, old.controller.laws, strict=True))
+    fr = Friction(viscous=0.05, coulomb=0.02, eps=0.05)
+
+    def make(loop):
+        ctrl = JointPhaseController(old.controller.robot, laws, friction_compensation=fr)
+        plant = Plant(old.plant.robot, friction=fr)
+        return Simulator(plant, ctrl, old.dt, noise_std=0.01, seed=3, loop=loop)
+
+    make.start = (sc.q0, sc.v0)
+    _same(*_both(make, 1.0))
+
+
+def test_per_joint_with_a_held_joint_equal():
+    """A per-joint run on the 3-DOF arm with one law: the two other joints held by PD."""
+    from vddo.control.joint_space import JointPhaseController
+
+    sc = scenario.load("planar3_joint_spiric")
+    law = sc.simulator.controller.nullspace.law
+    r = sc.robot
+
+    def make(loop):
+        ctrl = JointPhaseController(r, {"joint1": law})
+        return Simulator(Plant(r), ctrl, 0.001, loop=loop)
+
+    make.start = (np.array([0.1, 0.3, -0.2]), np.zeros(3))
+    _same(*_both(make, 1.0))

@@ -515,6 +515,22 @@ struct PhaseLaw {
   }
 };
 
+PhaseLaw parse_law(const py::dict &law) {
+  PhaseLaw p;
+  p.orbit = law["orbit"].cast<int>();
+  auto oc = law["orbit_constants"].cast<std::vector<double>>();
+  for (size_t k = 0; k < 3 && k < oc.size(); ++k) p.oc[k] = oc[k];
+  auto nm = law["norm"].cast<std::vector<double>>();
+  p.at = nm.at(0), p.aw = nm.at(1), p.thc = nm.at(2), p.omc = nm.at(3);
+  p.gain = law["gain"].cast<int>();
+  p.Kw = law["K_omega"].cast<double>();
+  p.law = law["law"].cast<int>();
+  p.w = law["w"].cast<double>();
+  p.u0 = law["u0"].cast<double>();
+  p.cancelled = law["cancelled"].cast<bool>();
+  return p;
+}
+
 // ---------------------------------------------------------------- the closed loop
 
 // Simulator.run for TaskController(ConstraintPD, PhaseNullSpaceLaw) on a Plant with
@@ -527,7 +543,8 @@ class ClosedLoop {
              Eigen::Ref<const MatrixXd> Dx, py::dict law, double sigma_min, double predict_dt,
              Eigen::Ref<const VectorXd> limit, bool clip, Eigen::Ref<const VectorXd> viscous,
              Eigen::Ref<const VectorXd> coulomb, double eps, bool friction, double dt,
-             int substeps, int check_every, bool stop, bool vector_space, bool same_model)
+             int substeps, int check_every, bool stop, bool vector_space, bool same_model,
+             py::object joint)
       : cm_obj_(ctrl_model),
         pm_obj_(plant_model),
         cm_(from_python<pin::Model>(ctrl_model, "pinocchio.Model")),
@@ -556,6 +573,40 @@ class ClosedLoop {
     nq_ = pm_.nq;
     m_ = n_ - 1;
     if (cm_.nv != n_ || cm_.nq != nq_) throw py::value_error("ClosedLoop: models differ in size");
+    for (VectorXd *w : {&a_first_, &a1_, &a2_, &a3_, &a4_, &v2_, &v3_, &v4_, &dq_}) w->setZero(n_);
+    for (VectorXd *w : {&q2_, &q3_, &q4_, &qn_}) w->setZero(nq_);
+    tau_prev_.setZero(n_);
+    if (!joint.is_none()) {  // the per-joint computed-torque controller (JointPhaseController)
+      joint_mode_ = true;
+      auto jd = joint.cast<py::dict>();
+      for (auto item : jd["laws"].cast<py::list>()) jlaws_.push_back(parse_law(item.cast<py::dict>()));
+      jiq_ = jd["iq"].cast<std::vector<int>>();
+      jiv_ = jd["iv"].cast<std::vector<int>>();
+      jfree_ = jd["free"].cast<std::vector<int>>();
+      kp_ = jd["kp"].cast<double>();
+      kd_ = jd["kd"].cast<double>();
+      q_hold_ = jd["q_hold"].cast<VectorXd>();
+      fc_ = jd["fc"].cast<bool>();
+      fcv_ = jd["fc_viscous"].cast<VectorXd>();
+      fcc_ = jd["fc_coulomb"].cast<VectorXd>();
+      fce_ = jd["fc_eps"].cast<double>();
+      const int kk = static_cast<int>(jlaws_.size());
+      if (static_cast<int>(jiq_.size()) != kk || static_cast<int>(jiv_.size()) != kk ||
+          q_hold_.size() != nq_ || (fc_ && (fcv_.size() != n_ || fcc_.size() != n_)))
+        throw py::value_error("ClosedLoop: joint controller spec");
+      for (int i = 0; i < kk; ++i)
+        if (jiq_[i] < 0 || jiq_[i] >= nq_ || jiv_[i] < 0 || jiv_[i] >= n_)
+          throw py::value_error("ClosedLoop: joint index");
+      for (int f : jfree_)
+        if (f < 0 || f >= n_) throw py::value_error("ClosedLoop: free joint index");
+      ju_prev_.assign(kk, 0.0);
+      ju_now_.assign(kk, 0.0);
+      jxi_.assign(kk, 0.0);
+      ja_.setZero(n_);
+      jdq_.setZero(n_);
+      reset();
+      return;
+    }
     auto ts = parse_terms(terms, m_, cm_.nframes);
     snap_ = std::make_unique<Snapshot>(cm_, cd_, ts, cond_max, false);
     snap_->own();
@@ -567,20 +618,8 @@ class ClosedLoop {
       coord_.frame = snap_->slot(coord_.frame);
       coord_meas_.frame = meas_->slot(coord_meas_.frame);
     }
-    law_.orbit = law["orbit"].cast<int>();
-    auto oc = law["orbit_constants"].cast<std::vector<double>>();
-    for (size_t k = 0; k < 3 && k < oc.size(); ++k) law_.oc[k] = oc[k];
-    auto nm = law["norm"].cast<std::vector<double>>();
-    law_.at = nm.at(0), law_.aw = nm.at(1), law_.thc = nm.at(2), law_.omc = nm.at(3);
-    law_.gain = law["gain"].cast<int>();
-    law_.Kw = law["K_omega"].cast<double>();
-    law_.law = law["law"].cast<int>();
-    law_.w = law["w"].cast<double>();
-    law_.u0 = law["u0"].cast<double>();
-    law_.cancelled = law["cancelled"].cast<bool>();
+    law_ = parse_law(law);
     has_memory_ = law_.law == 0;
-    for (VectorXd *w : {&a_first_, &a1_, &a2_, &a3_, &a4_, &v2_, &v3_, &v4_, &dq_}) w->setZero(n_);
-    for (VectorXd *w : {&q2_, &q3_, &q4_, &qn_}) w->setZero(nq_);
     S_.setZero(n_);
     Sd_.setZero(n_);
     Sm_.setZero(n_);
@@ -589,6 +628,7 @@ class ClosedLoop {
   }
 
   void reset() {
+    for (size_t i = 0; i < jlaws_.size(); ++i) ju_prev_[i] = jlaws_[i].u0;
     u_prev_ = law_.u0;
     have_tau_prev_ = false;
     tau_prev_.setZero(n_);
@@ -618,10 +658,19 @@ class ClosedLoop {
     const bool noisy = noise.size() > 0;
     noisy_ = noisy;
     if (noisy) need(noise, k1, n, "noise");
-    double *L[11];
-    const char *names[11] = {"x", "x_dot", "nu", "V_x", "s", "s_dot", "u", "sigma", "xi"};
+    double *L[9];
+    const char *names[9] = {"x", "x_dot", "nu", "V_x", "s", "s_dot", "u", "sigma", "xi"};
+    const char *jnames[4] = {"s", "s_dot", "u", "xi"};
+    const int kk = static_cast<int>(jlaws_.size());
     const int widths[9] = {m, m, 1, 1, 1, 1, 1, 1, 1};
-    for (int j = 0; j < 9; ++j) {
+    const int nl = joint_mode_ ? 4 : 9;
+    for (int j = 0; j < nl; ++j) {
+      if (joint_mode_) {
+        auto a = logs[jnames[j]].cast<py::array_t<double, py::array::c_style>>();
+        need(a, k1, kk, jnames[j]);
+        L[j] = a.mutable_data();
+        continue;
+      }
       auto a = logs[names[j]].cast<py::array_t<double, py::array::c_style>>();
       need(a, k1, widths[j], names[j]);
       L[j] = a.mutable_data();
@@ -652,6 +701,9 @@ class ClosedLoop {
           status = 3;
           msg = "the task snapshot failed";
           break;
+        } else if (joint_mode_) {
+          for (int i = 0; i < kk; ++i)
+            if (jlaws_[i].law == 0) ju_prev_[i] = ju_now_[i];
         } else if (has_memory_) {
           u_prev_ = u_now_;
         }
@@ -713,7 +765,12 @@ class ClosedLoop {
     const int c = compute(q, v, tau, nullptr, 0);
     if (c == 1) throw std::domain_error("the law is incomputable at this state");
     if (c == 2) throw std::domain_error("the task snapshot failed at this state");
-    if (has_memory_) u_prev_ = u_now_;
+    if (joint_mode_) {
+      for (size_t i = 0; i < jlaws_.size(); ++i)
+        if (jlaws_[i].law == 0) ju_prev_[i] = ju_now_[i];
+    } else if (has_memory_) {
+      u_prev_ = u_now_;
+    }
     return tau;
   }
 
@@ -768,10 +825,49 @@ class ClosedLoop {
     q.swap(qn_);
   }
 
+  // JointPhaseController.compute + log: τ = M a + h − τ_f(v) (compensation), a_i = u_i on the
+  // joints with a law, a_j = −k_p (q ⊖ q_hold)_j − k_d v_j on the others; same return codes
+  template <class Q, class V>
+  int compute_joint(const Q &q, const V &v, VectorXd &tau, double **L, int k) {
+    first_known_ = false;
+    if (!q.allFinite() || !v.allFinite()) return 2;
+    pin::crba(cm_, cd_, q);
+    cd_.M.template triangularView<Eigen::StrictlyLower>() =
+        cd_.M.transpose().template triangularView<Eigen::StrictlyLower>();
+    pin::nonLinearEffects(cm_, cd_, q, v);
+    if (!jfree_.empty()) {
+      pin::difference(cm_, q_hold_, q, jdq_);
+      for (int f : jfree_) ja_[f] = -kp_ * jdq_[f] - kd_ * v[f];
+    }
+    const int kk = static_cast<int>(jlaws_.size());
+    for (int i = 0; i < kk; ++i) {
+      const double th = q[jiq_[i]], om = v[jiv_[i]];
+      const double u = jlaws_[i].u(th, om, ju_prev_[i]);
+      if (!std::isfinite(u)) return 1;
+      ju_now_[i] = u;
+      ja_[jiv_[i]] = u;
+      jxi_[i] = jlaws_[i].xi(th, om);
+    }
+    VectorXd out = cd_.M * ja_ + cd_.nle;
+    if (fc_) out += fcv_.cwiseProduct(v) + fcc_.cwiseProduct((v / fce_).array().tanh().matrix());
+    if (!out.allFinite()) return 1;
+    tau = out;
+    if (L == nullptr) return 0;
+    for (int i = 0; i < kk; ++i) {
+      const size_t r = static_cast<size_t>(k) * kk + i;
+      L[0][r] = q[jiq_[i]];
+      L[1][r] = v[jiv_[i]];
+      L[2][r] = ju_now_[i];
+      L[3][r] = jxi_[i];
+    }
+    return 0;
+  }
+
   // TaskController.compute + log: 0 computed (tau set, logs row k written), 1 incomputable
   // (tau kept, logs NaN), 2 the snapshot failed
   template <class Q, class V>
   int compute(const Q &q_meas, const V &v_meas, VectorXd &tau, double **L, int k) {
+    if (joint_mode_) return compute_joint(q_meas, v_meas, tau, L, k);
     const int n = n_, m = m_;
     VectorXd q = q_meas, v = v_meas;
     const bool predicted = predict_dt_ > 0 && have_tau_prev_;
@@ -854,6 +950,14 @@ class ClosedLoop {
   VectorXd tau_prev_, S_, Sd_, tt_;
   VectorXd a_first_, a1_, a2_, a3_, a4_, v2_, v3_, v4_, q2_, q3_, q4_, qn_, dq_;
   VectorXd Sm_, Sdm_;
+  // the per-joint controller
+  bool joint_mode_ = false;
+  std::vector<PhaseLaw> jlaws_;
+  std::vector<int> jiq_, jiv_, jfree_;
+  double kp_ = 0, kd_ = 0, fce_ = 1;
+  VectorXd q_hold_, fcv_, fcc_, ja_, jdq_;
+  bool fc_ = false;
+  std::vector<double> ju_prev_, ju_now_, jxi_;
 };
 
 
@@ -973,13 +1077,14 @@ PYBIND11_MODULE(_core, mod) {
                     Eigen::Ref<const MatrixXd>, Eigen::Ref<const MatrixXd>, py::dict, double,
                     double, Eigen::Ref<const VectorXd>, bool, Eigen::Ref<const VectorXd>,
                     Eigen::Ref<const VectorXd>, double, bool, double, int, int, bool, bool,
-                    bool>(),
+                    bool, py::object>(),
            py::arg("ctrl_model"), py::arg("plant_model"), py::arg("terms"), py::arg("cond_max"),
            py::arg("coordinate"), py::arg("K_x"), py::arg("D_x"), py::arg("law"),
            py::arg("sigma_min"), py::arg("predict_dt"), py::arg("limit"), py::arg("clip"),
            py::arg("viscous"), py::arg("coulomb"), py::arg("eps"), py::arg("friction"),
            py::arg("dt"), py::arg("substeps"), py::arg("check_every"), py::arg("stop"),
-           py::arg("vector_space"), py::arg("same_model") = false)
+           py::arg("vector_space"), py::arg("same_model") = false,
+           py::arg("joint") = py::none())
       .def("reset", &ClosedLoop::reset)
       .def("run", &ClosedLoop::run, py::arg("k0"), py::arg("k1"), py::arg("Q"), py::arg("V"),
            py::arg("TAU"), py::arg("noise"), py::arg("logs"), py::arg("checks"),

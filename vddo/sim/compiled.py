@@ -4,10 +4,11 @@
 parts: a sampled :class:`~vddo.control.TaskController` with :class:`ConstraintPD` and a
 :class:`PhaseNullSpaceLaw` (ZDA-VDDO, VDDO-IR or VDDO on an ellipse, super-ellipse or spiric
 section, a built-in phase coordinate), built-in constraint terms, optional mid-interval
-prediction, on a :class:`Plant` with saturation and friction, velocity noise, "hold" or "stop"
-at incomputable ticks, step doubling and divergence detection. Anything else (a Python-defined
-term or law, an energy law, the per-joint controller, external torques, holds, friction
-compensation) runs on the Python path; :func:`plan` says why in one line. The Python path is
+prediction; or the per-joint :class:`JointPhaseController` with such laws and the built-in
+friction compensation; on a :class:`Plant` with saturation and friction, velocity noise,
+"hold" or "stop" at incomputable ticks, step doubling and divergence detection. Anything else
+(a Python-defined term or law, an energy law, additive torques, external torques, holds) runs
+on the Python path; :func:`plan` says why in one line. The Python path is
 the reference: ``tests/test_core.py`` compares the two on the example scenarios.
 
 The run goes to the core in chunks (all of it at once unless an observer or a progress bar
@@ -22,6 +23,7 @@ import numpy as np
 
 from vddo.control import logs
 from vddo.control.constraint import ConstraintPD
+from vddo.control.joint_space import JointPhaseController
 from vddo.control.nullspace import PhaseNullSpaceLaw
 from vddo.control.task_controller import TaskController
 from vddo.core import core, unavailable
@@ -86,11 +88,72 @@ def _law(law) -> dict | str:
     }
 
 
+def _plant(plant) -> dict | str:
+    if type(plant) is not Plant or plant.external or plant.holds:
+        return "the plant has external torques or holds"
+    if type(plant.friction) is not Friction:
+        return "the plant's friction is not the built-in model"
+    f = plant.friction
+    n = plant.model.nv
+    return dict(
+        plant_model=plant.model,
+        limit=np.asarray(plant.limit, float) if plant._clip else np.full(n, np.inf),
+        clip=bool(plant._clip),
+        viscous=f._bv,
+        coulomb=f._bc,
+        eps=float(f.eps),
+        friction=bool(f.active),
+    )
+
+
+def _joint_plan(ctrl, plant) -> tuple[dict | None, str | None]:
+    laws = [_law(law) for law in ctrl.laws]
+    bad = next((x for x in laws if isinstance(x, str)), None)
+    if bad:
+        return None, f"{bad} is not built into the core"
+    fc = ctrl.fc
+    if fc is not None and type(fc) is not Friction:
+        return None, "the friction compensation is not the built-in model"
+    p = _plant(plant)
+    if isinstance(p, str):
+        return None, p
+    n = plant.model.nv
+    joint = {
+        "laws": laws,
+        "iq": [int(i) for i in ctrl.iq],
+        "iv": [int(i) for i in ctrl.iv],
+        "free": [int(i) for i in ctrl.free],
+        "kp": float(ctrl.kp),
+        "kd": float(ctrl.kd),
+        "q_hold": np.asarray(ctrl.q_hold, float),
+        "fc": bool(fc is not None and fc.active),
+        "fc_viscous": fc._bv if fc is not None else np.zeros(n),
+        "fc_coulomb": fc._bc if fc is not None else np.zeros(n),
+        "fc_eps": float(fc.eps) if fc is not None else 1.0,
+    }
+    args = dict(
+        ctrl_model=ctrl.robot.model,
+        terms=[],
+        cond_max=1.0,
+        coordinate=(1, 0, -1, [0, 0, 0, 0], [0.0] * 4),
+        K_x=np.zeros((0, 0)),
+        D_x=np.zeros((0, 0)),
+        law=laws[0],
+        sigma_min=0.0,
+        predict_dt=0.0,
+        joint=joint,
+        **p,
+    )
+    return args, None
+
+
 def plan(sim) -> tuple[dict | None, str | None]:
     """(the ClosedLoop's arguments, None) where the run qualifies, else (None, why not)."""
     if core is None:
         return None, unavailable
     ctrl, plant = sim.controller, sim.plant
+    if type(ctrl) is JointPhaseController and ctrl.laws:
+        return _joint_plan(ctrl, plant)
     if type(ctrl) is not TaskController:
         return None, f"the controller {type(ctrl).__name__} is not built into the core"
     if not ctrl.sampled or ctrl.additive:
@@ -111,16 +174,11 @@ def plan(sim) -> tuple[dict | None, str | None]:
     law = _law(ns.law)
     if isinstance(law, str):
         return None, f"{law} is not built into the core"
-    if type(plant) is not Plant or plant.external or plant.holds:
-        return None, "the plant has external torques or holds"
-    if type(plant.friction) is not Friction:
-        return None, "the plant's friction is not the built-in model"
-    f = plant.friction
-    n = plant.model.nv
-    limit = np.asarray(plant.limit, float) if plant._clip else np.full(n, np.inf)
+    p = _plant(plant)
+    if isinstance(p, str):
+        return None, p
     args = dict(
         ctrl_model=ctrl.robot.model,
-        plant_model=plant.model,
         terms=terms,
         cond_max=ctrl.cmap.cond_max,
         coordinate=coord,
@@ -129,12 +187,7 @@ def plan(sim) -> tuple[dict | None, str | None]:
         law=law,
         sigma_min=ns.sigma_min,
         predict_dt=ctrl.predict_dt,
-        limit=limit,
-        clip=bool(plant._clip),
-        viscous=f._bv,
-        coulomb=f._bc,
-        eps=float(f.eps),
-        friction=bool(f.active),
+        **p,
     )
     return args, None
 
@@ -159,8 +212,13 @@ def run(sim, args: dict, q, v, K: int, T, meta: dict, observer, observe_every: i
     V = np.empty((K + 1, n))
     TAU = np.empty((K, n))
     Q[0], V[0] = q, v
-    m = args["K_x"].shape[0]
-    arrays = {c: np.full((K, m) if c in ("x", "x_dot") else K, np.nan) for c in LOG_NAMES}
+    joint = args.get("joint")
+    if joint is not None:  # the per-joint controller logs s, ṡ, u, ξ per law: (K, k)
+        k_laws = len(joint["laws"])
+        arrays = {c: np.full((K, k_laws), np.nan) for c in ("s", "s_dot", "u", "xi")}
+    else:
+        m = args["K_x"].shape[0]
+        arrays = {c: np.full((K, m) if c in ("x", "x_dot") else K, np.nan) for c in LOG_NAMES}
     checks = np.full((-(-K // sim.check_every), 3), np.nan)
     rng = np.random.default_rng(sim.seed)
     noise = rng.normal(0.0, sim.noise_std, (K, n)) if sim.noise_std > 0 else np.empty((0, n))
