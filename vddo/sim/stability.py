@@ -120,7 +120,7 @@ def _radii(dts, A_K, A_D) -> np.ndarray:
 
 def zoh_stability_limit(dt: float, A_K: np.ndarray, A_D: np.ndarray) -> float:
     """The smallest ΔT [s] at which the sampled loop's spectral radius reaches 1 (a geometric
-    scan by 1.25 from dt/1000 up to 1000·dt, then six 64-point refinements of the bracket:
+    scan by 1.25 from dt/1000 up to 1000·dt, then nine 16-point refinements of the bracket:
     ~1e-11 relative); inf if none in that range. Each stage is one batched eigvals call."""
     tol = 1.0 - 1e-12
     T0 = dt * 1e-3
@@ -133,8 +133,8 @@ def zoh_stability_limit(dt: float, A_K: np.ndarray, A_D: np.ndarray) -> float:
         return float("inf")
     j = bad[0]
     lo, hi = (Ts[j - 1] if j else T0), Ts[j]
-    for _ in range(6):
-        grid = np.linspace(lo, hi, 65)[1:]  # ends at hi, which is unstable
+    for _ in range(9):
+        grid = np.linspace(lo, hi, 17)[1:]  # ends at hi, which is unstable
         j = np.flatnonzero(_radii(grid, A_K, A_D) >= tol)[0]
         lo, hi = (grid[j - 1] if j else lo), grid[j]
     return float(hi)
