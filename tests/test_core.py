@@ -94,9 +94,34 @@ class _Make:
 
 
 def test_the_benchmarked_examples_take_the_compiled_loop():
-    assert {"planar3_joint_spiric", "panda_line_circle"} <= set(ELIGIBLE)
-    why = compiled.plan(scenario.load("ur5_line_energy").simulator)[1]
-    assert "EnergyLaw" in why
+    assert {"planar3_joint_spiric", "panda_line_circle", "ur5_line_energy"} <= set(ELIGIBLE)
+    why = compiled.plan(scenario.load("vertical1_human_interaction").simulator)[1]
+    assert "holds" in why
+
+
+@pytest.mark.parametrize("potential", ["joint", "task"])
+def test_energy_law_with_prediction_equal(potential):
+    """EnergyLaw (G24 + G29) with a joint or a task-coordinate potential, predicted mid-interval,
+    with plant friction, on both loops; H and H̃ logged at the measured state."""
+    from vddo.control.nullspace import EnergyLaw
+    from vddo.control.potentials import JointPotential
+
+    sc = scenario.load("ur5_line_energy")
+    old = sc.simulator
+    c = old.controller
+    law = c.nullspace
+    pot = law.potential if potential == "task" else JointPotential(c.robot, 2.0, sc.q0)
+
+    def make(loop):
+        ns = EnergyLaw(pot, law.d_n, law.H_d, law.coupling)
+        ctrl = TaskController(c.robot, c.cmap, c.constraint, ns, predict_dt=0.5 * old.dt)
+        plant = Plant(old.plant.robot, friction=Friction(viscous=0.05))
+        return Simulator(plant, ctrl, old.dt, loop=loop)
+
+    make.start = (sc.q0, sc.v0)
+    ta, tb = _both(make, 1.0)
+    _same(ta, tb)
+    assert "H_tilde" in ta.logs
 
 
 @pytest.mark.parametrize("name", ELIGIBLE)

@@ -305,7 +305,10 @@ def test_logs_are_taken_at_the_measured_state_under_prediction():
         assert np.allclose(tr.logs["x_dot"][k], ts.xd, rtol=0, atol=1e-12)
         H = law.energy(ts)[0]
         assert abs(tr.logs["H"][k] - H) < 1e-12 * max(1.0, abs(H))
-    # and the law itself did use the prediction: it differs from the measured state
+    # and the law itself did use the prediction: it differs from the measured state (the
+    # controller alone, holding tick 9's torque as the loop did)
+    sc.controller.reset()
+    sc.controller._tau_prev = tr.tau[9]
     sc.controller.compute(0.0, tr.q[10], tr.v[10])
     assert not np.allclose(sc.controller.ts.x, tr.logs["x"][10], rtol=0, atol=1e-12)
 

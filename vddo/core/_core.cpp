@@ -544,7 +544,7 @@ class ClosedLoop {
              Eigen::Ref<const VectorXd> limit, bool clip, Eigen::Ref<const VectorXd> viscous,
              Eigen::Ref<const VectorXd> coulomb, double eps, bool friction, double dt,
              int substeps, int check_every, bool stop, bool vector_space, bool same_model,
-             py::object joint)
+             py::object joint, py::object energy)
       : cm_obj_(ctrl_model),
         pm_obj_(plant_model),
         cm_(from_python<pin::Model>(ctrl_model, "pinocchio.Model")),
@@ -620,6 +620,30 @@ class ClosedLoop {
     }
     law_ = parse_law(law);
     has_memory_ = law_.law == 0;
+    if (!energy.is_none()) {  // EnergyLaw (G24 + G29) with a joint or task potential
+      energy_ = true;
+      has_memory_ = false;
+      auto ed = energy.cast<py::dict>();
+      d_n_ = ed["d_n"].cast<double>();
+      H_d_ = ed["H_d"].cast<double>();
+      coupling_ = ed["coupling"].cast<bool>();
+      k_n_ = ed["k_n"].cast<double>();
+      task_potential_ = ed["potential"].cast<std::string>() == "task";
+      if (task_potential_) {
+        pterm_ = parse_term(ed["term"], 1, cm_.nframes);
+        pterm_meas_ = pterm_;
+        if (pterm_.kind >= 2) {
+          pterm_.frame = snap_->slot(pterm_.frame);
+          pterm_meas_.frame = meas_->slot(pterm_meas_.frame);
+        }
+      } else {
+        q_d_ = ed["q_d"].cast<VectorXd>();
+        if (q_d_.size() != nq_) throw py::value_error("ClosedLoop: q_d size");
+      }
+      dU_.setZero(n_);
+      prow_.setZero(n_);
+      prowd_.setZero(n_);
+    }
     S_.setZero(n_);
     Sd_.setZero(n_);
     Sm_.setZero(n_);
@@ -661,10 +685,17 @@ class ClosedLoop {
     double *L[9];
     const char *names[9] = {"x", "x_dot", "nu", "V_x", "s", "s_dot", "u", "sigma", "xi"};
     const char *jnames[4] = {"s", "s_dot", "u", "xi"};
+    const char *enames[6] = {"x", "x_dot", "nu", "V_x", "H", "H_tilde"};
     const int kk = static_cast<int>(jlaws_.size());
     const int widths[9] = {m, m, 1, 1, 1, 1, 1, 1, 1};
-    const int nl = joint_mode_ ? 4 : 9;
+    const int nl = joint_mode_ ? 4 : energy_ ? 6 : 9;
     for (int j = 0; j < nl; ++j) {
+      if (energy_) {
+        auto a = logs[enames[j]].cast<py::array_t<double, py::array::c_style>>();
+        need(a, k1, widths[j], enames[j]);
+        L[j] = a.mutable_data();
+        continue;
+      }
       if (joint_mode_) {
         auto a = logs[jnames[j]].cast<py::array_t<double, py::array::c_style>>();
         need(a, k1, kk, jnames[j]);
@@ -881,6 +912,7 @@ class ClosedLoop {
          N = ts.vec(B_N, n), Gxn = ts.vec(B_GXN, m);
     auto J = ts.mat(B_J, m, n), Jp = ts.mat(B_JPM, n, m);
     const auto &g = ts.data().g;
+    if (energy_) return energy_law(ts, q_meas, v_meas, q, v, predicted, tau, L, k);
     // the phase coordinate (PhaseNullSpaceLaw.phase)
     double th;
     Eigen::Map<Eigen::RowVectorXd> Sr(S_.data(), n), Sdr(Sd_.data(), n);
@@ -927,6 +959,66 @@ class ClosedLoop {
     return 0;
   }
 
+  // U, ∂U/∂q of the energy law's potential at a snapshot's state (JointPotential: ½k|q ⊖ q_d|²,
+  // TaskCoordinatePotential: ½k e², e the one-row term); false where the term is undefined
+  template <class Q, class V>
+  bool potential(Snapshot &ts, const Term &term, const Q &q, const V &v, double &U) {
+    if (task_potential_) {
+      double e;
+      Eigen::Map<Eigen::RowVectorXd> r(prow_.data(), n_), rd(prowd_.data(), n_);
+      if (!ts.fill(term, q, v, e, r, rd)) return false;
+      U = 0.5 * k_n_ * e * e;
+      dU_ = k_n_ * e * prow_;
+    } else {
+      pin::difference(cm_, q_d_, q, dU_);
+      U = 0.5 * k_n_ * dU_.squaredNorm();
+      dU_ *= k_n_;
+    }
+    return true;
+  }
+
+  // EnergyLaw.tau_n: τ_n = Z g − d_n H̃ ν − Z ∂U/∂qᵀ [− Γ_xnᵀẋ], H = ½Λ_nν² + U; logs x, ẋ, ν,
+  // V_x, H, H̃ at the measured state
+  template <class QM, class VM>
+  int energy_law(Snapshot &ts, const QM &q_meas, const VM &v_meas, const VectorXd &q,
+                 const VectorXd &v, bool predicted, VectorXd &tau, double **L, int k) {
+    const int n = n_, m = m_;
+    auto x = ts.vec(B_X, m), xd = ts.vec(B_XD, m), Z = ts.vec(B_Z, n), N = ts.vec(B_N, n),
+         Gxn = ts.vec(B_GXN, m);
+    auto J = ts.mat(B_J, m, n), Jp = ts.mat(B_JPM, n, m);
+    const auto &g = ts.data().g;
+    double U;
+    if (!potential(ts, pterm_, q, v, U)) return 2;
+    const double H = 0.5 * ts.Ln * ts.nu * ts.nu + U;
+    double tau_n = Z.dot(g) - d_n_ * (H - H_d_) * ts.nu - Z.dot(dU_);
+    if (coupling_) tau_n -= Gxn.dot(xd);
+    const VectorXd tau_x = Gxn * ts.nu + Jp.transpose() * g - Dx_ * xd - Kx_ * x;
+    VectorXd out = J.transpose() * tau_x + N * tau_n;
+    if (!out.allFinite()) return 1;
+    tau = out;
+    tau_prev_ = out;
+    have_tau_prev_ = true;
+    if (L == nullptr) return 0;
+    double Hm = H;
+    Snapshot *lt = &ts;
+    if (predicted) {
+      lt = meas_.get();
+      if (!lt->accepted(lt->update(q_meas, v_meas))) return 2;
+      double Um;
+      if (!potential(*lt, pterm_meas_, q_meas, v_meas, Um)) return 2;
+      Hm = 0.5 * lt->Ln * lt->nu * lt->nu + Um;
+    }
+    auto xm = lt->vec(B_X, m), xdm = lt->vec(B_XD, m);
+    const auto Lxm = lt->mat(B_LX, m, m);
+    Eigen::Map<VectorXd>(L[0] + static_cast<size_t>(k) * m, m) = xm;
+    Eigen::Map<VectorXd>(L[1] + static_cast<size_t>(k) * m, m) = xdm;
+    L[2][k] = lt->nu;
+    L[3][k] = 0.5 * xdm.dot(Lxm * xdm) + 0.5 * xm.dot(Kx_ * xm);
+    L[4][k] = Hm;
+    L[5][k] = Hm - H_d_;
+    return 0;
+  }
+
   py::object cm_obj_, pm_obj_;
   pin::Model &cm_, &pm_;
   pin::Data cd_, cd_meas_, pd_, md_;
@@ -950,6 +1042,11 @@ class ClosedLoop {
   VectorXd tau_prev_, S_, Sd_, tt_;
   VectorXd a_first_, a1_, a2_, a3_, a4_, v2_, v3_, v4_, q2_, q3_, q4_, qn_, dq_;
   VectorXd Sm_, Sdm_;
+  // the energy law
+  bool energy_ = false, coupling_ = true, task_potential_ = false;
+  double d_n_ = 0, H_d_ = 0, k_n_ = 0;
+  Term pterm_{}, pterm_meas_{};
+  VectorXd q_d_, dU_, prow_, prowd_;
   // the per-joint controller
   bool joint_mode_ = false;
   std::vector<PhaseLaw> jlaws_;
@@ -1077,14 +1174,14 @@ PYBIND11_MODULE(_core, mod) {
                     Eigen::Ref<const MatrixXd>, Eigen::Ref<const MatrixXd>, py::dict, double,
                     double, Eigen::Ref<const VectorXd>, bool, Eigen::Ref<const VectorXd>,
                     Eigen::Ref<const VectorXd>, double, bool, double, int, int, bool, bool,
-                    bool, py::object>(),
+                    bool, py::object, py::object>(),
            py::arg("ctrl_model"), py::arg("plant_model"), py::arg("terms"), py::arg("cond_max"),
            py::arg("coordinate"), py::arg("K_x"), py::arg("D_x"), py::arg("law"),
            py::arg("sigma_min"), py::arg("predict_dt"), py::arg("limit"), py::arg("clip"),
            py::arg("viscous"), py::arg("coulomb"), py::arg("eps"), py::arg("friction"),
            py::arg("dt"), py::arg("substeps"), py::arg("check_every"), py::arg("stop"),
            py::arg("vector_space"), py::arg("same_model") = false,
-           py::arg("joint") = py::none())
+           py::arg("joint") = py::none(), py::arg("energy") = py::none())
       .def("reset", &ClosedLoop::reset)
       .def("run", &ClosedLoop::run, py::arg("k0"), py::arg("k1"), py::arg("Q"), py::arg("V"),
            py::arg("TAU"), py::arg("noise"), py::arg("logs"), py::arg("checks"),

@@ -3,11 +3,12 @@
 ``ClosedLoop`` (``vddo/core/_core.cpp``) is the twin of :meth:`Simulator.run` for the built-in
 parts: a sampled :class:`~vddo.control.TaskController` with :class:`ConstraintPD` and a
 :class:`PhaseNullSpaceLaw` (ZDA-VDDO, VDDO-IR or VDDO on an ellipse, super-ellipse or spiric
-section, a built-in phase coordinate), built-in constraint terms, optional mid-interval
+section, a built-in phase coordinate) or an :class:`EnergyLaw` with a joint or task-coordinate
+potential, built-in constraint terms, optional mid-interval
 prediction; or the per-joint :class:`JointPhaseController` with such laws and the built-in
 friction compensation; on a :class:`Plant` with saturation and friction, velocity noise,
 "hold" or "stop" at incomputable ticks, step doubling and divergence detection. Anything else
-(a Python-defined term or law, an energy law, additive torques, external torques, holds) runs
+(a Python-defined term, law or potential, additive torques, external torques, holds) runs
 on the Python path; :func:`plan` says why in one line. The Python path is
 the reference: ``tests/test_core.py`` compares the two on the example scenarios.
 
@@ -24,7 +25,8 @@ import numpy as np
 from vddo.control import logs
 from vddo.control.constraint import ConstraintPD
 from vddo.control.joint_space import JointPhaseController
-from vddo.control.nullspace import PhaseNullSpaceLaw
+from vddo.control.nullspace import EnergyLaw, PhaseNullSpaceLaw
+from vddo.control.potentials import JointPotential, TaskCoordinatePotential
 from vddo.control.task_controller import TaskController
 from vddo.core import core, unavailable
 from vddo.dynamics.friction import Friction
@@ -44,7 +46,10 @@ LOG_NAMES = {
     "u": logs.U,
     "sigma": logs.SIGMA,
     "xi": logs.XI,
+    "H": logs.H,
+    "H_tilde": logs.H_TILDE,
 }
+_DUMMY_TERM = (1, 0, -1, [0, 0, 0, 0], [0.0] * 4)
 CHUNK = 500  # ticks per call when a progress bar is shown
 
 
@@ -147,6 +152,19 @@ def _joint_plan(ctrl, plant) -> tuple[dict | None, str | None]:
     return args, None
 
 
+_DUMMY_LAW = {
+    "orbit": 0,
+    "orbit_constants": [1.0, 1.0, 0.0],
+    "norm": [1.0, 1.0, 0.0, 0.0],
+    "gain": 0,
+    "K_omega": 1.0,
+    "law": 1,
+    "w": 1.0,
+    "u0": 0.0,
+    "cancelled": False,
+}
+
+
 def plan(sim) -> tuple[dict | None, str | None]:
     """(the ClosedLoop's arguments, None) where the run qualifies, else (None, why not)."""
     if core is None:
@@ -161,17 +179,22 @@ def plan(sim) -> tuple[dict | None, str | None]:
     if type(ctrl.constraint) is not ConstraintPD:
         return None, f"the constraint law {type(ctrl.constraint).__name__} is not built in"
     ns = ctrl.nullspace
-    if type(ns) is not PhaseNullSpaceLaw:
+    energy = None
+    if type(ns) is EnergyLaw:
+        energy = _energy(ns)
+        if isinstance(energy, str):
+            return None, energy
+    elif type(ns) is not PhaseNullSpaceLaw:
         return None, f"the null-space law {type(ns).__name__} is not built into the core"
     if ctrl.ts.backend != "compiled":
         return None, "the task state runs on NumPy"
     terms = [
         _term_spec(t, sl.start) for t, sl in zip(ctrl.cmap.terms, ctrl.cmap.slices, strict=True)
     ]
-    coord = _term_spec(ns.coord, 0)
+    coord = _term_spec(ns.coord, 0) if energy is None else _DUMMY_TERM
     if any(t is None for t in terms) or coord is None:
         return None, "a constraint term or the phase coordinate is defined in Python"
-    law = _law(ns.law)
+    law = _law(ns.law) if energy is None else _DUMMY_LAW
     if isinstance(law, str):
         return None, f"{law} is not built into the core"
     p = _plant(plant)
@@ -185,11 +208,25 @@ def plan(sim) -> tuple[dict | None, str | None]:
         K_x=np.asarray(ctrl.constraint.K_x, float),
         D_x=np.asarray(ctrl.constraint.D_x, float),
         law=law,
-        sigma_min=ns.sigma_min,
+        sigma_min=ns.sigma_min if energy is None else 0.0,
         predict_dt=ctrl.predict_dt,
+        energy=energy,
         **p,
     )
     return args, None
+
+
+def _energy(ns) -> dict | str:
+    pot = ns.potential
+    out = {"d_n": ns.d_n, "H_d": ns.H_d, "coupling": bool(ns.coupling)}
+    if type(pot) is JointPotential:
+        return {**out, "k_n": pot.k_n, "potential": "joint", "q_d": np.asarray(pot.q_d, float)}
+    if type(pot) is TaskCoordinatePotential:
+        spec = _term_spec(pot.term, 0)
+        if spec is None:
+            return "the potential's term is defined in Python"
+        return {**out, "k_n": pot.k_n, "potential": "task", "term": spec}
+    return f"the potential {type(pot).__name__} is not built into the core"
 
 
 def run(sim, args: dict, q, v, K: int, T, meta: dict, observer, observe_every: int, bar):
@@ -218,7 +255,9 @@ def run(sim, args: dict, q, v, K: int, T, meta: dict, observer, observe_every: i
         arrays = {c: np.full((K, k_laws), np.nan) for c in ("s", "s_dot", "u", "xi")}
     else:
         m = args["K_x"].shape[0]
-        arrays = {c: np.full((K, m) if c in ("x", "x_dot") else K, np.nan) for c in LOG_NAMES}
+        names = ("x", "x_dot", "nu", "V_x")
+        names += ("H", "H_tilde") if args.get("energy") else ("s", "s_dot", "u", "sigma", "xi")
+        arrays = {c: np.full((K, m) if c in ("x", "x_dot") else K, np.nan) for c in names}
     checks = np.full((-(-K // sim.check_every), 3), np.nan)
     rng = np.random.default_rng(sim.seed)
     noise = rng.normal(0.0, sim.noise_std, (K, n)) if sim.noise_std > 0 else np.empty((0, n))
