@@ -945,18 +945,24 @@ class ClosedLoop {
       oms = Sm_.dot(v_meas);
       sig = Sm_.dot(lt->vec(B_Z, n));
     }
-    auto xm = lt->vec(B_X, m), xdm = lt->vec(B_XD, m);
-    const auto Lxm = lt->mat(B_LX, m, m);
-    Eigen::Map<VectorXd>(L[0] + static_cast<size_t>(k) * m, m) = xm;
-    Eigen::Map<VectorXd>(L[1] + static_cast<size_t>(k) * m, m) = xdm;
-    L[2][k] = lt->nu;
-    L[3][k] = 0.5 * xdm.dot(Lxm * xdm) + 0.5 * xm.dot(Kx_ * xm);
+    log_task(*lt, L, k);
     L[4][k] = ths;
     L[5][k] = oms;
     L[6][k] = u;
     L[7][k] = sig;
     L[8][k] = law_.xi(ths, oms);
     return 0;
+  }
+
+  // the TaskController's and ConstraintPD's logs of tick k: x, ẋ, ν, V_x = ½ẋᵀΛ_xẋ + ½xᵀK_x x
+  void log_task(const Snapshot &lt, double **L, int k) const {
+    const int m = m_;
+    auto xm = lt.vec(B_X, m), xdm = lt.vec(B_XD, m);
+    const auto Lxm = lt.mat(B_LX, m, m);
+    Eigen::Map<VectorXd>(L[0] + static_cast<size_t>(k) * m, m) = xm;
+    Eigen::Map<VectorXd>(L[1] + static_cast<size_t>(k) * m, m) = xdm;
+    L[2][k] = lt.nu;
+    L[3][k] = 0.5 * xdm.dot(Lxm * xdm) + 0.5 * xm.dot(Kx_ * xm);
   }
 
   // U, ∂U/∂q of the energy law's potential at a snapshot's state (JointPotential: ½k|q ⊖ q_d|²,
@@ -1008,12 +1014,7 @@ class ClosedLoop {
       if (!potential(*lt, pterm_meas_, q_meas, v_meas, Um)) return 2;
       Hm = 0.5 * lt->Ln * lt->nu * lt->nu + Um;
     }
-    auto xm = lt->vec(B_X, m), xdm = lt->vec(B_XD, m);
-    const auto Lxm = lt->mat(B_LX, m, m);
-    Eigen::Map<VectorXd>(L[0] + static_cast<size_t>(k) * m, m) = xm;
-    Eigen::Map<VectorXd>(L[1] + static_cast<size_t>(k) * m, m) = xdm;
-    L[2][k] = lt->nu;
-    L[3][k] = 0.5 * xdm.dot(Lxm * xdm) + 0.5 * xm.dot(Kx_ * xm);
+    log_task(*lt, L, k);
     L[4][k] = Hm;
     L[5][k] = Hm - H_d_;
     return 0;
