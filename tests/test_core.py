@@ -246,3 +246,34 @@ def test_per_joint_with_a_held_joint_equal():
 
     make.start = (np.array([0.1, 0.3, -0.2]), np.zeros(3))
     _same(*_both(make, 1.0))
+
+
+def test_without_the_core_every_run_says_so_in_one_line(tmp_path):
+    """VDDO_CORE=0 (as where the core could not be built): the run takes the Python loop and
+    its first line says why."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "VDDO_CORE": "0"}
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "vddo.cli",
+            "run",
+            "--t-final",
+            "0.2",
+            "--no-figures",
+            "--no-record",
+            "--quiet",
+            "--out",
+            str(tmp_path / "r"),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
+    )
+    first = out.stdout.splitlines()[0]
+    assert "(Python loop: the compiled core is off (VDDO_CORE=0)" in first, out.stdout
