@@ -80,7 +80,13 @@ class _Make:
         constraint = ConstraintPD(c.cmap.m, K_x, K_x / 10) if K_x else c.constraint
         ctrl = TaskController(c.robot, c.cmap, constraint, nullspace, predict_dt=kw["predict"])
         saturate = kw.get("saturate", old.plant.saturate)
-        plant = Plant(old.plant.robot, friction=kw["friction"], saturate=saturate)
+        plant = Plant(
+            old.plant.robot,
+            friction=kw["friction"],
+            saturate=saturate,
+            external=kw.get("external", ()),
+            holds=kw.get("holds", ()),
+        )
         return Simulator(
             plant,
             ctrl,
@@ -95,8 +101,7 @@ class _Make:
 
 def test_the_benchmarked_examples_take_the_compiled_loop():
     assert {"planar3_joint_spiric", "panda_line_circle", "ur5_line_energy"} <= set(ELIGIBLE)
-    why = compiled.plan(scenario.load("vertical1_human_interaction").simulator)[1]
-    assert "holds" in why
+    assert "vertical1_human_interaction" in ELIGIBLE  # holds, friction, noise, model error
 
 
 @pytest.mark.parametrize("potential", ["joint", "task"])
@@ -277,3 +282,18 @@ def test_without_the_core_every_run_says_so_in_one_line(tmp_path):
     )
     first = out.stdout.splitlines()[0]
     assert "(Python loop: the compiled core is off (VDDO_CORE=0)" in first, out.stdout
+
+
+def test_holds_and_external_torques_equal():
+    """A person holding joint 1 from 0.2 to 0.5 s and all joints from 0.7 to 0.8 s, and an
+    external torque from 0.1 to 0.3 s, with friction: both loops, with the anchors and their
+    gains set at the holds' first ticks."""
+    from vddo.plant.interaction import ExternalTorque, Hold
+
+    holds = [Hold(0.2, 0.5, joints=["joint1"]), Hold(0.7, 0.8, omega=80.0)]
+    ext = [ExternalTorque(0.1, 0.3, [0.5, -0.2, 0.1])]
+    make = _Make("planar3_joint_spiric", holds=holds, external=ext, friction=Friction(viscous=0.05))
+    ta, tb = _both(make, 1.0)
+    _same(ta, tb)
+    held = (ta.t[:-1] >= 0.2) & (ta.t[:-1] < 0.5)
+    assert np.abs(ta.v[1:][held, 0]).max() < np.abs(ta.v[1:][~held, 0]).max()

@@ -544,7 +544,7 @@ class ClosedLoop {
              Eigen::Ref<const VectorXd> limit, bool clip, Eigen::Ref<const VectorXd> viscous,
              Eigen::Ref<const VectorXd> coulomb, double eps, bool friction, double dt,
              int substeps, int check_every, bool stop, bool vector_space, bool same_model,
-             py::object joint, py::object energy)
+             py::object joint, py::object energy, py::object interaction)
       : cm_obj_(ctrl_model),
         pm_obj_(plant_model),
         cm_(from_python<pin::Model>(ctrl_model, "pinocchio.Model")),
@@ -576,6 +576,27 @@ class ClosedLoop {
     for (VectorXd *w : {&a_first_, &a1_, &a2_, &a3_, &a4_, &v2_, &v3_, &v4_, &dq_}) w->setZero(n_);
     for (VectorXd *w : {&q2_, &q3_, &q4_, &qn_}) w->setZero(nq_);
     tau_prev_.setZero(n_);
+    hdq_.setZero(n_);
+    quiet_ = !friction_;
+    if (!interaction.is_none()) {  // Plant's external torques and holds
+      auto id = interaction.cast<py::dict>();
+      for (auto e : id["external"].cast<py::list>()) {
+        auto t = e.cast<py::tuple>();
+        ext_.push_back({t[0].cast<double>(), t[1].cast<double>(), t[2].cast<VectorXd>()});
+        if (ext_.back().tau.size() != n_) throw py::value_error("ClosedLoop: external torque size");
+      }
+      for (auto e : id["holds"].cast<py::list>()) {
+        auto t = e.cast<py::tuple>();
+        Hold h;
+        h.t0 = t[0].cast<double>();
+        h.t1 = t[1].cast<double>();
+        h.sel = t[2].cast<std::vector<int>>();
+        h.omega = t[3].cast<double>();
+        for (int j : h.sel)
+          if (j < 0 || j >= n_) throw py::value_error("ClosedLoop: hold joint index");
+        holds_.push_back(h);
+      }
+    }
     if (!joint.is_none()) {  // the per-joint computed-torque controller (JointPhaseController)
       joint_mode_ = true;
       auto jd = joint.cast<py::dict>();
@@ -652,6 +673,7 @@ class ClosedLoop {
   }
 
   void reset() {
+    for (Hold &h : holds_) h.anchored = false;
     for (size_t i = 0; i < jlaws_.size(); ++i) ju_prev_[i] = jlaws_[i].u0;
     u_prev_ = law_.u0;
     have_tau_prev_ = false;
@@ -719,6 +741,7 @@ class ClosedLoop {
       VectorXd vm(n), tau_app(n), q2, v2;
       for (; k < k1; ++k) {
         const double t = k * dt_;
+        begin_tick(t, q);
         vm = v;
         if (noisy) vm += Eigen::Map<const VectorXd>(Np + static_cast<size_t>(k) * n, n);
         const int c = compute(q, vm, tau, L, k);
@@ -753,7 +776,7 @@ class ClosedLoop {
         const bool known = first_known_ && c != 2;
         if (known) {
           VectorXd tt = tau_app;
-          if (friction_) tt -= bv_.cwiseProduct(v) + bc_.cwiseProduct((v / eps_).array().tanh().matrix());
+          if (!quiet_) extras(q, v, tt);
           snap_->forward(v, tt, a_first_);
         }
         for (int s = 0; s < substeps_; ++s) step(q, v, tau_app, h, false, known && s == 0);
@@ -808,12 +831,63 @@ class ClosedLoop {
  private:
   // q̈ of the plant under the held actuator torque (+ friction at the stage velocity)
   void acc(const VectorXd &q, const VectorXd &v, const VectorXd &tau, VectorXd &a) {
-    if (friction_) {
-      tt_ = tau - (bv_.cwiseProduct(v) + bc_.cwiseProduct((v / eps_).array().tanh().matrix()));
-      a = pin::aba(pm_, pd_, q, v, tt_);
-    } else {
+    if (quiet_) {
       a = pin::aba(pm_, pd_, q, v, tau);
+      return;
     }
+    tt_ = tau;
+    extras(q, v, tt_);
+    a = pin::aba(pm_, pd_, q, v, tt_);
+  }
+
+  // what acts besides the actuators (Plant.acceleration): friction, this tick's external
+  // torques, and the holds' spring-dampers about their anchors
+  void extras(const VectorXd &q, const VectorXd &v, VectorXd &tt) {
+    if (friction_) tt -= bv_.cwiseProduct(v) + bc_.cwiseProduct((v / eps_).array().tanh().matrix());
+    if (has_ext_) tt += ext_now_;
+    if (holds_now_.empty()) return;
+    for (int i : holds_now_) {
+      Hold &h = holds_[i];
+      pin::difference(pm_, h.qa, q, hdq_);
+      const int kk = static_cast<int>(h.sel.size());
+      VectorXd dqs(kk), vs(kk);
+      for (int j = 0; j < kk; ++j) dqs[j] = hdq_[h.sel[j]], vs[j] = v[h.sel[j]];
+      const VectorXd f = h.K * dqs + h.D * vs;
+      for (int j = 0; j < kk; ++j) tt[h.sel[j]] -= f[j];
+    }
+  }
+
+  // Plant.begin_tick: the external torques and holds of the tick starting at t; a hold
+  // anchors at its first tick with K = ω²Λ_h, D = 2ωΛ_h, Λ_h = [(M⁻¹)_hh]⁻¹
+  void begin_tick(double t, const VectorXd &q) {
+    auto within = [t](double t0, double t1) { return t0 - 1e-9 <= t && t < t1 - 1e-9; };
+    has_ext_ = false;
+    for (const auto &e : ext_)
+      if (within(e.t0, e.t1)) {
+        ext_now_ = has_ext_ ? VectorXd(ext_now_ + e.tau) : e.tau;
+        has_ext_ = true;
+      }
+    holds_now_.clear();
+    for (size_t i = 0; i < holds_.size(); ++i) {
+      Hold &h = holds_[i];
+      if (!within(h.t0, h.t1)) continue;
+      if (!h.anchored) {
+        pin::computeMinverse(pm_, pd_, q);
+        pd_.Minv.triangularView<Eigen::StrictlyLower>() =
+            pd_.Minv.transpose().triangularView<Eigen::StrictlyLower>();
+        const int kk = static_cast<int>(h.sel.size());
+        MatrixXd Mh(kk, kk);
+        for (int a = 0; a < kk; ++a)
+          for (int b = 0; b < kk; ++b) Mh(a, b) = pd_.Minv(h.sel[a], h.sel[b]);
+        const MatrixXd Lh = Mh.inverse();
+        h.qa = q;
+        h.K = (h.omega * h.omega) * Lh;
+        h.D = (2.0 * h.omega) * Lh;
+        h.anchored = true;
+      }
+      holds_now_.push_back(static_cast<int>(i));
+    }
+    quiet_ = !(friction_ || has_ext_ || !holds_now_.empty());
   }
 
   // q ⊕ dq: a sum on vector-space models (revolute and prismatic joints), else Pinocchio's
@@ -1043,6 +1117,23 @@ class ClosedLoop {
   VectorXd tau_prev_, S_, Sd_, tt_;
   VectorXd a_first_, a1_, a2_, a3_, a4_, v2_, v3_, v4_, q2_, q3_, q4_, qn_, dq_;
   VectorXd Sm_, Sdm_;
+  // the plant's interaction schedule
+  struct External {
+    double t0, t1;
+    VectorXd tau;
+  };
+  struct Hold {
+    double t0 = 0, t1 = 0, omega = 0;
+    std::vector<int> sel;
+    bool anchored = false;
+    VectorXd qa;
+    MatrixXd K, D;
+  };
+  std::vector<External> ext_;
+  std::vector<Hold> holds_;
+  std::vector<int> holds_now_;
+  VectorXd ext_now_, hdq_;
+  bool has_ext_ = false, quiet_ = true;
   // the energy law
   bool energy_ = false, coupling_ = true, task_potential_ = false;
   double d_n_ = 0, H_d_ = 0, k_n_ = 0;
@@ -1175,14 +1266,15 @@ PYBIND11_MODULE(_core, mod) {
                     Eigen::Ref<const MatrixXd>, Eigen::Ref<const MatrixXd>, py::dict, double,
                     double, Eigen::Ref<const VectorXd>, bool, Eigen::Ref<const VectorXd>,
                     Eigen::Ref<const VectorXd>, double, bool, double, int, int, bool, bool,
-                    bool, py::object, py::object>(),
+                    bool, py::object, py::object, py::object>(),
            py::arg("ctrl_model"), py::arg("plant_model"), py::arg("terms"), py::arg("cond_max"),
            py::arg("coordinate"), py::arg("K_x"), py::arg("D_x"), py::arg("law"),
            py::arg("sigma_min"), py::arg("predict_dt"), py::arg("limit"), py::arg("clip"),
            py::arg("viscous"), py::arg("coulomb"), py::arg("eps"), py::arg("friction"),
            py::arg("dt"), py::arg("substeps"), py::arg("check_every"), py::arg("stop"),
            py::arg("vector_space"), py::arg("same_model") = false,
-           py::arg("joint") = py::none(), py::arg("energy") = py::none())
+           py::arg("joint") = py::none(), py::arg("energy") = py::none(),
+           py::arg("interaction") = py::none())
       .def("reset", &ClosedLoop::reset)
       .def("run", &ClosedLoop::run, py::arg("k0"), py::arg("k1"), py::arg("Q"), py::arg("V"),
            py::arg("TAU"), py::arg("noise"), py::arg("logs"), py::arg("checks"),

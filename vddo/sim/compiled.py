@@ -6,10 +6,10 @@ parts: a sampled :class:`~vddo.control.TaskController` with :class:`ConstraintPD
 section, a built-in phase coordinate) or an :class:`EnergyLaw` with a joint or task-coordinate
 potential, built-in constraint terms, optional mid-interval
 prediction; or the per-joint :class:`JointPhaseController` with such laws and the built-in
-friction compensation; on a :class:`Plant` with saturation and friction, velocity noise,
-"hold" or "stop" at incomputable ticks, step doubling and divergence detection. Anything else
-(a Python-defined term, law or potential, additive torques, external torques, holds) runs
-on the Python path; :func:`plan` says why in one line. The Python path is
+friction compensation; on a :class:`Plant` with saturation, friction, external torques and
+holds, velocity noise, "hold" or "stop" at incomputable ticks, step doubling and divergence
+detection. Anything else (a Python-defined term, law or potential, a formula orbit, additive
+torques) runs on the Python path; :func:`plan` says why in one line. The Python path is
 the reference: ``tests/test_core.py`` compares the two on the example scenarios.
 
 The run goes to the core in chunks (all of it at once unless an observer or a progress bar
@@ -94,8 +94,8 @@ def _law(law) -> dict | str:
 
 
 def _plant(plant) -> dict | str:
-    if type(plant) is not Plant or plant.external or plant.holds:
-        return "the plant has external torques or holds"
+    if type(plant) is not Plant:
+        return f"the plant {type(plant).__name__} is not built into the core"
     if type(plant.friction) is not Friction:
         return "the plant's friction is not the built-in model"
     f = plant.friction
@@ -108,6 +108,13 @@ def _plant(plant) -> dict | str:
         coulomb=f._bc,
         eps=float(f.eps),
         friction=bool(f.active),
+        interaction={
+            "external": [(t0, t1, np.asarray(tau, float)) for t0, t1, tau in plant._ext],
+            "holds": [
+                (h.t_start, h.t_end, [int(i) for i in sel], float(h.omega))
+                for h, sel in zip(plant.holds, plant._hold_sel, strict=True)
+            ],
+        },
     )
 
 
