@@ -393,13 +393,60 @@ class TaskKernel {
   std::unique_ptr<Snapshot> snap_;
 };
 
-// One RK4 step of q̈ = aba(q, v, τ) under a held τ (ZOH), stages on the configuration manifold:
-// q_i = integrate(q, c_i h v_i) as vddo.dynamics.rk4.rk4_step; its own Data.
+// One RK4 step on the configuration manifold under a held torque, the twin of
+// vddo.dynamics.rk4.rk4_step: q_i = q ⊕ c_i h v_i (a sum where the model is a vector space),
+// A(q, v, a) writes q̈; a known first-stage q̈ may be handed in. The stage storage is kept.
+struct Rk4Stages {
+  VectorXd a1, a2, a3, a4, v2, v3, v4, q2, q3, q4, qn, dq;
+
+  void resize(int nq, int nv) {
+    for (VectorXd *w : {&a1, &a2, &a3, &a4, &v2, &v3, &v4, &dq}) w->setZero(nv);
+    for (VectorXd *w : {&q2, &q3, &q4, &qn}) w->setZero(nq);
+  }
+
+  static void integrate(const pin::Model &m, bool vector, const VectorXd &q, const VectorXd &d,
+                        VectorXd &out) {
+    if (vector)
+      out.noalias() = q + d;
+    else
+      pin::integrate(m, q, d, out);
+  }
+
+  template <class Accel>
+  void step(const pin::Model &m, bool vector, VectorXd &q, VectorXd &v, double h, Accel A,
+            const VectorXd *first = nullptr) {
+    if (first)
+      a1 = *first;
+    else
+      A(q, v, a1);
+    v2.noalias() = v + (0.5 * h) * a1;
+    dq.noalias() = (0.5 * h) * v;
+    integrate(m, vector, q, dq, q2);
+    A(q2, v2, a2);
+    v3.noalias() = v + (0.5 * h) * a2;
+    dq.noalias() = (0.5 * h) * v2;
+    integrate(m, vector, q, dq, q3);
+    A(q3, v3, a3);
+    v4.noalias() = v + h * a3;
+    dq.noalias() = h * v3;
+    integrate(m, vector, q, dq, q4);
+    A(q4, v4, a4);
+    dq.noalias() = (h / 6.0) * (v + 2.0 * (v2 + v3) + v4);
+    integrate(m, vector, q, dq, qn);
+    v.noalias() += (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4);
+    q.swap(qn);
+  }
+};
+
+// One RK4 step of q̈ = aba(q, v, τ) under a held τ (ZOH), its own Data: the Python loop's step
+// for a Held torque on a quiet plant.
 class Rk4 {
  public:
   explicit Rk4(py::object model)
       : model_obj_(model), model_(from_python<pin::Model>(model, "pinocchio.Model")),
-        data_(model_) {}
+        data_(model_) {
+    work_.resize(model_.nq, model_.nv);
+  }
 
   std::tuple<VectorXd, VectorXd> step(const Eigen::Ref<const VectorXd> &q,
                                       const Eigen::Ref<const VectorXd> &v,
@@ -407,20 +454,10 @@ class Rk4 {
     const int nq = model_.nq, nv = model_.nv;
     if (q.size() != nq || v.size() != nv || tau.size() != nv)
       throw py::value_error("Rk4.step: q, v, tau sizes");
-    VectorXd q2(nq), q3(nq), q4(nq), qn(nq), dq(nv);
-    const VectorXd a1 = pin::aba(model_, data_, q, v, tau);
-    const VectorXd v2 = v + 0.5 * h * a1;
-    pin::integrate(model_, q, (0.5 * h) * v, q2);
-    const VectorXd a2 = pin::aba(model_, data_, q2, v2, tau);
-    const VectorXd v3 = v + 0.5 * h * a2;
-    pin::integrate(model_, q, (0.5 * h) * v2, q3);
-    const VectorXd a3 = pin::aba(model_, data_, q3, v3, tau);
-    const VectorXd v4 = v + h * a3;
-    pin::integrate(model_, q, h * v3, q4);
-    const VectorXd a4 = pin::aba(model_, data_, q4, v4, tau);
-    dq = (h / 6.0) * (v + 2.0 * (v2 + v3) + v4);
-    pin::integrate(model_, q, dq, qn);
-    VectorXd vn = v + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4);
+    VectorXd qn = q, vn = v;
+    work_.step(model_, false, qn, vn, h, [&](const VectorXd &qq, const VectorXd &vv, VectorXd &a) {
+      a = pin::aba(model_, data_, qq, vv, tau);
+    });
     return {qn, vn};
   }
 
@@ -428,6 +465,7 @@ class Rk4 {
   py::object model_obj_;
   pin::Model &model_;
   pin::Data data_;
+  Rk4Stages work_;
 };
 
 
@@ -573,8 +611,8 @@ class ClosedLoop {
     nq_ = pm_.nq;
     m_ = n_ - 1;
     if (cm_.nv != n_ || cm_.nq != nq_) throw py::value_error("ClosedLoop: models differ in size");
-    for (VectorXd *w : {&a_first_, &a1_, &a2_, &a3_, &a4_, &v2_, &v3_, &v4_, &dq_}) w->setZero(n_);
-    for (VectorXd *w : {&q2_, &q3_, &q4_, &qn_}) w->setZero(nq_);
+    rk4_.resize(nq_, n_);
+    a_first_.setZero(n_);
     tau_prev_.setZero(n_);
     hdq_.setZero(n_);
     quiet_ = !friction_;
@@ -768,21 +806,22 @@ class ClosedLoop {
           break;
         }
         tau_app = clip_ ? tau.cwiseMax(-limit_).cwiseMin(limit_) : tau;
-        const VectorXd qk = q, vk = v;
+        const bool check = k % check_every_ == 0;
+        if (check) qk_ = q, vk_ = v;  // the tick's start, for step doubling
         const double h = dt_ / substeps_;
         // the first RK4 stage is at the tick's state: where the controller's snapshot is of
         // that very state and model, its M, C, g give q̈ without another pass (same numbers to
         // round-off as aba)
         const bool known = first_known_ && c != 2;
         if (known) {
-          VectorXd tt = tau_app;
-          if (!quiet_) extras(q, v, tt);
-          snap_->forward(v, tt, a_first_);
+          tt_first_ = tau_app;
+          if (!quiet_) extras(q, v, tt_first_);
+          snap_->forward(v, tt_first_, a_first_);
         }
         for (int s = 0; s < substeps_; ++s) step(q, v, tau_app, h, false, known && s == 0);
-        if (k % check_every_ == 0) {  // step doubling: the same tick at h/2
-          q2 = qk;
-          v2 = vk;
+        if (check) {  // step doubling: the same tick at h/2
+          q2 = qk_;
+          v2 = vk_;
           for (int s = 0; s < 2 * substeps_; ++s)
             step(q2, v2, tau_app, 0.5 * h, false, known && s == 0);
           VectorXd dq(n);
@@ -890,44 +929,19 @@ class ClosedLoop {
     quiet_ = !(friction_ || has_ext_ || !holds_now_.empty());
   }
 
-  // q ⊕ dq: a sum on vector-space models (revolute and prismatic joints), else Pinocchio's
-  void integrate(const pin::Model &pm, const VectorXd &q, const VectorXd &dq, VectorXd &out) {
-    if (vector_)
-      out.noalias() = q + dq;
-    else
-      pin::integrate(pm, q, dq, out);
-  }
-
-  // one RK4 step (rk4_step) of the plant, or of the controller's model, under a held torque
+  // one RK4 step of the plant, or of the controller's model (the prediction), under a held
+  // torque; `first`: the first stage's q̈ is a_first_
   void step(VectorXd &q, VectorXd &v, const VectorXd &tau, double h, bool model = false,
             bool first = false) {
-    const pin::Model &pm = model ? cm_ : pm_;
-    auto A = [&](const VectorXd &qq, const VectorXd &vv, VectorXd &a) {
-      if (model)
+    const VectorXd *a0 = first ? &a_first_ : nullptr;
+    if (model)
+      rk4_.step(cm_, vector_, q, v, h, [&](const VectorXd &qq, const VectorXd &vv, VectorXd &a) {
         a = pin::aba(cm_, md_, qq, vv, tau);
-      else
-        acc(qq, vv, tau, a);
-    };
-    if (first)
-      a1_ = a_first_;
+      }, a0);
     else
-      A(q, v, a1_);
-    v2_.noalias() = v + (0.5 * h) * a1_;
-    dq_.noalias() = (0.5 * h) * v;
-    integrate(pm, q, dq_, q2_);
-    A(q2_, v2_, a2_);
-    v3_.noalias() = v + (0.5 * h) * a2_;
-    dq_.noalias() = (0.5 * h) * v2_;
-    integrate(pm, q, dq_, q3_);
-    A(q3_, v3_, a3_);
-    v4_.noalias() = v + h * a3_;
-    dq_.noalias() = h * v3_;
-    integrate(pm, q, dq_, q4_);
-    A(q4_, v4_, a4_);
-    dq_.noalias() = (h / 6.0) * (v + 2.0 * (v2_ + v3_) + v4_);
-    integrate(pm, q, dq_, qn_);
-    v.noalias() += (h / 6.0) * (a1_ + 2.0 * (a2_ + a3_) + a4_);
-    q.swap(qn_);
+      rk4_.step(pm_, vector_, q, v, h, [&](const VectorXd &qq, const VectorXd &vv, VectorXd &a) {
+        acc(qq, vv, tau, a);
+      }, a0);
   }
 
   // JointPhaseController.compute + log: τ = M a + h − τ_f(v) (compensation), a_i = u_i on the
@@ -974,7 +988,9 @@ class ClosedLoop {
   int compute(const Q &q_meas, const V &v_meas, VectorXd &tau, double **L, int k) {
     if (joint_mode_) return compute_joint(q_meas, v_meas, tau, L, k);
     const int n = n_, m = m_;
-    VectorXd q = q_meas, v = v_meas;
+    qc_ = q_meas;
+    vc_ = v_meas;
+    VectorXd &q = qc_, &v = vc_;
     const bool predicted = predict_dt_ > 0 && have_tau_prev_;
     if (predicted) step(q, v, tau_prev_, predict_dt_, true);
     if (!q.allFinite() || !v.allFinite()) return 2;
@@ -982,9 +998,7 @@ class ClosedLoop {
     first_known_ = false;
     if (!ts.accepted(ts.update(q, v))) return 2;
     first_known_ = same_model_ && !predicted && !noisy_;
-    auto x = ts.vec(B_X, m), xd = ts.vec(B_XD, m), Z = ts.vec(B_Z, n), Zd = ts.vec(B_ZD, n),
-         N = ts.vec(B_N, n), Gxn = ts.vec(B_GXN, m);
-    auto J = ts.mat(B_J, m, n), Jp = ts.mat(B_JPM, n, m);
+    auto xd = ts.vec(B_XD, m), Z = ts.vec(B_Z, n), Zd = ts.vec(B_ZD, n), Gxn = ts.vec(B_GXN, m);
     const auto &g = ts.data().g;
     if (energy_) return energy_law(ts, q_meas, v_meas, q, v, predicted, tau, L, k);
     // the phase coordinate (PhaseNullSpaceLaw.phase)
@@ -999,12 +1013,7 @@ class ClosedLoop {
     const double sigma_dot = Sd_.dot(Z) + S_.dot(Zd);
     const double nud = (u - sigma_dot * ts.nu) / sigma;
     const double tau_n = ts.Ln * nud - Gxn.dot(xd) + ts.Gn * ts.nu + Z.dot(g);
-    const VectorXd tau_x = Gxn * ts.nu + Jp.transpose() * g - Dx_ * xd - Kx_ * x;
-    VectorXd out = J.transpose() * tau_x + N * tau_n;
-    if (!out.allFinite()) return 1;
-    tau = out;
-    tau_prev_ = out;
-    have_tau_prev_ = true;
+    if (!compose(ts, tau_n, tau)) return 1;
     u_now_ = u;
     if (L == nullptr) return 0;
     // logs at the measured state (TaskController.log): x, ẋ, ν, V_x there; u from the law;
@@ -1026,6 +1035,23 @@ class ClosedLoop {
     L[7][k] = sig;
     L[8][k] = law_.xi(ths, oms);
     return 0;
+  }
+
+  // TaskController's τ = Jᵀτ_x + Nᵀτ_n (G11) with ConstraintPD's τ_x = Γ_xn ν + J^{+M,T} g −
+  // D_x ẋ − K_x x (G20); false (τ kept) where it is not finite
+  bool compose(const Snapshot &ts, double tau_n, VectorXd &tau) {
+    const int n = n_, m = m_;
+    auto x = ts.vec(B_X, m), xd = ts.vec(B_XD, m), N = ts.vec(B_N, n), Gxn = ts.vec(B_GXN, m);
+    auto J = ts.mat(B_J, m, n), Jp = ts.mat(B_JPM, n, m);
+    tau_x_.noalias() = Gxn * ts.nu + Jp.transpose() * ts.data().g;
+    tau_x_.noalias() -= Dx_ * xd + Kx_ * x;
+    out_.noalias() = J.transpose() * tau_x_;
+    out_.noalias() += N * tau_n;
+    if (!out_.allFinite()) return false;
+    tau = out_;
+    tau_prev_ = out_;
+    have_tau_prev_ = true;
+    return true;
   }
 
   // the TaskController's and ConstraintPD's logs of tick k: x, ẋ, ν, V_x = ½ẋᵀΛ_xẋ + ½xᵀK_x x
@@ -1063,21 +1089,14 @@ class ClosedLoop {
   int energy_law(Snapshot &ts, const QM &q_meas, const VM &v_meas, const VectorXd &q,
                  const VectorXd &v, bool predicted, VectorXd &tau, double **L, int k) {
     const int n = n_, m = m_;
-    auto x = ts.vec(B_X, m), xd = ts.vec(B_XD, m), Z = ts.vec(B_Z, n), N = ts.vec(B_N, n),
-         Gxn = ts.vec(B_GXN, m);
-    auto J = ts.mat(B_J, m, n), Jp = ts.mat(B_JPM, n, m);
+    auto xd = ts.vec(B_XD, m), Z = ts.vec(B_Z, n), Gxn = ts.vec(B_GXN, m);
     const auto &g = ts.data().g;
     double U;
     if (!potential(ts, pterm_, q, v, U)) return 2;
     const double H = 0.5 * ts.Ln * ts.nu * ts.nu + U;
     double tau_n = Z.dot(g) - d_n_ * (H - H_d_) * ts.nu - Z.dot(dU_);
     if (coupling_) tau_n -= Gxn.dot(xd);
-    const VectorXd tau_x = Gxn * ts.nu + Jp.transpose() * g - Dx_ * xd - Kx_ * x;
-    VectorXd out = J.transpose() * tau_x + N * tau_n;
-    if (!out.allFinite()) return 1;
-    tau = out;
-    tau_prev_ = out;
-    have_tau_prev_ = true;
+    if (!compose(ts, tau_n, tau)) return 1;
     if (L == nullptr) return 0;
     double Hm = H;
     Snapshot *lt = &ts;
@@ -1115,7 +1134,8 @@ class ClosedLoop {
   bool has_memory_ = false, have_tau_prev_ = false, noisy_ = false;
   double u_prev_ = 0, u_now_ = 0;
   VectorXd tau_prev_, S_, Sd_, tt_;
-  VectorXd a_first_, a1_, a2_, a3_, a4_, v2_, v3_, v4_, q2_, q3_, q4_, qn_, dq_;
+  Rk4Stages rk4_;
+  VectorXd a_first_, qk_, vk_, qc_, vc_, tt_first_, tau_x_, out_;
   VectorXd Sm_, Sdm_;
   // the plant's interaction schedule
   struct External {

@@ -236,12 +236,13 @@ def _energy(ns) -> dict | str:
     return f"the potential {type(pot).__name__} is not built into the core"
 
 
-def run(sim, args: dict, q, v, K: int, T, meta: dict, observer, observe_every: int, bar):
-    """One run on the core; the same Trajectory (or DivergenceError) as the Python loop."""
+def run(sim, args: dict, T, Q, V, TAU, meta: dict, observer, observe_every: int, bar):
+    """One run on the core into the simulator's arrays (T, Q, V with rows 0 … K, state at row 0
+    set; TAU with K rows); the same Trajectory (or DivergenceError) as the Python loop."""
     from vddo.exceptions import DivergenceError
 
     plant = sim.plant
-    n, nq = plant.model.nv, plant.model.nq
+    n = plant.model.nv
     loop = core.ClosedLoop(
         **args,
         dt=sim.dt,
@@ -252,10 +253,7 @@ def run(sim, args: dict, q, v, K: int, T, meta: dict, observer, observe_every: i
         same_model=bool(args["ctrl_model"] == args["plant_model"]),
     )
     start = time.perf_counter()
-    Q = np.empty((K + 1, nq))
-    V = np.empty((K + 1, n))
-    TAU = np.empty((K, n))
-    Q[0], V[0] = q, v
+    K = len(TAU)
     joint = args.get("joint")
     if joint is not None:  # the per-joint controller logs s, ṡ, u, ξ per law: (K, k)
         k_laws = len(joint["laws"])
@@ -272,7 +270,7 @@ def run(sim, args: dict, q, v, K: int, T, meta: dict, observer, observe_every: i
     every = K
     if observer is not None:
         every = observe_every
-        observer(0.0, q)
+        observer(0.0, Q[0])
     elif bar is not None:
         every = CHUNK
     k, n_incomp, stopped = 0, 0, None

@@ -144,7 +144,7 @@ class Simulator:
         self.loop_note = why
         if args is not None:
             try:
-                tr = compiled.run(self, args, q, v, K, T, meta, observer, observe_every, bar)
+                tr = compiled.run(self, args, T, Q, V, TAU, meta, observer, observe_every, bar)
             except BaseException:
                 if bar is not None:
                     bar.close()
