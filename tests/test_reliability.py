@@ -85,9 +85,10 @@ def test_a_vddo_run_folder_is_replaced_an_empty_one_is_used(user_folder, capsys)
     assert main(args) == 0  # default results/<name>/
     run = user_folder / "results" / "planar3_joint_spiric"
     assert (run / ".vddo-run").is_file() and (run / "summary.json").is_file()
-    (run / "stale.txt").write_text("from an earlier run")  # inside vddo's own folder
-    assert main(args) == 0
-    assert not (run / "stale.txt").exists() and (run / "trajectory.npz").is_file()
+    assert main(args) == 0 and (run / "trajectory.npz").is_file()  # only vddo's files: replaced
+    (run / "stale.txt").write_text("from an earlier run")  # a file vddo did not write
+    assert main(args) == 2 and (run / "stale.txt").read_text() == "from an earlier run"
+    (run / "stale.txt").unlink()
     (user_folder / "empty").mkdir()
     assert (
         main([*args, "--out", "empty"]) == 0 and (user_folder / "empty" / "summary.json").is_file()

@@ -292,3 +292,32 @@ def _loop_figures(figs: dict, reps: int, quick: bool) -> None:
     figs["runs_per_second_threads1"] = {"value": 8 / t1, "unit": "1/s"}
     figs["runs_per_second_threads2"] = {"value": 8 / t2, "unit": "1/s"}
     figs["threads2_over_threads1_throughput"] = {"value": t1 / t2, "unit": "ratio"}
+
+
+def cmd_bench(a) -> int:
+    """``vddo bench``: print each figure with its budget; ``--check`` exits 1 on a miss."""
+    import sys
+
+    from vddo.outputs import write_json
+
+    figs = run_bench(quick=a.quick, only=tuple(a.only) if a.only else GROUPS)
+    w = max(len(k) for k in figs)
+    missed = []
+    for k, f in figs.items():
+        ok = within_budget(k, f["value"])
+        budget = ""
+        if ok is not None:
+            kind, bound = BUDGETS[k]
+            f["budget"] = {"kind": kind, "bound": bound, "met": ok}
+            budget = (
+                f"  budget {'≤' if kind == 'max' else '≥'} {bound:g}: {'met' if ok else 'MISSED'}"
+            )
+            if not ok:
+                missed.append(k)
+        print(f"{k:{w}s}  {f['value']:12.4g}  {f['unit']:5s}{budget}".rstrip())
+    if a.json:
+        write_json(a.json, {"figures": figs}, "--json")
+    if a.check and missed:
+        print(f"vddo: error: budget missed: {', '.join(missed)}", file=sys.stderr)
+        return 1
+    return 0

@@ -8,6 +8,8 @@ place (:mod:`vddo.outputs`), which never replaces a folder or file vddo did not 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import sys
 from pathlib import Path
 
@@ -17,17 +19,24 @@ from vddo.cli.common import (
     EXIT_INTERRUPTED,
     EXIT_NOT_CONVERGED,
     EXIT_OK,
+    EXIT_SIGNAL_BASE,
     positive_option,
+    write_files,
 )
+from vddo.cli.signals import Terminated, install_signals, quiet_stdout
 from vddo.cli.study import cmd_analyze, cmd_check, cmd_inspect, cmd_sweep, letter_sweep
 from vddo.exceptions import ConfigError, DivergenceError, VddoError
 from vddo.outputs import GENERATOR, dumps, write_json
 
 
-def write_run(sc, tr, summary: dict, out: Path, figures=True, record=True, light=False) -> Path:
+def write_run(
+    sc, tr, summary: dict, out: Path, figures=True, record=True, light=False, summary_path=None
+) -> Path:
     """Write a run folder atomically (:class:`vddo.outputs.RunDir`): trajectory.npz,
-    summary.json (strict JSON), the figures and the recorded page."""
-    from vddo.outputs import RunDir, write_text_atomic
+    summary.json (strict JSON), the figures and the recorded page; with ``summary_path`` also
+    that copy of the summary, staged beside its target and renamed in place only once the
+    folder is in place (a failure of either leaves neither)."""
+    from vddo.outputs import RunDir, remove_run_dir, stage_json, write_text_atomic
 
     with RunDir(out) as rd:
         tr.save(rd.tmp / "trajectory.npz")
@@ -41,7 +50,21 @@ def write_run(sc, tr, summary: dict, out: Path, figures=True, record=True, light
             from vddo.viz.meshcat_viz import record_html
 
             record_html(sc.robot, tr, rd.tmp / "recording.html", cmap=sc.cmap, light=light)
-        return rd.commit()
+        staged = stage_json(summary_path, summary, "--summary") if summary_path else None
+        try:
+            path = rd.commit()
+        except BaseException:
+            if staged is not None:
+                staged.discard()
+            raise
+    if staged is not None:
+        try:
+            staged.commit()
+        except BaseException:
+            staged.discard()
+            remove_run_dir(path)
+            raise
+    return path
 
 
 def _print_summary(name: str, summ: dict, out: Path) -> None:
@@ -115,11 +138,9 @@ def cmd_run(a) -> int:
                 raise
             divergence, tr = e, e.trajectory
         summ = sc.summarize(tr, divergence)
-        write_run(sc, tr, summ, out, not a.no_figures, not a.no_record, a.light)
+        write_run(sc, tr, summ, out, not a.no_figures, not a.no_record, a.light, a.summary)
         for w in sc.robot.geometry_warnings:
             print(f"vddo: warning: {w}", file=sys.stderr)
-        if a.summary:
-            write_json(a.summary, summ, "--summary")
         _print_summary(sc.name, summ, shown)
         if summ["verdict"] != "converged":
             why = "; ".join(summ["reasons"]) or summ["verdict"]
@@ -152,32 +173,38 @@ def cmd_list(a) -> int:
 
 def cmd_view(a) -> int:
     from vddo import scenario
-    from vddo.outputs import prepare_files_dir
+    from vddo.outputs import check_files_dir
     from vddo.sim.trajectory import Trajectory
 
     tr = Trajectory.load(a.run)
     out = Path(a.out) if a.out else Path(a.run).resolve().parent
-    out = prepare_files_dir(out, "--out")
+    check_files_dir(out, "--out")
     text = tr.meta.get("scenario_text")
-    if text:  # the run carries its scenario: no path is re-read
-        sc = scenario.loads(text, tr.meta.get("file", "<scenario>"), tr.meta.get("overrides"))
-    else:  # written by an older vddo: its file, as it was then
+    if isinstance(text, str) and text:  # the run carries its scenario: no path is re-read
+        sc = scenario.loads(text, str(tr.meta.get("file", "<scenario>")), tr.meta.get("overrides"))
+    elif isinstance(tr.meta.get("file"), str):  # written by an older vddo: its file, as it was
         sc = scenario.load(tr.meta.get("file"))
+    else:
+        raise ConfigError(f"{a.run!r} names no scenario (meta has no scenario_text or file)")
+    tr.check_against(sc.robot.model.nq, sc.robot.model.nv, a.run)  # before anything is written
     from vddo.viz.figures import run_figures
     from vddo.viz.meshcat_viz import record_html
 
     holds = [(h.t_start, h.t_end) for h in sc.simulator.plant.holds]
-    paths = run_figures(tr, out, sc.orbits, sc.orbit_coordinates, holds)
-    if not a.no_record:
-        paths.append(record_html(sc.robot, tr, out / "recording.html", cmap=sc.cmap, light=a.light))
-    for p in paths:
-        print(p)
+
+    def make(folder):
+        paths = run_figures(tr, folder, sc.orbits, sc.orbit_coordinates, holds)
+        if not a.no_record:
+            paths.append(
+                record_html(sc.robot, tr, folder / "recording.html", cmap=sc.cmap, light=a.light)
+            )
+        return paths
+
+    write_files(out, "--out", make)
     return 0
 
 
 def cmd_reproduce(a) -> int:
-    from vddo.outputs import prepare_files_dir
-
     letter_only = [o for o in ("sweep", "basin", "workers", "scheduler", "out") if getattr(a, o)]
     if letter_only and a.name != "zda-letter":
         raise ConfigError(f"--{letter_only[0]} applies to zda-letter only")
@@ -202,13 +229,15 @@ def cmd_reproduce(a) -> int:
         if a.figures:
             from vddo.reproduce.zda_figures import letter_figures
 
-            fdir = prepare_files_dir(a.figures, "--figures")
-            for p in letter_figures(res, fdir):
-                print(p)
-            if a.basin:
-                from vddo.reproduce.zda_figures import basin_figure
+            def make(fdir):
+                paths = list(letter_figures(res, fdir))
+                if a.basin:
+                    from vddo.reproduce.zda_figures import basin_figure
 
-                print(basin_figure(z.basins(a.basin), fdir))
+                    paths.append(basin_figure(z.basins(a.basin), fdir))
+                return paths
+
+            write_files(a.figures, "--figures", make)
     elif a.name == "zda-interaction":
         from vddo.reproduce import zda_interaction as zi
 
@@ -217,8 +246,7 @@ def cmd_reproduce(a) -> int:
         if a.json:
             write_json(a.json, {k: zi.after_release(r) for k, r in res.items()}, "--json")
         if a.figures:
-            for p in zi.figures(res, prepare_files_dir(a.figures, "--figures")):
-                print(p)
+            write_files(a.figures, "--figures", lambda d: zi.figures(res, d))
     else:
         from vddo.reproduce import garofalo as g
 
@@ -227,35 +255,14 @@ def cmd_reproduce(a) -> int:
         if a.json:
             write_json(a.json, g.as_json(res), "--json")
         if a.figures:
-            for p in g.figures(res, prepare_files_dir(a.figures, "--figures")):
-                print(p)
+            write_files(a.figures, "--figures", lambda d: g.figures(res, d))
     return 0
 
 
 def cmd_bench(a) -> int:
-    from vddo.cli.bench import BUDGETS, GROUPS, run_bench, within_budget
+    from vddo.cli.bench import cmd_bench as bench
 
-    figs = run_bench(quick=a.quick, only=tuple(a.only) if a.only else GROUPS)
-    w = max(len(k) for k in figs)
-    missed = []
-    for k, f in figs.items():
-        ok = within_budget(k, f["value"])
-        budget = ""
-        if ok is not None:
-            kind, bound = BUDGETS[k]
-            f["budget"] = {"kind": kind, "bound": bound, "met": ok}
-            budget = (
-                f"  budget {'≤' if kind == 'max' else '≥'} {bound:g}: {'met' if ok else 'MISSED'}"
-            )
-            if not ok:
-                missed.append(k)
-        print(f"{k:{w}s}  {f['value']:12.4g}  {f['unit']:5s}{budget}".rstrip())
-    if a.json:
-        write_json(a.json, {"figures": figs}, "--json")
-    if a.check and missed:
-        print(f"vddo: error: budget missed: {', '.join(missed)}", file=sys.stderr)
-        return 1
-    return 0
+    return bench(a)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -373,8 +380,11 @@ def _check_output_paths(a) -> None:
 def main(argv=None) -> int:
     """The ``vddo`` command. Exit codes: 0 done (whatever the verdict), 2 bad input (one
     ``vddo: error:`` line, nothing written), 3 the run diverged (its folder is written), 4 not
-    converged under ``--strict``, 130 interrupted."""
+    converged under ``--strict``, 130 interrupted (SIGINT), 129 / 143 hung up / terminated
+    (SIGHUP / SIGTERM); after a signal nothing is left behind. A closed stdout (``| head``)
+    ends quietly with 0."""
     a = build_parser().parse_args(argv)
+    old = install_signals()
     try:
         _check_output_paths(a)
         return a.fn(a)
@@ -383,6 +393,9 @@ def main(argv=None) -> int:
             raise
         _error(" ".join(str(e).split()))
         return EXIT_BAD_INPUT
+    except BrokenPipeError:
+        quiet_stdout()
+        return EXIT_OK
     except OSError as e:  # a file the user named could not be read or written
         if a.debug:
             raise
@@ -394,11 +407,19 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         _error("interrupted (nothing written)", "")
         return EXIT_INTERRUPTED
+    except Terminated as e:
+        name = signal.Signals(e.signum).name
+        _error(f"stopped by {name} (nothing written)", "")
+        return EXIT_SIGNAL_BASE + e.signum
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
 
 
 def _error(msg: str, kind: str = "error: ") -> None:
     # a progress bar may hold the line: the message starts on a fresh one
-    sys.stdout.flush()
+    with contextlib.suppress(OSError, ValueError):
+        sys.stdout.flush()
     print(f"vddo: {kind}{msg}", file=sys.stderr)
 
 

@@ -63,23 +63,60 @@ class Trajectory:
 
     @classmethod
     def load(cls, path: str | Path) -> Trajectory:
-        """Read a trajectory written by :meth:`save`.
+        """Read a trajectory written by :meth:`save`, checking its keys, shapes and meta.
 
         Raises:
-            ConfigError: the file is missing or is not a vddo trajectory.
+            ConfigError: the file is missing, truncated or is not a vddo trajectory.
         """
         try:
-            return cls._load(path)
-        except (OSError, ValueError, KeyError) as e:
+            tr = cls._load(path)
+        except ConfigError as e:
+            raise ConfigError(f"cannot read trajectory {str(path)!r}: {e}") from None
+        except Exception as e:  # zipfile, zlib, json and numpy all have their own errors
+            why = " ".join(str(e).split()) or type(e).__name__
             raise ConfigError(
-                f"cannot read trajectory {str(path)!r}: {e} (expected a "
-                "trajectory.npz written by vddo run)"
+                f"cannot read trajectory {str(path)!r}: {why} (expected a trajectory.npz written "
+                "by vddo run)"
             ) from None
+        return tr
+
+    def check_against(self, nq: int, nv: int, path="the trajectory") -> None:
+        """Raise :class:`ConfigError` unless q has nq columns and v nv (the robot's sizes)."""
+        if self.q.shape[1] != nq or self.v.shape[1] != nv:
+            raise ConfigError(
+                f"{str(path)!r}: q has {self.q.shape[1]} columns and v {self.v.shape[1]}, but the "
+                f"run's robot has nq = {nq}, nv = {nv}; it was not written for this scenario"
+            )
+
+    @staticmethod
+    def _check_arrays(f) -> None:
+        missing = [k for k in ("t", "q", "v", "tau", "meta") if k not in f.files]
+        if missing:
+            raise ConfigError(f"missing array(s) {', '.join(missing)}")
+        t, q, v, tau = (f[k] for k in ("t", "q", "v", "tau"))
+        for name, a, nd in (("t", t, 1), ("q", q, 2), ("v", v, 2), ("tau", tau, 2)):
+            if a.ndim != nd or a.dtype.kind not in "fi":
+                raise ConfigError(f"{name} must be a {nd}-D array of numbers, got {a.dtype} {a.shape}")
+        if not len(t) or len(q) != len(t) or len(v) != len(t) or len(tau) not in (len(t) - 1, len(t)):
+            raise ConfigError(
+                f"inconsistent lengths: t {len(t)}, q {len(q)}, v {len(v)}, tau {len(tau)}"
+            )
+        if not np.isfinite(t).all():
+            raise ConfigError("t holds non-finite times")
+        for k in f.files:
+            if k.startswith("log__") and (f[k].ndim == 0 or len(f[k]) != len(tau)):
+                raise ConfigError(f"log {k[5:]!r} has {f[k].shape} rows, tau {len(tau)}")
 
     @classmethod
     def _load(cls, path: str | Path) -> Trajectory:
         with np.load(path, allow_pickle=False) as f:
+            cls._check_arrays(f)
             meta = json.loads(str(f["meta"]))
+            if not isinstance(meta, dict):
+                raise ConfigError("meta is not a JSON object")
+            dt = meta.get("dt")
+            if dt is not None and not (isinstance(dt, int | float) and 0 < dt < float("inf")):
+                raise ConfigError(f"meta dt = {dt!r} is not a positive number")
             logs = {k[5:]: f[k] for k in f.files if k.startswith("log__")}
             return cls(
                 t=f["t"],
