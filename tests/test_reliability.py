@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from vddo import scenario
@@ -207,7 +208,7 @@ def test_K_x_as_a_matrix(tmp_path):
     assert np.array_equal(sc.controller.constraint.K_x, [[16.0, 1.0], [1.0, 16.0]])
 
 
-def test_ambiguous_frame_lists_the_candidates(tmp_path):
+def test_an_ambiguous_frame_name_means_the_body_frame(tmp_path):
     urdf = (urdf_dir() / "planar_3dof.urdf").read_text()
     # a joint and a link both named "link3" make two frames with one name
     urdf = urdf.replace('<joint name="joint3"', '<joint name="link3"')
@@ -222,10 +223,13 @@ def test_ambiguous_frame_lists_the_candidates(tmp_path):
             '[[constraint]]\ntype = "position"\nframe = "link3"\naxis = "x"',
         )
     )
-    with pytest.raises(Exception) as e:
-        scenario.load(sc)
-    msg = str(e.value)
-    assert "2 frames named 'link3'" in msg and "JOINT" in msg and "BODY" in msg, msg
+    loaded = scenario.load(sc)
+    robot = loaded.robot
+    fid = robot.frame_id("link3")
+    assert robot.model.frames[fid].type == pin.FrameType.BODY
+    assert {t for _, t in robot.frame_choices("link3")} >= {"JOINT", "BODY"}
+    pos = [t for t in loaded.cmap.terms if hasattr(t, "fid")]
+    assert pos and pos[0].fid == fid
 
 
 # ------------------------------------------------------------------ verdicts and exit codes

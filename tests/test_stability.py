@@ -131,7 +131,8 @@ def test_stiff_case_converges_with_automatic_substeps(tmp_path):
     assert main(["run", str(f1), "--out", str(out), "--quiet", "--no-record", "--no-figures"]) == 0
     s1 = json.loads((out / "summary.json").read_text())
     assert s1["verdict"] == "unresolved" and not s1["converged"]
-    assert s1["qv_consistency_max"] > 1.0  # q stuck while v is not zero: v is not dq/dt
+    # q stuck while v is not zero: v is not dq/dt (the mismatch is the whole ΔT·v motion)
+    assert s1["qv_consistency_max"] > 0.5
     assert any("substeps = 1" in w for w in s1["integration"]["warnings"])
 
 

@@ -98,23 +98,25 @@ def _rk4_figures(figs: dict, reps: int, quick: bool) -> None:
     figs["rk4_step_over_4_aba"] = dict(figs["rk4_step_over_4_aba_panda"])
 
 
-def chain_urdf(n: int) -> str:
+def chain_urdf(n: int, hanging: bool = False) -> str:
     """A planar chain of n revolute joints j1 … jn about y (links 1/n m, 1 kg each) ending in
-    the frame "tip": the bench's robot of any size."""
+    the frame "tip": the bench's robot of any size. Upright (+z) at q = 0, or ``hanging``
+    (−z: at rest under gravity there)."""
     L = 1.0 / n
+    z = -L if hanging else L
     parts = [f'<robot name="chain{n}"><link name="l0"/>']
     for i in range(1, n + 1):
         parts.append(
             f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
-            f'<origin xyz="0 0 {L if i > 1 else 0}"/><axis xyz="0 1 0"/>'
+            f'<origin xyz="0 0 {z if i > 1 else 0}"/><axis xyz="0 1 0"/>'
             '<limit lower="-3" upper="3" effort="100" velocity="10"/></joint>'
-            f'<link name="l{i}"><inertial><origin xyz="0 0 {L / 2}"/><mass value="1"/>'
+            f'<link name="l{i}"><inertial><origin xyz="0 0 {z / 2}"/><mass value="1"/>'
             f'<inertia ixx="{L * L / 12}" iyy="{L * L / 12}" izz="1e-4" ixy="0" ixz="0" '
             'iyz="0"/></inertial></link>'
         )
     parts.append(
         f'<joint name="tip_joint" type="fixed"><parent link="l{n}"/><child link="tip"/>'
-        f'<origin xyz="0 0 {L}"/></joint><link name="tip"/></robot>'
+        f'<origin xyz="0 0 {z}"/></joint><link name="tip"/></robot>'
     )
     return "".join(parts)
 

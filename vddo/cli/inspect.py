@@ -9,10 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from vddo.exceptions import ConfigError, VddoError
+from vddo.exceptions import ConfigError
 from vddo.model import Robot
 from vddo.scenario import Scenario
-from vddo.sim.stability import analyse
 from vddo.task.projection import project
 from vddo.task.state import TaskState
 
@@ -38,6 +37,14 @@ def _joint_rows(robot: Robot) -> list[str]:
     return rows
 
 
+def _joint_of_v(m: pin.Model, i: int) -> str:
+    """The name of the joint that velocity index i belongs to (multi-DOF joints span several)."""
+    for j in range(1, m.njoints):
+        if m.idx_vs[j] <= i < m.idx_vs[j] + m.nvs[j]:
+            return m.names[j]
+    return str(i)
+
+
 def inspect_robot(robot: Robot, q=None, sc: Scenario | None = None) -> str:
     m = robot.model
     q = robot.q_default if q is None else robot.check_q(q, "--q")
@@ -50,6 +57,10 @@ def inspect_robot(robot: Robot, q=None, sc: Scenario | None = None) -> str:
     ]
     ee = robot.tip_frames()
     lines.append(f"frames ({len(m.frames)}): likely end effectors first: {', '.join(ee[:8])}")
+    lines += [f"note: {n}" for n in robot.notes]  # what loading chose or could not read
+    if m.nv == 0:  # a Robot built by hand can have no DOF; Robot.load refuses one
+        lines.append("no degree of freedom: nothing to control")
+        return "\n".join(lines)
     d = m.createData()
     M = pin.crba(m, d, q)
     M = np.triu(M) + np.triu(M, 1).T
@@ -60,7 +71,8 @@ def inspect_robot(robot: Robot, q=None, sc: Scenario | None = None) -> str:
     ratio = np.abs(g) / lim
     j = int(np.argmax(ratio))
     lines.append(
-        f"  gravity holding torque: max {ratio[j]:.2%} of the effort limit (joint {robot.joint_names[j] if j < len(robot.joint_names) else j})"
+        f"  gravity holding torque: max {ratio[j]:.2%} of the effort limit (joint "
+        f"{_joint_of_v(m, j)})"
     )
     if sc is not None and sc.cmap is not None:
         q_star = project(sc.cmap, q)
@@ -77,90 +89,13 @@ def inspect_robot(robot: Robot, q=None, sc: Scenario | None = None) -> str:
     return "\n".join(lines)
 
 
-def _orbit_range(sc: Scenario) -> tuple[float, float] | None:
-    if not sc.orbits:
-        return None
-    o = sc.orbits[0]
-    poly = np.vstack(o.curve_bar(400))
-    th = o.norm.theta(poly[:, 0])
-    return float(th.min()), float(th.max())
-
-
-def _reach(sc: Scenario, theta: float, q0: np.ndarray) -> tuple[np.ndarray | None, float]:
-    """The point of the submanifold where the phase coordinate is θ, and cond(J) there."""
-    try:
-        q = project(
-            sc.cmap, q0, tol=1e-10, iterations=60, extra=(sc.controller.nullspace.coord, theta)
-        )
-    except VddoError:
-        return None, float("nan")
-    s = TaskState(sc.cmap).update(q, np.zeros(sc.cmap.robot.nv))
-    return q, float(np.linalg.cond(s.J))
-
-
 def check_scenario(sc: Scenario) -> tuple[list[str], list[str], list[str]]:
-    """(report lines, blocking problems, warnings) of a dry analysis — nothing is simulated."""
-    lines, blocking, warns = [], [], []
-    robot = sc.simulator.plant.robot
-    lines.append(f"scenario {sc.name!r}: robot {robot.name!r} (nq = {robot.nq}, nv = {robot.nv})")
-    gains = sc.gains
-    if gains.get("mode") == "auto":
-        gains = f"automatic, ω_x = {gains['omega_x']:.3g} rad/s (ω_x·ΔT = {gains['omega_x_dt']:.3g}), ζ = {gains['zeta']:g}"
-    else:
-        gains = gains.get("mode")
-    lines.append(f"  gains: {gains}")
-    if sc.cmap is not None:
-        try:
-            q_star = project(sc.cmap, sc.q0)
-        except VddoError as e:
-            blocking.append(f"the start cannot be projected on the submanifold: {e}")
-            return lines, blocking, warns
-        s = TaskState(sc.cmap).update(q_star, np.zeros(robot.nv))
-        cond = float(np.linalg.cond(s.J))
-        lines.append(f"  constraints: m = {sc.cmap.m}, cond(J) at q* = {cond:.3g}")
-        rng = _orbit_range(sc) if hasattr(sc.controller.nullspace, "coord") else None
-        if rng is not None:
-            conds, unreachable = [], []
-            q = q_star
-            for th in np.linspace(*rng, 9):
-                qq, c = _reach(sc, th, q)
-                if qq is None:
-                    unreachable.append(th)
-                else:
-                    conds.append(c)
-                    q = qq
-            lines.append(
-                f"  along the orbit's range θ ∈ [{rng[0]:.3g}, {rng[1]:.3g}]: "
-                f"max cond(J) = {max(conds) if conds else float('nan'):.3g}"
-            )
-            if unreachable:
-                blocking.append(
-                    f"the projection cannot reach θ = {', '.join(f'{t:.3g}' for t in unreachable)}"
-                    " of the orbit on the submanifold"
-                )
-            if conds and max(conds) > 1e4:
-                warns.append(f"cond(J) reaches {max(conds):.3g} along the orbit (near-singular)")
-    else:
-        q_star = sc.q0
-    g = pin.computeGeneralizedGravity(robot.model, robot.model.createData(), q_star)
-    ratio = float(np.max(np.abs(g) / robot.effort_limit))
-    lines.append(f"  gravity at the start needs {ratio:.1%} of the tightest effort limit")
-    if ratio > 1:
-        blocking.append(f"holding the start against gravity needs {ratio:.3g}× the effort limits")
-    elif ratio > 0.8:
-        warns.append(f"holding the start against gravity already needs {ratio:.0%} of the limits")
-    a = analyse(sc.simulator, sc.q0, sc.v0)
-    lines.append(
-        f"  integration: {a.substeps} RK4 substep(s), h·|λ|max = {a.h_lambda:.3g}"
-        + (
-            f"; sampled constraint loop: ZOH ρ = {a.zoh_rho:.4g}, limit ΔT = {a.zoh_dt_limit:.3g} s"
-            if a.zoh_rho is not None
-            else ""
-        )
-    )
-    warns += a.warnings
-    lines.append(f"  orbit(s): {', '.join(type(o).__name__ for o in sc.orbits) or 'none'} (valid)")
-    return lines, blocking, warns
+    """(report lines, blocking problems, warnings): the pre-run analysis ``vddo run`` does
+    (:func:`vddo.scenario.preflight.preflight`) plus the meshes' check; nothing is simulated."""
+    from vddo.scenario.preflight import preflight
+
+    pf = preflight(sc)
+    return pf.lines, pf.blocking, pf.warnings + sc.robot.check_meshes()
 
 
 def parse_q(text: str | None):

@@ -25,6 +25,7 @@ from vddo.cli.common import (
 )
 from vddo.cli.signals import Terminated, install_signals, quiet_stdout
 from vddo.cli.study import cmd_analyze, cmd_check, cmd_inspect, cmd_sweep, letter_sweep
+from vddo.cli.view import cmd_view
 from vddo.exceptions import ConfigError, DivergenceError, VddoError
 from vddo.outputs import GENERATOR, dumps, write_json
 
@@ -112,11 +113,19 @@ def cmd_run(a) -> int:
     for note in sc.notes:  # what vddo chose for the user (gains, the projected start)
         print(f"vddo: {note}")
     sc.simulator.ticks(t_final)  # length and memory, before anything is allocated
-    analysis = sc.simulator.analyse(sc.q0, sc.v0)  # step margins, before the run
-    if analysis.warnings and a.strict:
-        raise ConfigError(f"--strict: {analysis.warnings[0]}")
-    for w in analysis.warnings:
+    from vddo.scenario.preflight import preflight
+
+    pf = preflight(sc, t_final)  # exactly what `vddo check` reports
+    if pf.blocking:
+        raise ConfigError(pf.blocking[0])
+    warnings = list(pf.warnings)
+    if not a.no_record or a.live:  # meshes that cannot be drawn, before the run
+        warnings += sc.robot.check_meshes(a.light)
+    if warnings and a.strict:
+        raise ConfigError(f"--strict: {warnings[0]}")
+    for w in warnings:
         print(f"vddo: warning: {w}", file=sys.stderr)
+    analysis = pf.analysis
     live = None
     if a.live:
         from vddo.viz.meshcat_viz import LiveViewer
@@ -139,8 +148,6 @@ def cmd_run(a) -> int:
             divergence, tr = e, e.trajectory
         summ = sc.summarize(tr, divergence)
         write_run(sc, tr, summ, out, not a.no_figures, not a.no_record, a.light, a.summary)
-        for w in sc.robot.geometry_warnings:
-            print(f"vddo: warning: {w}", file=sys.stderr)
         _print_summary(sc.name, summ, shown)
         if summ["verdict"] != "converged":
             why = "; ".join(summ["reasons"]) or summ["verdict"]
@@ -154,7 +161,7 @@ def cmd_run(a) -> int:
     finally:
         if live is not None:
             live.close()
-    if divergence is not None:
+    if divergence is not None or summ["verdict"] == "diverged":  # a NaN, or a runaway
         return EXIT_DIVERGED
     if a.strict and summ["verdict"] != "converged":
         return EXIT_NOT_CONVERGED
@@ -168,39 +175,6 @@ def cmd_list(a) -> int:
     print("robots (robots/):", ", ".join(robot_names()))
     print("scenarios (examples/):", ", ".join(scenario.example_names()))
     print("reproductions: zda-letter, zda-interaction, garofalo")
-    return 0
-
-
-def cmd_view(a) -> int:
-    from vddo import scenario
-    from vddo.outputs import check_files_dir
-    from vddo.sim.trajectory import Trajectory
-
-    tr = Trajectory.load(a.run)
-    out = Path(a.out) if a.out else Path(a.run).resolve().parent
-    check_files_dir(out, "--out")
-    text = tr.meta.get("scenario_text")
-    if isinstance(text, str) and text:  # the run carries its scenario: no path is re-read
-        sc = scenario.loads(text, str(tr.meta.get("file", "<scenario>")), tr.meta.get("overrides"))
-    elif isinstance(tr.meta.get("file"), str):  # written by an older vddo: its file, as it was
-        sc = scenario.load(tr.meta.get("file"))
-    else:
-        raise ConfigError(f"{a.run!r} names no scenario (meta has no scenario_text or file)")
-    tr.check_against(sc.robot.model.nq, sc.robot.model.nv, a.run)  # before anything is written
-    from vddo.viz.figures import run_figures
-    from vddo.viz.meshcat_viz import record_html
-
-    holds = [(h.t_start, h.t_end) for h in sc.simulator.plant.holds]
-
-    def make(folder):
-        paths = run_figures(tr, folder, sc.orbits, sc.orbit_coordinates, holds)
-        if not a.no_record:
-            paths.append(
-                record_html(sc.robot, tr, folder / "recording.html", cmap=sc.cmap, light=a.light)
-            )
-        return paths
-
-    write_files(out, "--out", make)
     return 0
 
 

@@ -27,6 +27,7 @@ from vddo.model.resources import (
     _urdf_models,
     erd_names,
     mimic_joints,
+    reduce_model,
     robot_names,
     robots_dir,
     urdf_dir,
@@ -135,12 +136,19 @@ class Robot:
         if q_default is None and q_ref is not None:
             q_default = q_ref
         floating = full.njoints > 1 and full.joints[1].shortname() == "JointModelFreeFlyer"
+        if floating and full.nv == 6:
+            raise RobotError(
+                f"robot {name!r} has no joint besides its free-flyer base (a flying or "
+                "floating body): vddo controls the joints of a robot, and this one has none "
+                "to control; choose a robot with joints (`vddo list`)",
+                name=name,
+            )
         if floating and not fixed_base:
             raise RobotError(
                 f"robot {name!r} has a floating base (a free-flyer root joint): vddo's "
                 "controllers assume every joint is actuated; add `fixed_base = true` to [robot] "
-                "to weld the root at `base_pose` (x, y, z, qx, qy, qz, qw; default identity) and "
-                "study a limb (underactuated orbit control is out of scope)",
+                "(`--fixed-base` for `vddo inspect`) to weld the root at `base_pose` (x, y, z, "
+                "qx, qy, qz, qw; default identity) and study a limb (underactuated orbit control is out of scope)",
                 name=name,
             )
         if floating:
@@ -149,6 +157,13 @@ class Robot:
         elif fixed_base:
             raise RobotError(f"robot {name!r} has no floating base to fix (fixed_base = true)")
         model = _lock(full, locked) if locked else full
+        if model.nv == 0:
+            raise RobotError(
+                f"robot {name!r} has no degree of freedom left"
+                + (f" once {', '.join(map(repr, locked))} are locked" if locked else "")
+                + ": nothing to control; lock fewer joints or choose another robot",
+                name=name,
+            )
         if q_default is not None and locked and len(q_default) == full.nq != model.nq:
             keep = np.ones(full.nq, bool)
             for j in locked:
@@ -169,6 +184,8 @@ class Robot:
                     f"nq = {model.nq}"
                 )
         robot = cls(model, name, ee_frame, q_default, source)
+        for said in source.parser_said:  # it loaded, without what the parser could not read
+            robot.notes.append(f"robot {name!r}: the URDF parser said: {said}")
         followers = mimic_joints(source.path) if source.kind == "urdf" else []
         if followers and not mimic:
             robot.notes.append(
@@ -244,22 +261,24 @@ class Robot:
         return [f.name for f in self.model.frames]
 
     def frame_id(self, name: str) -> int:
-        if not self.model.existFrame(name):
+        """Index of the frame called ``name``. Where several frames share it (a URDF may name a
+        joint and a link alike: ANYmal C's ``LF_HAA`` is a JOINT and a BODY frame) the BODY
+        frame is taken — the link, whose placement is what a URDF's author names — and among
+        several BODY frames, or with none, the first in model order; :meth:`frame_choices`
+        lists them all."""
+        ids = [i for i, f in enumerate(self.model.frames) if f.name == name]
+        if not ids:
             raise RobotError(
                 f"robot {self.name!r} has no frame {name!r}; frames: {choices(self.frame_names)}",
                 name=name,
                 choices=self.frame_names,
             )
-        ids = [i for i, f in enumerate(self.model.frames) if f.name == name]
-        if len(ids) > 1:
-            kinds = ", ".join(f"#{i} {self.model.frames[i].type.name}" for i in ids)
-            raise RobotError(
-                f"robot {self.name!r} has {len(ids)} frames named {name!r} ({kinds}); a "
-                "constraint needs a name that is unique (rename one in the URDF)",
-                name=name,
-                choices=[(i, self.model.frames[i].type.name) for i in ids],
-            )
-        return ids[0]
+        bodies = [i for i in ids if self.model.frames[i].type == pin.FrameType.BODY]
+        return (bodies or ids)[0]
+
+    def frame_choices(self, name: str) -> list[tuple[int, str]]:
+        """(index, type) of every frame called ``name``, in model order."""
+        return [(i, f.type.name) for i, f in enumerate(self.model.frames) if f.name == name]
 
     @cached_property
     def effort_limit(self) -> np.ndarray:
@@ -298,21 +317,40 @@ class Robot:
         """Fill and return the snapshot at (q, v). See :class:`RobotState`."""
         return self.state.update(q, v, with_dJ)
 
+    def check_meshes(self, light: bool = False) -> list[str]:
+        """Load and check every mesh the recording or the live view will draw (see
+        :meth:`visual_model`), before a run rather than after it: the warnings, one per mesh
+        drawn as a box (missing, outside the URDF's package and the package folders, or no
+        mesh). The geometry is kept for the recording."""
+        self.visual_model(light)
+        return list(self.geometry_warnings)
+
     def visual_model(self, light: bool = False) -> pin.GeometryModel:
-        """The visual geometry, built on demand (meshcat only). ``light`` takes the collision
-        geometry instead where the robot has one (the Panda's: 0.2 MB of STL instead of 12 MB of
-        textured DAE)."""
+        """The visual geometry, built once on demand (meshcat only). ``light`` takes the
+        collision geometry instead where the robot has one (the Panda's: 0.2 MB of STL instead
+        of 12 MB of textured DAE). Every URDF mesh is resolved inside its package and loaded
+        first (:func:`vddo.model.resources.urdf_geometry`); one that cannot be is a box, and a
+        line in :attr:`geometry_warnings`."""
+        built = self.__dict__.setdefault("_geometry", {})  # light -> (geometry, warnings)
+        if light in built:
+            geom, warns = built[light]
+            self.geometry_warnings = list(warns)
+            return geom
         src = self.source
         if src is None:
             raise RobotError(f"robot {self.name!r} has no source to build visuals from")
         if src.kind == "urdf":
             full = _urdf_models(src.path)[0]
-            geom, warns = urdf_geometry(src.path, full, pin.GeometryType.VISUAL, src.package_dirs)
-            if light:
+            geom = None
+            if light:  # the visual meshes are loaded only where there is no collision geometry
                 coll, cw = urdf_geometry(
                     src.path, full, pin.GeometryType.COLLISION, src.package_dirs
                 )
-                geom, warns = (coll, cw) if coll.ngeoms else (geom, warns)
+                geom, warns = (coll, cw) if coll.ngeoms else (None, [])
+            if geom is None:
+                geom, warns = urdf_geometry(
+                    src.path, full, pin.GeometryType.VISUAL, src.package_dirs
+                )
             self.geometry_warnings = warns
         else:
             import example_robot_data as erd
@@ -323,10 +361,11 @@ class Robot:
         if src.base_pose is not None:  # the welded root, as in load
             q = pin.neutral(full)
             q[:7] = src.base_pose
-            full, geom = pin.buildReducedModel(full, geom, [1], q)
+            full, geom = reduce_model(full, [1], q, geom)
         if src.locked:
             ids = [full.getJointId(n) for n in src.locked]
-            _, geom = pin.buildReducedModel(full, geom, ids, _lock_reference(full, src.locked))
+            _, geom = reduce_model(full, ids, _lock_reference(full, src.locked), geom)
+        built[light] = (geom, list(self.geometry_warnings))
         return geom
 
     def __repr__(self) -> str:
@@ -346,5 +385,5 @@ def _weld_base(full: pin.Model, base_pose, q_default):
     """The model with its free-flyer root locked at ``base_pose``, and q_default reduced."""
     q = pin.neutral(full) if q_default is None else np.asarray(q_default, float).copy()
     q[:7] = _pose(base_pose)
-    model = pin.buildReducedModel(full, [1], q)
+    model = reduce_model(full, [1], q)
     return model, q[7:]

@@ -273,6 +273,34 @@ def closed_orbit_problem(orbit: Orbit, samples: int = 241, rays: int = 64) -> st
             f"the curve does not cross ω = 0 (ω̄ = {wb0:.3g}), so θ cannot turn back on it "
             "(check omega_c)"
         )
+    return vertical_tangent_problem(orbit)
+
+
+def vertical_tangent_problem(orbit: Orbit, samples: int = 801) -> str | None:
+    """Why the VDDO family cannot follow ξ̄ = 0 (None if it can): the law solves a·u = −b with
+    a = α_ω ∂ξ/∂ω̄ (M3), so at a regular point of the curve where ∂ξ/∂ω̄ = 0 the acceleration
+    u is unbounded unless θ̇ = ω = 0 there (the curve's tangent is along ω̄: only a state at
+    rest can move along it). Such points away from ω = 0 are a problem; singular points of the
+    curve (∇ξ = 0, e.g. the spiric ring's pinch) are not: there b = 0 too, and the smoothed
+    laws pass them."""
+    wb0 = float(orbit.norm.omega_bar(0.0))
+    tol_w = 1e-2 * orbit.extent_bar()
+    with np.errstate(all="ignore"):
+        for c in _contour_polylines(orbit, samples):
+            gt, gw = (np.asarray(g, float) + 0.0 * c[:, 0] for g in orbit.grad_bar(c[:, 0], c[:, 1]))
+            scale = float(np.nanmax(np.hypot(gt, gw))) or 1.0
+            flip = np.nonzero(np.sign(gw[:-1]) * np.sign(gw[1:]) < 0)[0]
+            for k in flip:
+                f = gw[k] / (gw[k] - gw[k + 1])
+                tb, wb = c[k] + f * (c[k + 1] - c[k])
+                g_t = gt[k] + f * (gt[k + 1] - gt[k])
+                if abs(wb - wb0) > tol_w and abs(g_t) > 0.05 * scale:  # not a pinch
+                    return (
+                        f"∂ξ/∂ω̄ vanishes on the curve at (θ̄, ω̄) = ({tb:.3g}, {wb:.3g}), away "
+                        f"from ω = 0 (ω̄ = {wb0:.3g}): there the phase law's acceleration is "
+                        "unbounded and no state can follow the orbit; make the curve's "
+                        "θ-extremes lie on ω = 0 (e.g. a formula even in wb)"
+                    )
     return None
 
 

@@ -22,6 +22,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from vddo.control import logs
+from vddo.sim.motion import joint_travel, tick_oscillation
 from vddo.sim.stability import TOLERANCE, consistency
 
 VERDICTS = ("converged", "not_converged", "unresolved", "diverged", "incomputable")
@@ -39,6 +40,13 @@ class Criteria:
         effort_tol: max over ticks (outside holds) and joints of |τ_i| / effort limit_i (1: the
             commanded torque never exceeded a limit).
         joint_limit_tol: largest excursion beyond a URDF position limit [m or rad].
+        settle_fraction: the settling test: each error criterion is also evaluated over the
+            first and the second half of the final window; the run is still settling (not
+            converged) if the two differ by more than ``settle_fraction`` × its tolerance.
+            Runs shorter than one window skip the test (``settling.tested`` says so).
+        runaway_travel: a joint farther than this from its start [m or rad] anywhere in the
+            run makes the verdict ``diverged`` (a state running away without a NaN).
+        runaway_effort: so does a commanded torque above this multiple of an effort limit.
     """
 
     window: float = 2.0
@@ -47,6 +55,9 @@ class Criteria:
     energy_tol: float = 0.01
     effort_tol: float = 1.0
     joint_limit_tol: float = 1e-4
+    settle_fraction: float = 0.1
+    runaway_travel: float = 100.0
+    runaway_effort: float = 1e3
 
 
 def final_window(t: np.ndarray, window: float) -> np.ndarray:
@@ -126,11 +137,38 @@ def distance_to_curve(points: np.ndarray, polylines: list[np.ndarray]) -> np.nda
 def orbit_distance_rms(t, s, s_dot, orbit, window: float = 2.0) -> float | None:
     """RMS over the final window of the distance of (θ̄, ω̄) = (α_θ(s − θ_c), α_ω(ṡ − ω_c)) to
     the desired curve ξ̄ = 0 (normalised units, the same meaning for every orbit)."""
-    P = _window(t, np.c_[orbit.norm.theta_bar(s), orbit.norm.omega_bar(s_dot)], window)
-    if not P.size:
-        return None
-    d = distance_to_curve(P, orbit.curve_bar(2000))
-    return float(np.sqrt(np.mean(d**2)))
+    return orbit_distance_windows(t, s, s_dot, orbit, window)[0]
+
+
+def orbit_distance_windows(t, s, s_dot, orbit, window: float = 2.0):
+    """RMS distance over the final window, and over its first and second halves (for the
+    settling test); the curve is contoured once (None where no computable tick is left)."""
+    t = np.asarray(t)
+    if not len(t):
+        return None, None, None
+    span = final_window(t, window)
+    P = np.c_[orbit.norm.theta_bar(s), orbit.norm.omega_bar(s_dot)][span]
+    ok = np.isfinite(P).all(axis=1)
+    if not ok.any():
+        return None, None, None
+    d = np.full(len(P), np.nan)
+    d[ok] = distance_to_curve(P[ok], orbit.curve_bar(2000))
+    late = final_window(t, 0.5 * window)[span]
+    out = []
+    for m in (np.ones_like(late), ~late, late):
+        dm = d[m & ok]
+        out.append(float(np.sqrt(np.mean(dm**2))) if dm.size else None)
+    return tuple(out)
+
+
+def halves(t, x, window: float, stat) -> tuple:
+    """``stat`` (window_max_abs or window_mean_abs) over the first and the second half of the
+    final window."""
+    t = np.asarray(t)
+    if not len(t):
+        return None, None
+    cut = int(np.searchsorted(t, t[-1] - 0.5 * window - 1e-9))
+    return stat(t[:cut], x[:cut], 0.5 * window), stat(t, x, 0.5 * window)
 
 
 def effort(tau: np.ndarray, limit: np.ndarray) -> tuple[float | None, float | None]:
@@ -190,12 +228,18 @@ def summarize(
     span = min(w, float(tr.t[-1]))  # what "the last w seconds" covers in a shorter run
     out: dict = {"verdict": None, "converged": None, "reasons": []}
     reasons = out["reasons"]
+    halves_of: dict = {}  # each error criterion over the two halves of the final window
     if logs.XI in L and K:
         out["orbit_rmse"] = orbit_rmse(t, L[logs.XI], w)
         S = L[logs.S].reshape(K, -1)
         Sd = L[logs.S_DOT].reshape(K, -1)
-        d = [orbit_distance_rms(t, S[:, i], Sd[:, i], o, w) for i, o in enumerate(orbits)]
+        dd = [orbit_distance_windows(t, S[:, i], Sd[:, i], o, w) for i, o in enumerate(orbits)]
+        d = [x[0] for x in dd]
         out["orbit_distance_rms"] = None if any(x is None for x in d) or not d else max(d)
+        halves_of["orbit_distance_rms"] = (
+            _max_or_none([x[1] for x in dd]),
+            _max_or_none([x[2] for x in dd]),
+        )
     else:
         out["orbit_rmse"] = None
         if orbits:
@@ -209,6 +253,7 @@ def summarize(
                 rows.append(window_max_abs(t, xw[:, r], w) if K else None)
                 units.append(term.unit)
         out["constraint_error_final"] = None if any(r is None for r in rows) else max(rows)
+        halves_of["constraint_error_final"] = halves(t, xw, w, window_max_abs)
         out["constraint_errors"] = [
             {"row": nm, "unit": u, "final": e}
             for nm, u, e in zip(_row_names(cmap), units, rows, strict=True)
@@ -219,6 +264,10 @@ def summarize(
         e = window_mean_abs(t, L[logs.H_TILDE], w)
         out["energy_error_final"] = e
         out["energy_error_relative"] = None if e is None or not H_d else e / H_d
+        if H_d:
+            halves_of["energy_error_relative"] = tuple(
+                None if x is None else x / H_d for x in halves(t, L[logs.H_TILDE], w, window_mean_abs)
+            )
     ratio, frac = effort(tr.tau, robot.effort_limit)
     out["max_effort_ratio"], out["saturated_fraction"] = ratio, frac
     free = np.ones(K, bool)
@@ -256,6 +305,21 @@ def summarize(
     out["loop"] = tr.meta.get("loop")  # "compiled" or "python" (vddo.sim.compiled)
     out["wall_seconds"] = float(tr.wall_seconds)
 
+    travel = joint_travel(tr, robot.model)
+    out["max_joint_travel"] = travel
+    runaway = []
+    if travel is not None and travel > c.runaway_travel:
+        runaway.append(f"a joint travelled {travel:.3g} m/rad from its start")
+    if ratio is not None and ratio > c.runaway_effort:
+        runaway.append(f"the commanded torque reached {ratio:.3g}× the effort limit")
+    osc = tick_oscillation(tr, w)
+    out["tick_oscillation"] = osc
+    long_enough = bool(K) and float(tr.t[-1]) >= w - 1e-9
+    out["settling"] = {
+        "halves": {k: list(v) for k, v in halves_of.items()},
+        "tested": long_enough,
+    }
+
     if divergence is not None:
         verdict = "diverged"
         out["divergence"] = {
@@ -265,9 +329,25 @@ def summarize(
             "message": " ".join(str(divergence).split()),
         }
         reasons.append(f"the simulation diverged at t = {divergence.t:.4g} s")
+    elif runaway:
+        verdict = "diverged"
+        reasons.append(
+            "the state ran away (" + "; ".join(runaway) + "): the law cannot follow this orbit "
+            "from this start, or the gains are far too high"
+        )
     elif K == 0 or tr.incomputable_ticks >= K:
         verdict = "incomputable"
         reasons.append("the law was incomputable at every tick")
+    elif osc is not None:
+        verdict = "not_converged"
+        limit = out["integration"].get("zoh_dt_limit")
+        dt = float(tr.meta.get("dt") or 0.0)
+        lim = f" (its zero-order-hold limit is {limit * 1e3:.3g} ms)" if limit else ""
+        reasons.append(
+            f"a tick-rate oscillation: v of joint {_v_name(robot, osc['joint'])!r} alternates "
+            f"by ±{osc['amplitude']:.3g} m/s or rad/s every tick — the sampled loop is unstable at dt = {dt * 1e3:.3g} ms{lim}: lower "
+            "[simulation] dt or the gains (substeps cannot help)"
+        )
     elif (err is not None and err > TOLERANCE) or (qv is not None and qv > TOLERANCE):
         verdict = "unresolved"
         reasons.append(
@@ -291,6 +371,15 @@ def summarize(
             for k, tol, what in needed:
                 if not out[k] <= tol:
                     reasons.append(f"{what} {out[k]:.3g} over the last {span:.3g} s > {tol:g}")
+                elif long_enough and None not in halves_of.get(k, (None,)):
+                    e0, e1 = halves_of[k]
+                    if abs(e1 - e0) > c.settle_fraction * tol:
+                        reasons.append(
+                            f"still settling: {what} changed by {abs(e1 - e0):.3g} (from "
+                            f"{e0:.3g} to {e1:.3g}) between the halves of the last {w:g} s, "
+                            f"more than {c.settle_fraction:g} × its tolerance {tol:g}: a "
+                            "longer t_final tells where it settles"
+                        )
             if tr.stopped_incomputable_at is not None:
                 reasons.append(f"the run stopped at an incomputable tick, t = {tr.t[-1]:.4g} s")
             if ratio_free is not None and ratio_free > c.effort_tol:
@@ -307,6 +396,18 @@ def summarize(
     out["converged"] = verdict == "converged"
     out["criteria"] = asdict(c)
     return out
+
+
+def _v_name(robot, i: int) -> str:
+    m = robot.model
+    for j in range(1, m.njoints):
+        if m.idx_vs[j] <= i < m.idx_vs[j] + m.nvs[j]:
+            return m.names[j]
+    return str(i)
+
+
+def _max_or_none(xs):
+    return None if not xs or any(x is None for x in xs) else max(xs)
 
 
 def _g(x) -> str:

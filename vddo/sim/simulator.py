@@ -297,10 +297,13 @@ class Simulator:
             step_errors=np.array(checks, float).reshape(-1, 3),
         )
 
-    def analyse(self, q0: np.ndarray, v0: np.ndarray | None = None) -> Analysis:
+    def analyse(
+        self, q0: np.ndarray, v0: np.ndarray | None = None, progress: bool | None = None
+    ) -> Analysis:
         """Stability margins of this simulator's steps at (q0, v0), the substeps to use, and
-        warnings (:func:`vddo.sim.stability.analyse`)."""
-        return analyse(self, q0, v0)
+        warnings (:func:`vddo.sim.stability.analyse`; ``progress``: a bar on stderr once it
+        has taken a second, None: where stderr is a terminal)."""
+        return analyse(self, q0, v0, progress)
 
     def ticks(self, t_final: float) -> int:
         """The number K of control ticks of a run of ``t_final`` seconds, checked: at least one

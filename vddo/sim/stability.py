@@ -29,12 +29,21 @@ largest per-tick increments; beyond :data:`TOLERANCE` the verdict is ``"unresolv
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 
 from vddo.exceptions import ConfigError, VddoError
+from vddo.sim.zoh import (  # noqa: F401  (re-exported: the ZOH analysis was defined here)
+    RadiusFunction,
+    dense_limit_evaluations,
+    zoh_matrices,
+    zoh_matrix,
+    zoh_spectral_radius,
+    zoh_stability_limit,
+)
 
 MARGIN = 0.5
 """Fraction of RK4's stability region along each ray that a safe step may use."""
@@ -88,58 +97,6 @@ def auto_substeps(dt: float, rates: np.ndarray, margin: float = MARGIN) -> int |
     return None
 
 
-def zoh_matrix(dt: float, A_K: np.ndarray, A_D: np.ndarray) -> np.ndarray:
-    """The exact one-tick map of ẍ = −A_K x_k − A_D ẋ_k held over dt (m×m blocks)."""
-    return zoh_matrices(np.array([dt]), A_K, A_D)[0]
-
-
-def zoh_matrices(dts: np.ndarray, A_K: np.ndarray, A_D: np.ndarray) -> np.ndarray:
-    """:func:`zoh_matrix` at each of the periods ``dts`` (a stack, (len, 2m, 2m))."""
-    m = A_K.shape[0]
-    T = np.asarray(dts, float)[:, None, None]
-    out = np.empty((T.shape[0], 2 * m, 2 * m))  # block by block (np.block costs 10× more)
-    h2 = 0.5 * T**2
-    np.multiply(-h2, A_K, out=out[:, :m, :m])
-    np.multiply(-h2, A_D, out=out[:, :m, m:])
-    np.multiply(-T, A_K, out=out[:, m:, :m])
-    np.multiply(-T, A_D, out=out[:, m:, m:])
-    idx = np.arange(m)
-    out[:, idx, idx] += 1.0
-    out[:, idx, m + idx] += T[:, :, 0]
-    out[:, m + idx, m + idx] += 1.0
-    return out
-
-
-def zoh_spectral_radius(dt: float, A_K: np.ndarray, A_D: np.ndarray) -> float:
-    return float(_radii(np.array([dt]), A_K, A_D)[0])
-
-
-def _radii(dts, A_K, A_D) -> np.ndarray:
-    return np.abs(np.linalg.eigvals(zoh_matrices(dts, A_K, A_D))).max(axis=1)
-
-
-def zoh_stability_limit(dt: float, A_K: np.ndarray, A_D: np.ndarray) -> float:
-    """The smallest ΔT [s] at which the sampled loop's spectral radius reaches 1 (a geometric
-    scan by 1.25 from dt/1000 up to 1000·dt, then nine 16-point refinements of the bracket:
-    ~1e-11 relative); inf if none in that range. Each stage is one batched eigvals call."""
-    tol = 1.0 - 1e-12
-    T0 = dt * 1e-3
-    if _radii(np.array([T0]), A_K, A_D)[0] >= tol:
-        return 0.0
-    Ts = T0 * 1.25 ** np.arange(1, int(np.ceil(np.log(1e6) / np.log(1.25))) + 2)
-    Ts = Ts[Ts <= 1e3 * dt * 1.25]
-    bad = np.flatnonzero(_radii(Ts, A_K, A_D) >= tol)
-    if not bad.size:
-        return float("inf")
-    j = bad[0]
-    lo, hi = (Ts[j - 1] if j else T0), Ts[j]
-    for _ in range(9):
-        grid = np.linspace(lo, hi, 17)[1:]  # ends at hi, which is unstable
-        j = np.flatnonzero(_radii(grid, A_K, A_D) >= tol)[0]
-        lo, hi = (grid[j - 1] if j else lo), grid[j]
-    return float(hi)
-
-
 @dataclass
 class Analysis:
     """What :func:`analyse` found at the start state.
@@ -191,11 +148,45 @@ class Analysis:
         }
 
 
-def closed_loop_rates(plant, controller, q: np.ndarray, v: np.ndarray, t: float = 0.0):
+class _Bar:
+    """The analysis' progress on stderr: shown only where ``enabled`` and only once it has
+    taken a second (the usual analysis takes milliseconds; one of a 200-DOF chain, seconds)."""
+
+    def __init__(self, enabled: bool | None, total: int):
+        self.bar = None
+        if enabled is None:
+            enabled = sys.stderr.isatty()
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=total, desc="stability analysis", unit="step", delay=1.0, leave=False,
+                file=sys.stderr, mininterval=0.25,
+            )  # fmt: skip
+
+    def __call__(self, k: int = 1) -> None:
+        if self.bar is not None:
+            self.bar.update(k)
+
+    def more(self, k: int) -> None:
+        if self.bar is not None:
+            self.bar.total += k
+            self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def closed_loop_rates(
+    plant, controller, q: np.ndarray, v: np.ndarray, t: float = 0.0, tick=None
+):
     """Eigenvalues [1/s] of ∂f/∂(δq, v) at (q, v), f = (v, q̈), by central differences.
 
     A continuous controller is evaluated at each perturbed state; a sampled one once, its torque
-    held (the plant alone). The controller's memory is reset afterwards."""
+    held (the plant alone). The controller's memory is reset afterwards. ``tick`` (if given) is
+    called once per column of the Jacobian and once for its eigenvalues: 2n + 1 calls."""
+    tick = tick or (lambda k=1: None)
     model = plant.model
     n = model.nv
     controller.reset()
@@ -228,23 +219,43 @@ def closed_loop_rates(plant, controller, q: np.ndarray, v: np.ndarray, t: float 
             ap = f(d[:n], v + d[n:])
             am = f(-d[:n], v - d[n:])
         A[n:, i] = (ap - am) / (2 * e)
+        tick()
     controller.reset()
     plant.reset()
     if not np.isfinite(A).all():
+        tick()
         return np.zeros(0, complex)
     rates = np.linalg.eigvals(A)
+    tick()
     holds = [h.omega for h in plant.holds]
     return np.concatenate((rates, -np.repeat(np.asarray(holds, float), 2)))
 
 
-def analyse(sim, q0: np.ndarray, v0: np.ndarray | None) -> Analysis:
-    """The margins of a simulator's steps at (q0, v0), and the substeps it should use."""
+def analyse(sim, q0: np.ndarray, v0: np.ndarray | None, progress: bool | None = None) -> Analysis:
+    """The margins of a simulator's steps at (q0, v0), and the substeps it should use.
+
+    Its cost: 4n evaluations of the closed loop's acceleration and one 2n×2n eigenvalue problem
+    per state (the start and its projection), plus the ZOH analysis (one m×m
+    eigendecomposition per state where the gains commute with Λ_x⁻¹, else a bounded search of
+    2m×2m problems, :mod:`vddo.sim.zoh`): seconds at n = 200. ``progress``: a bar on stderr
+    past one second (None: where stderr is a terminal)."""
+    n = sim.plant.model.nv
+    bar = _Bar(progress, 2 * (2 * n + 1) + 2)
+    try:
+        return _analyse(sim, q0, v0, bar)
+    finally:
+        bar.close()
+
+
+def _analyse(sim, q0, v0, bar: _Bar) -> Analysis:
     plant, ctrl = sim.plant, sim.controller
     v0 = np.zeros(plant.model.nv) if v0 is None else np.asarray(v0, float)
-    rates = closed_loop_rates(plant, ctrl, np.asarray(q0, float), v0)
+    rates = closed_loop_rates(plant, ctrl, np.asarray(q0, float), v0, tick=bar)
     q_star = project(ctrl, np.asarray(q0, float))
     if q_star is not None:  # where the run is headed: the constraint rates change along it
-        rates = np.concatenate((rates, closed_loop_rates(plant, ctrl, q_star, 0 * v0)))
+        rates = np.concatenate((rates, closed_loop_rates(plant, ctrl, q_star, 0 * v0, tick=bar)))
+    else:
+        bar(2 * plant.model.nv + 1)
     auto = sim.substeps_requested == "auto"
     warnings = []
     if auto:
@@ -265,7 +276,7 @@ def analyse(sim, q0: np.ndarray, v0: np.ndarray | None) -> Analysis:
                 + (f"use substeps ≥ {need} or 'auto'" if need else "reduce the gains or dt")
             )
     a = Analysis(rates, s, auto, sim.dt, warnings=warnings)
-    _zoh(a, sim, [(np.asarray(q0, float), v0), (q_star, 0 * v0)])
+    _zoh(a, sim, [(np.asarray(q0, float), v0), (q_star, 0 * v0)], bar)
     return a
 
 
@@ -283,28 +294,35 @@ def project(ctrl, q0: np.ndarray) -> np.ndarray | None:
         return None
 
 
-def _zoh(a: Analysis, sim, states) -> None:
+def _zoh(a: Analysis, sim, states, bar: _Bar) -> None:
     """The sampled constraint loop's ZOH margins at the worst of ``states`` (q, v) pairs."""
     ctrl = sim.controller
     law = getattr(ctrl, "constraint", None)
     if not ctrl.sampled or law is None or not hasattr(law, "K_x"):
+        bar(len(states))
         return
     worst = None
     for q, v in states:
         if q is None:
+            bar()
             continue
         try:
             L = np.linalg.inv(ctrl.ts.update(q, v).Lambda_x)
         except (VddoError, np.linalg.LinAlgError, ConfigError):
+            bar()
             continue
-        A_K, A_D = L @ law.K_x, L @ law.D_x
-        limit = zoh_stability_limit(sim.dt, A_K, A_D)
+        rho = RadiusFunction(L @ law.K_x, L @ law.D_x)
+        if not rho.cheap:  # the dense path: its 2m×2m eigenvalue problems are the steps
+            rho.tick = bar
+            bar.more(dense_limit_evaluations() + 1)
+        limit = zoh_stability_limit(sim.dt, rho.A_K, rho.A_D, rho)
+        bar()
         if worst is None or limit < worst[0]:
-            worst = (limit, A_K, A_D)
+            worst = (limit, rho)
     if worst is None:
         return
-    limit, A_K, A_D = worst
-    a.zoh_rho = zoh_spectral_radius(sim.dt, A_K, A_D)
+    limit, rho = worst
+    a.zoh_rho = float(rho(sim.dt)[0])
     a.zoh_dt_limit = limit
     if sim.dt >= ZOH_DT_MARGIN * a.zoh_dt_limit:
         state = "unstable" if a.zoh_rho >= 1.0 else "close to instability"
@@ -343,7 +361,9 @@ def consistency(tr, model, window: float = 2.0) -> tuple[float | None, float | N
         return err, None
     dt = float(tr.meta.get("dt") or (tr.t[1] - tr.t[0]))
     dQ = _increments(Q, model)
-    q_scale = max(float(np.abs(dQ).max()), 1e-12)
+    # relative to the motion the ticks carry, in q or in ΔT·v: a tick-rate oscillation keeps q
+    # still while v flips, and 1e-7/1e-7 is no evidence of a coarse step
+    q_scale = max(float(np.abs(dQ).max()), dt * float(np.abs(V).max()), 1e-12)
     trap = np.abs(dQ - 0.5 * dt * (V[1:] + V[:-1])).max()
     return err, float(trap / q_scale)
 

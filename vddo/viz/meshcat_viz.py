@@ -131,6 +131,38 @@ def _setup(robot: Robot, vis, light: bool, q0: np.ndarray, trace, cmap):
     return viz, geom
 
 
+def draw_recording(
+    vis,
+    robot: Robot,
+    tr: Trajectory,
+    fps: float = 30.0,
+    cmap: ConstraintMap | None = None,
+    max_frames: int = 900,
+    light: bool = False,
+) -> None:
+    """Draw the robot, its overlays, the camera and the animation replaying ``tr`` into the
+    meshcat visualizer ``vis`` (an in-process recorder for :func:`record_html`, or any server).
+    Runs longer than ``max_frames`` frames play at a lower frame rate, so the animation always
+    shows the whole run."""
+    from meshcat.animation import Animation
+
+    dt = float(tr.meta.get("dt") or (tr.t[1] - tr.t[0] if len(tr.t) > 1 else 1.0))
+    stride = max(1, int(round(1.0 / (fps * dt))), -(-len(tr.q) // max_frames))
+    fps = 1.0 / (stride * dt)  # real time
+    idx = np.arange(0, len(tr.q), stride)
+    trace = ee_trace(robot, tr, stride)
+    viz, geom = _setup(robot, vis, light, tr.q[0], trace, cmap)
+    anim = Animation(default_framerate=fps)
+    for f, k in enumerate(idx):
+        with anim.at_frame(vis, f) as frame:
+            for name, T in _transforms(robot, viz, geom, tr.q[k]):
+                frame[name].set_transform(T)
+    vis.set_animation(anim, play=True, repetitions=0)
+    # show the first pose before the animation starts
+    for name, T in _transforms(robot, viz, geom, tr.q[0]):
+        vis[name].set_transform(T)
+
+
 def record_html(
     robot: Robot,
     tr: Trajectory,
@@ -140,35 +172,17 @@ def record_html(
     max_frames: int = 900,
     light: bool = False,
 ) -> Path:
-    """Write a self-contained HTML page replaying ``tr`` (atomically). Runs longer than
-    ``max_frames`` frames play at a lower frame rate, so the page always shows the whole run;
-    ``light`` uses collision meshes where the robot has them (a small page)."""
-    import meshcat
-    from meshcat.animation import Animation
+    """Write a self-contained HTML page replaying ``tr`` (atomically): meshcat's static page,
+    built in this process (:mod:`vddo.viz.static_page`: no server is started and no socket is
+    opened). See :func:`draw_recording`; ``light`` uses collision meshes where the robot has
+    them (a small page)."""
+    from vddo.viz.static_page import recorder
 
-    with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL; a recording has none
-        vis = meshcat.Visualizer()
-    try:
-        dt = float(tr.meta.get("dt") or (tr.t[1] - tr.t[0] if len(tr.t) > 1 else 1.0))
-        stride = max(1, int(round(1.0 / (fps * dt))), -(-len(tr.q) // max_frames))
-        fps = 1.0 / (stride * dt)  # real time
-        idx = np.arange(0, len(tr.q), stride)
-        trace = ee_trace(robot, tr, stride)
-        viz, geom = _setup(robot, vis, light, tr.q[0], trace, cmap)
-        anim = Animation(default_framerate=fps)
-        for f, k in enumerate(idx):
-            with anim.at_frame(vis, f) as frame:
-                for name, T in _transforms(robot, viz, geom, tr.q[k]):
-                    frame[name].set_transform(T)
-        vis.set_animation(anim, play=True, repetitions=0)
-        # show the first pose before the animation starts
-        for name, T in _transforms(robot, viz, geom, tr.q[0]):
-            vis[name].set_transform(T)
-        html = vis.static_html()
-    finally:
-        _close(vis)
+    vis = recorder()
+    draw_recording(vis, robot, tr, fps, cmap, max_frames, light)
+    html = vis.static_html()
     tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(html)
+    tmp.write_text(html, encoding="utf-8")  # the page declares charset=utf-8
     tmp.replace(path)
     return path
 

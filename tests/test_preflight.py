@@ -1,0 +1,110 @@
+"""Issue 21: one pre-run analysis for ``vddo check`` and ``vddo run``: whatever check passes,
+run does not refuse; every check warning is a run warning; a refusal names the key."""
+
+import re
+from importlib.resources import files
+
+import pytest
+
+from vddo import scenario
+from vddo.cli.main import main
+from vddo.scenario.preflight import preflight
+
+DEFAULT = (files("vddo.scenario") / "default_scenario.toml").read_text()
+
+
+def _variant(tmp_path, old, new, text=DEFAULT):
+    assert old in text, old
+    f = tmp_path / "v.toml"
+    f.write_text(text.replace(old, new, 1))
+    return f
+
+
+def _both(tmp_path, f, capsys):
+    """(exit of check, its stderr, exit of run, its stderr); the run has no figures or page."""
+    rc_c = main(["check", str(f)])
+    err_c = capsys.readouterr().err
+    out = tmp_path / "run"
+    rc_r = main(["run", str(f), "--out", str(out), "--quiet", "--no-record", "--no-figures"])
+    err_r = capsys.readouterr().err
+    return rc_c, err_c, rc_r, err_r
+
+
+def _warnings(err: str) -> list[str]:
+    return [ln for ln in err.splitlines() if ln.startswith("vddo: warning:")]
+
+
+def test_a_hold_target_outside_the_limits_is_refused_by_both(tmp_path, capsys):
+    f = _variant(tmp_path, 'joint = "joint3"\ntarget = 0.0', 'joint = "joint3"\ntarget = 7.0')
+    rc_c, err_c, rc_r, err_r = _both(tmp_path, f, capsys)
+    assert rc_c == rc_r == 2
+    for err in (err_c, err_r):
+        assert "[[constraint]] 1 holds joint joint3 at target = 7" in err and "limits" in err
+    assert not (tmp_path / "run").exists()
+
+
+def test_an_orbit_beyond_the_joint_limits_is_warned_by_both(tmp_path, capsys):
+    # θ ∈ ±7.5 rad on a joint limited to ±2π
+    f = _variant(tmp_path, "alpha_theta = 2.0", "alpha_theta = 0.2")
+    rc_c, err_c, rc_r, err_r = _both(tmp_path, f, capsys)
+    assert rc_c == rc_r == 0
+    w = [x for x in _warnings(err_c) if "[orbit]" in x]
+    assert w and "beyond its limits" in w[0] and w[0] in _warnings(err_r)
+
+
+def test_a_zoh_capped_automatic_gain_is_warned_by_both(tmp_path, capsys):
+    f = _variant(tmp_path, "[constraint_controller]\nK_x = 16.0\nD_x = 4.0\n", "")
+    f.write_text(f.read_text().replace("dt = 0.001", "dt = 0.05"))
+    rc_c, err_c, rc_r, err_r = _both(tmp_path, f, capsys)
+    assert rc_c == 0 and rc_r in (0, 3)  # at 50 ms the phase law itself diverges, warned first
+    w = [x for x in _warnings(err_c) if "automatic constraint gains reach only" in x]
+    assert w and w[0] in _warnings(err_r) and "[simulation] dt" in w[0]
+
+
+def test_a_phase_joint_that_is_also_held_is_refused_by_both(tmp_path, capsys):
+    f = _variant(tmp_path, 'joint = "joint2"', 'joint = "joint1"')
+    rc_c, err_c, rc_r, err_r = _both(tmp_path, f, capsys)
+    assert rc_c == rc_r == 2
+    for err in (err_c, err_r):
+        assert "[nullspace] coordinate" in err and "cannot reach" in err, err
+
+
+ENERGY = """name = "planar_energy"
+[robot]
+name = "planar_3dof"
+[[constraint]]
+type = "joint"
+joint = "joint2"
+[[constraint]]
+type = "joint"
+joint = "joint3"
+[nullspace]
+type = "energy"
+potential = "joint"
+k_n = 5.0
+d_n = 8.0
+H_d = 1.0
+[simulation]
+dt = 0.002
+t_final = 20.0
+"""
+
+
+def test_energy_start_and_settling_time_are_checked(tmp_path, capsys):
+    f = tmp_path / "e.toml"
+    # slow damping: the energy needs longer than t_final to settle
+    f.write_text(ENERGY.replace("d_n = 8.0", "d_n = 0.05") + "v0 = [0.2, 0.0, 0.0]\n")
+    rc_c, err_c, rc_r, err_r = _both(tmp_path, f, capsys)
+    assert rc_c == rc_r == 0
+    w = [x for x in _warnings(err_c) if "to reach 1 % of H_d" in x]
+    assert w and w[0] in _warnings(err_r) and "t_final" in w[0]
+    t = float(re.search(r"about ([\d.e+]+) s", w[0]).group(1))
+    assert t > 20.0
+
+
+@pytest.mark.parametrize("name", scenario.example_names())
+def test_every_example_passes_the_preflight(name):
+    sc = scenario.load(name)
+    pf = preflight(sc)
+    assert pf.blocking == [], pf.blocking
+    assert pf.analysis is not None and pf.lines

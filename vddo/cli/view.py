@@ -1,0 +1,45 @@
+"""``vddo view``: the figures and the recorded page of a saved run, re-rendered."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from vddo.cli.common import write_files
+from vddo.exceptions import ConfigError
+
+
+def cmd_view(a) -> int:
+    from vddo import scenario
+    from vddo.outputs import check_files_dir
+    from vddo.sim.trajectory import Trajectory
+
+    tr = Trajectory.load(a.run)
+    out = Path(a.out) if a.out else Path(a.run).resolve().parent
+    check_files_dir(out, "--out")
+    text = tr.meta.get("scenario_text")
+    if isinstance(text, str) and text:  # the run carries its scenario: no path is re-read
+        sc = scenario.loads(text, str(tr.meta.get("file", "<scenario>")), tr.meta.get("overrides"))
+    elif isinstance(tr.meta.get("file"), str):  # written by an older vddo: its file, as it was
+        sc = scenario.load(tr.meta.get("file"))
+    else:
+        raise ConfigError(f"{a.run!r} names no scenario (meta has no scenario_text or file)")
+    tr.check_against(sc.robot.model.nq, sc.robot.model.nv, a.run)  # before anything is written
+    if not a.no_record:
+        for w in sc.robot.check_meshes(a.light):
+            print(f"vddo: warning: {w}", file=sys.stderr)
+    from vddo.viz.figures import run_figures
+    from vddo.viz.meshcat_viz import record_html
+
+    holds = [(h.t_start, h.t_end) for h in sc.simulator.plant.holds]
+
+    def make(folder):
+        paths = run_figures(tr, folder, sc.orbits, sc.orbit_coordinates, holds)
+        if not a.no_record:
+            paths.append(
+                record_html(sc.robot, tr, folder / "recording.html", cmap=sc.cmap, light=a.light)
+            )
+        return paths
+
+    write_files(out, "--out", make)
+    return 0
