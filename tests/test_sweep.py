@@ -10,9 +10,11 @@ import pytest
 
 from vddo import scenario
 from vddo.analysis import sweep as sw
+from vddo.analysis import sweep_store as store
 from vddo.analysis.sweep_figures import figures
 from vddo.cli import main
 from vddo.exceptions import ConfigError
+from vddo.outputs import record
 
 SCEN = scenario.load("planar3_joint_spiric")
 VARY = [("simulation.q0[0]", [-0.2, 0.0, 0.2]), ("law.K_omega", [50.0, 100.0])]
@@ -89,10 +91,12 @@ def test_resume_skips_the_points_already_done(tmp_path, capsys):
     assert main(argv) == 0
     rows = _rows(tmp_path / "s" / "results.csv")
     assert len(rows) == 6
-    # a crash after 4 points: drop the last two rows, run the same command again
+    # a crash after 4 points: the last two rows gone, the manifest as the killed sweep left it
+    # (its rows entry refreshed after the 4th), then the same command again
     with open(tmp_path / "s" / "results.csv", newline="") as f:
         lines = f.readlines()
     (tmp_path / "s" / "results.csv").write_text("".join(lines[:5]))
+    record(tmp_path / "s", tmp_path / "s" / "results.csv", append=True)
     kept = {r["id"]: r["wall_seconds"] for r in _rows(tmp_path / "s" / "results.csv")}
     assert main(argv) == 0
     rows = _rows(tmp_path / "s" / "results.csv")
@@ -151,7 +155,7 @@ def test_toml_array_values_vary_tables_and_names(tmp_path):
     assert len(pts) == 4
     rows = sw.sweep(SCEN.text, SCEN.file, pts, tmp_path / "s", workers=1, t_final=0.2)
     got = _rows(tmp_path / "s" / "results.csv")
-    assert {r["law"] for r in got} == {sw._cell(v) for v in laws}  # a table is one JSON cell
+    assert {r["law"] for r in got} == {store._cell(v) for v in laws}  # a table is one JSON cell
     assert all(r["verdict"] != "error" for r in rows)
     # a random draw from a list keeps its values
     drawn = sw.grid([("law", laws), ("law.K_omega", [10.0, 20.0])], samples=6, seed=3)

@@ -4,25 +4,31 @@ A point assigns values to key paths of the parsed scenario (``simulation.q0[0]``
 ``law.K_omega``, ``constraint[1].target``); every point is validated (built, not run) before any
 runs. Workers receive the scenario's text and the point and build the robot themselves (nothing
 unpicklable is shipped). Rows are appended to ``results.csv`` as they arrive, so a re-run of the
-same command skips the points already there (resume); a worker that dies mid-point has its point
-rescheduled by Dask, and rows are keyed by point id, so none is lost or duplicated.
+same command skips the points already there (resume) — only if nothing that decides a row has
+changed (:mod:`vddo.analysis.sweep_store`); a worker that dies mid-point has its point
+rescheduled by Dask, and rows are keyed by point id, so none is lost or duplicated. A point that
+fails in any way is a row with the verdict ``error``; the sweep goes on.
+
+The folder is created only once the scheduler has answered, so a wrong ``--scheduler`` leaves
+nothing behind.
 """
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 import os
 import re
 import time
 import tomllib
+import uuid
 from pathlib import Path
 
 import numpy as np
 
+from vddo.analysis import sweep_store as store
 from vddo.exceptions import ConfigError, DivergenceError, VddoError
 
+_EXAMPLE = "tcp://10.0.0.5:8786"  # a scheduler address, for the messages
 _SEG = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
 FIELDS = (
     "verdict",
@@ -145,6 +151,12 @@ def _point_raw(text: str, point: dict) -> dict:
     return raw
 
 
+def _why(e: BaseException) -> str:
+    """A failure as one line: a vddo error's own message; anything else as ``type: message``."""
+    msg = str(e) if isinstance(e, VddoError) else f"{type(e).__name__}: {e}"
+    return " ".join(msg.split())
+
+
 def validate(text: str, file: str, points: list[dict]) -> None:
     """Build every point's scenario (nothing is run); the first that fails is the error."""
     from vddo.scenario.build import build
@@ -152,13 +164,13 @@ def validate(text: str, file: str, points: list[dict]) -> None:
     for i, pt in enumerate(points):
         try:
             build(_point_raw(text, pt), file)
-        except VddoError as e:
-            raise ConfigError(f"sweep point {i} {pt}: {' '.join(str(e).split())}") from None
+        except Exception as e:  # a build that fails in any way is bad input, not a traceback
+            raise ConfigError(f"sweep point {i} {pt}: {_why(e)}") from None
 
 
 def run_point(text: str, file: str, point: dict, t_final: float | None = None) -> dict:
     """One point: its row (the varied values are added by the caller). Never raises for a
-    point's own failure: that is the row's verdict and error."""
+    point's own failure, whatever it raises: that is the row's verdict ``error`` and its error."""
     from vddo.scenario.build import build
 
     t0 = time.perf_counter()
@@ -177,17 +189,104 @@ def run_point(text: str, file: str, point: dict, t_final: float | None = None) -
         for k in FIELDS:
             if k in s:
                 row[k] = s[k]
-    except VddoError as e:
-        row["verdict"], row["error"] = "error", " ".join(str(e).split())
+    except Exception as e:  # one point's bug must not take the other points down with it
+        row = dict.fromkeys(FIELDS)
+        row["verdict"], row["error"] = "error", _why(e)
     row["wall_seconds"] = time.perf_counter() - t0
     return row
 
 
-def _read_done(csv_path: Path) -> dict[int, dict]:
-    if not csv_path.is_file():
-        return {}
-    with open(csv_path, newline="") as f:
-        return {int(r["id"]): r for r in csv.DictReader(f)}
+def columns(points: list[dict]) -> list[str]:
+    return ["id", *(points[0] if points else []), *FIELDS]
+
+
+def check(
+    out,
+    text: str,
+    points: list[dict],
+    t_final: float | None = None,
+    vary=None,
+    samples: int | None = None,
+    seed: int | None = None,
+    flag: str = "--out",
+) -> tuple[Path, dict, bool]:
+    """Before any work: the absolute sweep folder, its provenance, and whether it resumes one
+    begun with the same inputs (:class:`vddo.exceptions.OutputError` if it may not be written,
+    holds a sweep of other inputs, or rows vddo did not write). Nothing is created."""
+    from vddo.outputs import check_run_dir
+
+    out = check_run_dir(out, flag, "sweep")
+    prov = store.provenance(text, points, t_final, vary, samples, seed)
+    return out, prov, store.check_resume(out, prov, columns(points), flag)
+
+
+def connect(scheduler: str | None, workers: int | None = None, timeout: float = 5.0):
+    """(client, cluster): a client of the scheduler at ``scheduler`` (checked, and reached
+    within ``timeout`` seconds, or a :class:`ConfigError` naming it), else of a new
+    LocalCluster of ``workers`` processes (cluster is then that cluster, to close)."""
+    from dask.distributed import Client, LocalCluster
+
+    if not scheduler:
+        cluster = LocalCluster(
+            n_workers=workers or os.cpu_count() or 1,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=50,
+        )
+        return Client(cluster), cluster
+    check_scheduler(scheduler, timeout)
+    try:
+        _hello(scheduler, timeout)
+        return Client(scheduler, timeout=timeout), None
+    except Exception as e:  # dask raises OSError, ValueError, TypeError, TimeoutError …
+        why = _why(e) if str(e) else f"nothing within {timeout:g} s"
+        raise ConfigError(
+            f"--scheduler {scheduler!r}: no Dask scheduler answered there ({why}); give the "
+            f"address of a running one, e.g. {_EXAMPLE}"
+        ) from None
+
+
+def _hello(scheduler: str, timeout: float) -> None:
+    """Dask's own handshake, bounded: ``Client`` waits forever on a server that accepts the
+    connection but never answers the handshake (any other program on that port)."""
+    import asyncio
+    from concurrent.futures import ThreadPoolExecutor
+
+    from distributed.comm import connect
+
+    async def hello():
+        comm = await asyncio.wait_for(connect(scheduler, timeout=timeout), timeout)
+        comm.abort()
+
+    with ThreadPoolExecutor(1) as ex:  # a loop of its own, whatever the caller runs
+        ex.submit(asyncio.run, hello()).result()
+
+
+def check_scheduler(scheduler: str, timeout: float = 5.0) -> None:
+    """A malformed address, or a TCP one where nothing listens, fails at once, not after
+    dask's connection timeout."""
+    import socket
+
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    what = f"--scheduler {scheduler!r}"
+    try:
+        scheme, loc = parse_address(scheduler)
+        host, port = parse_host_port(loc) if scheme in ("tcp", "tls") else (None, None)
+    except (ValueError, TypeError) as e:
+        raise ConfigError(f"{what}: {_why(e)}; give tcp://HOST:PORT, e.g. {_EXAMPLE}") from None
+    if host is None:  # ucx:// and the like: dask's own connect
+        return
+    if not host or not 0 < port < 65536:
+        raise ConfigError(f"{what}: give a host and a port in 1 … 65535, e.g. {_EXAMPLE}")
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as e:
+        raise ConfigError(
+            f"{what}: nothing answers there ({e.strerror or type(e).__name__}); start a "
+            "scheduler (dask scheduler) or give the address of a running one"
+        ) from None
 
 
 def sweep(
@@ -199,108 +298,83 @@ def sweep(
     scheduler: str | None = None,
     t_final: float | None = None,
     progress=None,
+    *,
+    vary=None,
+    samples: int | None = None,
+    seed: int | None = None,
+    command: list[str] | None = None,
+    flag: str = "--out",
 ) -> list[dict]:
-    """Run every point not yet in ``out/results.csv`` on Dask; return all rows by id."""
-    from dask.distributed import Client, LocalCluster, as_completed
+    """Run every point not yet in ``out/results.csv`` on Dask; return all rows by id. ``out``
+    is a new sweep folder or one begun with the same inputs (:func:`check`); ``vary``,
+    ``samples`` and ``seed`` say where the points came from (recorded in sweep.json)."""
+    from vddo.outputs import record
 
-    out.mkdir(parents=True, exist_ok=True)
-    csv_path = out / "results.csv"
-    keys = list(points[0]) if points else []
-    columns = ["id", *keys, *FIELDS]
-    done = _read_done(csv_path)
+    out, prov, resume = check(out, text, points, t_final, vary, samples, seed, flag)
+    cols = columns(points)
+    done, cut = store.read_rows(out / store.RESULTS_CSV, cols, len(points), flag)
     todo = [i for i in range(len(points)) if i not in done]
-    new_file = not csv_path.is_file()
-    cluster = None
-    if todo:
-        if scheduler:
-            client = Client(scheduler)
-        else:
-            cluster = LocalCluster(
-                n_workers=workers or os.cpu_count() or 1,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-                silence_logs=50,
-            )
-            client = Client(cluster)
-        try:
-            futs = {
-                client.submit(
-                    run_point,
-                    text,
-                    file,
-                    points[i],
-                    t_final,
-                    key=f"vddo-point-{i}",
-                    pure=False,
-                    retries=2,
-                ): i
-                for i in todo
-            }
-            with open(csv_path, "a", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=columns)
-                if new_file:
-                    w.writeheader()
-                for fut in as_completed(futs):
-                    i = futs[fut]
-                    if i in done:  # never twice
-                        continue
-                    row = {"id": i, **points[i], **fut.result()}
-                    w.writerow({k: _cell(row.get(k)) for k in columns})
-                    f.flush()
-                    os.fsync(f.fileno())
-                    done[i] = row
-                    if progress is not None:
-                        progress(len(done), len(points))
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    rows = [done[i] for i in sorted(done)]
-    _parquet(csv_path, out / "results.parquet")
-    return rows
-
-
-def _cell(x):
-    if isinstance(x, dict | list):  # a varied table or array: one JSON cell
-        return json.dumps(x, sort_keys=True)
-    if isinstance(x, float) and not math.isfinite(x):
-        return ""
-    return "" if x is None else x
-
-
-def _parquet(csv_path: Path, path: Path) -> None:
+    client = cluster = None
     try:
-        import pyarrow.csv as pacsv
-        import pyarrow.parquet as pq
-    except ImportError:  # pragma: no cover - pyarrow is a dependency
-        return
-    tmp = path.with_name(f".{path.name}.tmp")
-    pq.write_table(pacsv.read_csv(csv_path), tmp)
-    tmp.replace(path)
+        if todo or not resume:
+            client, cluster = connect(scheduler, workers)
+        if not resume:
+            _create(out, command or [], text, prov, cols, flag)
+        rows = store.Rows(out, cols, cut)
+        try:
+            if todo:
+                _run(client, text, file, points, t_final, todo, done, rows, progress)
+        finally:
+            rows.close()
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    parquet = store.write_parquet(out)
+    if parquet is not None:
+        record(out, parquet)
+    return [done[i] for i in sorted(done)]
 
 
-def sweep_json(command: list[str], text: str, varies, n: int) -> str:
-    from importlib.metadata import version
+def _create(out: Path, command, text: str, prov: dict, cols: list[str], flag: str) -> None:
+    from vddo.outputs import RunDir, write_text_atomic
 
-    import dask
-    import pinocchio
+    with RunDir(out, flag, "sweep") as rd:
+        write_text_atomic(rd.tmp / store.SWEEP_JSON, store.sweep_json(command, text, prov, cols))
+        # the header is in place from the start: a crash never leaves a results.csv unrecorded
+        (rd.tmp / store.RESULTS_CSV).write_bytes(store.header(cols))
+        rd.commit()
 
-    return (
-        json.dumps(
-            {
-                "generator": "vddo",
-                "command": command,
-                "scenario_text": text,
-                "vary": [[p, v] for p, v in varies],
-                "points": n,
-                "versions": {
-                    "vddo": version("vddo"),
-                    "pinocchio": pinocchio.__version__,
-                    "dask": dask.__version__,
-                },
-            },
-            indent=2,
-        )
-        + "\n"
-    )
+
+def _run(client, text, file, points, t_final, todo, done, rows, progress) -> None:
+    from dask.distributed import as_completed
+
+    # keys unique to this run: a shared scheduler must not hand back another sweep's results
+    tag = uuid.uuid4().hex[:12]
+    futs = {
+        client.submit(
+            run_point,
+            text,
+            file,
+            points[i],
+            t_final,
+            key=f"vddo-point-{i}-{tag}",
+            pure=False,
+            retries=2,
+        ): i
+        for i in todo
+    }
+    for fut in as_completed(futs):
+        i = futs[fut]
+        if i in done:  # never twice
+            continue
+        try:
+            res = fut.result()
+        except Exception as e:  # lost past its retries (KilledWorker), or not unpicklable
+            res = {**dict.fromkeys(FIELDS), "verdict": "error", "error": _why(e)}
+        row = {"id": i, **points[i], **res}
+        rows.append(row)
+        done[i] = row
+        if progress is not None:
+            progress(len(done), len(points))

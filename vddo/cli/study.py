@@ -6,7 +6,7 @@ import sys
 import time
 from pathlib import Path
 
-from vddo.cli.common import EXIT_OK, positive_option
+from vddo.cli.common import EXIT_OK, positive_option, write_files
 from vddo.exceptions import ConfigError
 from vddo.outputs import write_json
 
@@ -41,8 +41,6 @@ def cmd_check(a) -> int:
 def cmd_analyze(a) -> int:
     from vddo import scenario
     from vddo.analysis.analyze import analyze, figures
-    from vddo.outputs import prepare_files_dir
-
     positive_option(a, "t_final", "--t-final")
     sc = scenario.load(a.scenario)
     res = analyze(sc, a.t_final)
@@ -62,8 +60,7 @@ def cmd_analyze(a) -> int:
     if a.json:
         write_json(a.json, public, "--json")
     if a.figures:
-        for p in figures(res, sc, prepare_files_dir(a.figures, "--figures")):
-            print(p)
+        write_files(a.figures, "--figures", lambda d: figures(res, sc, d))
     return EXIT_OK
 
 
@@ -71,21 +68,23 @@ def cmd_sweep(a) -> int:
     from vddo import scenario
     from vddo.analysis import sweep as sw
     from vddo.analysis.sweep_figures import figures as sweep_figures
-    from vddo.outputs import RunDir, check_run_dir, is_vddo_dir, write_text_atomic
+    from vddo.outputs import record
 
     positive_option(a, "t_final", "--t-final")
     if a.workers is not None and a.workers < 1:
         raise ConfigError(f"--workers must be ≥ 1, got {a.workers}")
+    if a.samples is not None and a.samples < 1:
+        raise ConfigError(f"--samples must be ≥ 1, got {a.samples}")
     varies = sw.parse_vary(a.vary)
     sc = scenario.load(a.scenario)
     out = Path(a.out) if a.out else Path("results") / f"{sc.name}_sweep"
-    out = check_run_dir(out)
     points = sw.grid(varies, a.samples, a.seed)
+    provenance = {"vary": varies, "samples": a.samples, "seed": a.seed}
+    # a folder of another sweep is refused before every point is built, then again by sw.sweep
+    out = sw.check(out, sc.text, points, a.t_final, **provenance)[0]
+    if a.scheduler:
+        sw.check_scheduler(a.scheduler)  # a typo, or nothing there, before every point is built
     sw.validate(sc.text, sc.file, points)  # every point before any runs
-    if not is_vddo_dir(out):  # a new sweep folder, marked; a marked one is resumed in place
-        with RunDir(out) as rd:
-            rd.commit()
-    write_text_atomic(out / "sweep.json", sw.sweep_json(sys.argv, sc.text, varies, len(points)))
     bar = None
     if not a.quiet and sys.stderr.isatty():
         from tqdm import tqdm
@@ -99,7 +98,18 @@ def cmd_sweep(a) -> int:
 
     t0 = time.perf_counter()
     try:
-        rows = sw.sweep(sc.text, sc.file, points, out, a.workers, a.scheduler, a.t_final, progress)
+        rows = sw.sweep(
+            sc.text,
+            sc.file,
+            points,
+            out,
+            a.workers,
+            a.scheduler,
+            a.t_final,
+            progress,
+            command=sys.argv,
+            **provenance,
+        )
     finally:
         if bar is not None:
             bar.close()
@@ -110,8 +120,11 @@ def cmd_sweep(a) -> int:
     print(
         f"{sc.name}: {len(rows)} points in {wall:.1f} s: "
         + ", ".join(f"{n} {v}" for v, n in sorted(counts.items()))
+        + (" (why: the error column of results.csv)" if counts.get("error") else "")
     )
-    for p in sweep_figures(rows, [p for p, _ in varies], out):
+    paths = sweep_figures(rows, [p for p, _ in varies], out)
+    record(out, paths)
+    for p in paths:
         print(p)
     print(f"  outputs {out}/")
     return EXIT_OK
@@ -127,20 +140,18 @@ def letter_sweep(a):
     import time
 
     from vddo.analysis.sweep import sweep
-    from vddo.outputs import RunDir, check_run_dir, is_vddo_dir
     from vddo.reproduce import zda_letter_sweep as zs
 
     if a.workers is not None and a.workers < 1:
         raise ConfigError(f"--workers must be ≥ 1, got {a.workers}")
     pts, sets = zs.points()
     t0 = time.perf_counter()
-    if a.out:  # kept, and resumed by the same command
-        out = check_run_dir(Path(a.out))
-        if not is_vddo_dir(out):
-            with RunDir(out) as rd:
-                rd.commit()
-        rows = sweep(zs.SCENARIO, "<zda-letter>", pts, out, a.workers, a.scheduler)
+    # kept with --out, and resumed by the same command (refused if sweep.json says the
+    # trials, their scenario or the vddo version changed since)
+    run = {"workers": a.workers, "scheduler": a.scheduler, "command": sys.argv}
+    if a.out:
+        rows = sweep(zs.SCENARIO, "<zda-letter>", pts, Path(a.out), **run)
     else:
         with tempfile.TemporaryDirectory(prefix="vddo-letter-") as tmp:
-            rows = sweep(zs.SCENARIO, "<zda-letter>", pts, Path(tmp), a.workers, a.scheduler)
+            rows = sweep(zs.SCENARIO, "<zda-letter>", pts, Path(tmp), **run)
     return zs.table_from_rows(rows, sets), time.perf_counter() - t0
