@@ -2,9 +2,14 @@
 
 Each case takes a shipped scenario (shortened to 50 ms), mutates one place of it — a value's
 type, sign, NaN/inf, a huge or tiny number, a missing or extra key or table, a wrong shape, an
-unknown name — writes it as TOML and runs the real command line. Whatever the mutation, the
-outcome is one of:
-- exit 0 (or 3, diverged) with a complete run folder whose summary is strict JSON;
+unknown name — writes it as TOML and runs the real command line. A second family (issue 20)
+aims at the values the getters read: integers beyond 64 bits or below their range, NaN/inf
+where floats are read, vectors of the wrong length, strings, tables or arrays inside arrays,
+and arrays or inline tables nested up to 3000 deep, also at keys the example does not set
+(seed, substeps, plant friction, locked joints...); those cases also run ``vddo check``.
+Whatever the mutation, the outcome is one of:
+- exit 0 (or 3, diverged; 4 not converged under --strict) with a complete run folder whose
+  summary is strict JSON;
 - exit 2 with exactly one ``vddo: error:`` line and nothing written.
 Never a traceback, a partial folder or a NaN in a JSON file.
 """
@@ -14,6 +19,7 @@ import copy
 import io
 import json
 import math
+import re
 import tempfile
 import tomllib
 from pathlib import Path
@@ -138,31 +144,119 @@ def mutated(draw, base: str):
     return doc
 
 
+# a deep value is a marker string in the document, replaced in the TOML text: tomli_w itself
+# would recurse on 3000 levels
+DEEP = re.compile(r'"@@deep-(array|table)-(\d+)@@"')
+
+
+def _deep(kind: str, n: int) -> str:
+    return f"@@deep-{kind}-{n}@@"
+
+
+def _deepen(text: str) -> str:
+    def nested(m):
+        n = int(m.group(2))
+        return "[" * n + "1.0" + "]" * n if m.group(1) == "array" else "{a = " * n + "1" + "}" * n
+
+    return DEEP.sub(nested, text)
+
+
+ODD = ["", "a\x00b", "\u202e\u00e9\u4e2d", True, -0.0, 5e-324, [], {}, {"a": {"b": []}}]
+# keys the getters read that the examples mostly leave out, and the tables that hold values
+INJECT = [
+    ("simulation", "seed"),
+    ("simulation", "substeps"),
+    ("simulation", "noise_std"),
+    ("simulation", "v0"),
+    ("simulation", "plant", "viscous"),
+    ("simulation", "plant", "coulomb"),
+    ("simulation", "plant", "eps"),
+    ("controller", "friction_compensation", "viscous"),
+    ("controller", "friction_compensation", "coulomb"),
+    ("robot", "locked_joints", "joint1"),
+    ("robot", "base_pose"),
+    ("robot", "q_default"),
+    ("robot", "package_dirs"),
+    ("robot", "ee_frame"),
+]
+
+
+def _hostile_value():
+    """One class of hostile value, each class as likely as the others."""
+    element = st.one_of(
+        st.floats(allow_nan=True, allow_infinity=True, width=64),
+        st.integers(-(2**66), 2**66),
+        st.sampled_from(["a", {}, {"x": 1.0}, [1.0], [[1.0]], True]),
+    )
+    beyond = st.integers(2**63, 2**80) | st.sampled_from([10**30, 10**400])
+    classes = {
+        "huge_int": st.one_of(beyond, beyond.map(lambda x: -x - 1), st.just(2**63 - 1)),
+        "negative_int": st.integers(-(2**63), -1),
+        "nonfinite": st.sampled_from([math.nan, math.inf, -math.inf]),
+        "wrong_length": st.lists(st.floats(-10.0, 10.0), max_size=9),
+        "element_types": st.lists(element, min_size=1, max_size=5),
+        "deep": st.sampled_from(
+            [_deep("array", n) for n in (5, 17, 600, 3000)]
+            + [_deep("table", n) for n in (17, 3000)]
+        ),
+        "odd": st.sampled_from(ODD),
+    }
+    return st.sampled_from(list(classes)).flatmap(classes.get)
+
+
+@st.composite
+def value_mutated(draw, base: str):
+    raw = _base(base)
+    value = draw(_hostile_value())
+    if draw(st.booleans()):  # a key the example sets: a leaf, an array entry or a table
+        paths = [p for p in _paths(raw) if p[-1] not in ("t_final",)]
+        return _mutate(raw, draw(st.sampled_from(paths)), "replace", value)
+    *tables, key = draw(st.sampled_from(INJECT))
+    node = raw
+    for t in tables:
+        if not isinstance(node.get(t), dict):
+            node[t] = {}
+        node = node[t]
+    node[key] = value
+    return raw
+
+
 def _refuse(name):
     raise ValueError(f"non-standard JSON constant {name}")
 
 
-def check_one(doc: dict) -> int:
+def _cli(argv) -> tuple[int, str]:
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        rc = main(argv)
+    e = err.getvalue()
+    assert "Traceback" not in e, e
+    if rc == 2:
+        assert e.startswith("vddo: error:") and e.count("\n") == 1, e
+    return rc, e
+
+
+def check_one(doc: dict, check: bool = False) -> int:
+    """The outcome of ``vddo run`` on ``doc`` (and first of ``vddo check`` with ``check``)."""
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
         try:
-            text = tomli_w.dumps(doc)
+            text = _deepen(tomli_w.dumps(doc))
         except (TypeError, ValueError):  # not expressible in TOML: nothing to run
             return -1
         f = d / "s.toml"
         f.write_text(text)
+        if check:
+            rc, e = _cli(["check", str(f)])
+            assert rc in (0, 2), (rc, e)
+            assert sorted(p.name for p in d.iterdir()) == ["s.toml"]
         out = d / "out"
-        err = io.StringIO()
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-            rc = main(["run", str(f), "--out", str(out), "--quiet", "--no-record", "--no-figures"])
-        e = err.getvalue()
-        assert "Traceback" not in e, e
+        rc, e = _cli(["run", str(f), "--out", str(out), "--quiet", "--no-record", "--no-figures"])
         left = sorted(p.name for p in d.iterdir())
         if rc == 2:
-            assert e.startswith("vddo: error:") and e.count("\n") == 1, e
             assert left == ["s.toml"], left  # nothing written, no staging folder
         else:
-            assert rc in (0, 3), (rc, e)
+            assert rc in (0, 3, 4), (rc, e)
             assert left == ["out", "s.toml"], left
             names = {p.name for p in out.iterdir()}
             assert {".vddo-run", "summary.json", "trajectory.npz"} <= names, names
@@ -190,6 +284,37 @@ def _fuzz(base: str, n: int):
     assert len(outcomes) >= n  # hypothesis ran every case
     assert 0 in outcomes and 2 in outcomes, outcomes  # both valid runs and refusals were seen
     return outcomes
+
+
+def _fuzz_values(base: str, n: int) -> list[int]:
+    outcomes = []
+
+    @settings(
+        max_examples=n,
+        deadline=None,
+        derandomize=True,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+        database=None,
+    )
+    @given(value_mutated(base))
+    def run(doc):
+        outcomes.append(check_one(doc, check=True))
+
+    run()
+    assert len(outcomes) >= n
+    assert outcomes.count(2) > n // 2, outcomes  # hostile values are mostly refusals
+    return outcomes
+
+
+@pytest.mark.parametrize("base", BASES)
+def test_fuzz_hostile_values(base):
+    _fuzz_values(base, 150)  # 4 × 150 = 600 cases, each through check and run
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("base", BASES)
+def test_fuzz_hostile_values_long(base):
+    _fuzz_values(base, 800)
 
 
 @pytest.mark.parametrize("base", BASES)

@@ -170,3 +170,12 @@ def test_three_keys_draw_parallel_coordinates(tmp_path):
     ]
     (p,) = figures(rows, ["a", "b", "c"], tmp_path)
     assert p.name == "sweep_parallel.png" and p.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    "spec", ["[" * 600 + "]" * 600, "[" + "9" * 5000 + "]", "[1, 2", "[]"]
+)
+def test_a_hostile_vary_array_is_one_error(spec):
+    with pytest.raises(ConfigError) as e:
+        sw.parse_spec(spec)
+    assert "--vary" in str(e.value) and len(str(e.value)) < 400

@@ -71,8 +71,9 @@ def parse_spec(text: str) -> list:
     if text.lstrip().startswith("["):
         try:
             vals = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError as e:
-            raise ConfigError(f"--vary: bad TOML array {text!r}: {e}") from None
+        except (tomllib.TOMLDecodeError, RecursionError, ValueError) as e:
+            why = "nested too deeply" if isinstance(e, RecursionError) else " ".join(str(e).split())
+            raise ConfigError(f"--vary: bad TOML array {text[:60]!r}: {why}") from None
         if not vals:
             raise ConfigError(f"--vary: the array {text!r} is empty")
         return vals

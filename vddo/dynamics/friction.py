@@ -31,6 +31,22 @@ class Friction:
         return out
 
     def bind(self, n: int) -> Friction:
+        """Fix the coefficients for a robot with ``n`` = nv joints (a scalar broadcasts).
+
+        Raises:
+            ConfigError: a coefficient is neither a number nor n of them, is negative or not
+                finite, or ε ≤ 0.
+        """
+        for name, b in (("viscous", self.viscous), ("coulomb", self.coulomb)):
+            try:
+                a = np.asarray(b, float)
+            except (TypeError, ValueError, OverflowError):  # a string, a ragged list, 10**400
+                a = np.full((2, 2), np.nan)
+            if a.ndim > 1 or a.size not in (1, n) or not np.all(np.isfinite(a)):
+                raise ConfigError(
+                    f"friction {name} must be a finite number or {n} of them (one per joint), "
+                    f"got {b!r}"
+                )
         self._bv = np.broadcast_to(np.asarray(self.viscous, float), (n,)).copy()
         self._bc = np.broadcast_to(np.asarray(self.coulomb, float), (n,)).copy()
         if np.any(self._bv < 0) or np.any(self._bc < 0) or not self.eps > 0:

@@ -20,14 +20,14 @@ from vddo.control.nullspace import EnergyLaw, NullSpaceLaw, PhaseNullSpaceLaw
 from vddo.control.potentials import JointPotential, TaskCoordinatePotential
 from vddo.control.task_controller import TaskController
 from vddo.dynamics.friction import Friction
-from vddo.exceptions import VddoError
+from vddo.exceptions import ConfigError, VddoError
 from vddo.model import Robot
 from vddo.outputs import check_name
 from vddo.plant.interaction import ExternalTorque, Hold
 from vddo.plant.plant import Plant
 from vddo.scenario import readers
 from vddo.scenario.scenario import Scenario
-from vddo.scenario.table import Table, default_of, nonnegative, positive
+from vddo.scenario.table import Table, check_document, default_of, nonnegative, positive
 from vddo.sim.simulator import Simulator
 from vddo.task.projection import project
 from vddo.task.state import ConstraintMap, TaskState
@@ -37,9 +37,16 @@ def _after(t0):
     return lambda x: None if x > t0 else "must be > t_start"
 
 
+# 4 × the most "auto" ever picks (MAX_SUBSTEPS = 256): finer steps buy nothing, and cost: 10⁴
+# substeps take 10 s per simulated 0.1 s of planar_3dof, 10⁸ would take a day
+SUBSTEPS_MAX = 1024
+SUBSTEPS = f"an integer in [1, {SUBSTEPS_MAX}] or 'auto'"
+SEED_MAX = 2**63 - 1  # NumPy seeds are ≥ 0; int64 keeps the seed a C integer in every record
+
+
 def _substeps_ok(x):
     ok = x == "auto" or (isinstance(x, int) and not isinstance(x, bool) and x >= 1)
-    return None if ok else "must be an integer ≥ 1 or 'auto'"
+    return None if ok else f"must be {SUBSTEPS}"
 
 
 @dataclass
@@ -68,10 +75,11 @@ class _Sim:
 
 def build(raw: dict, file: str) -> Scenario:
     """Validate ``raw`` (a parsed TOML document) and build the scenario it describes."""
+    check_document(raw, file)  # here, not in the loader: a sweep builds its points directly
     top = Table(raw, "", file)
     name = top.get("name", str, default=Path(file).stem, check=check_name)
     desc = top.get("description", str, default="")
-    robot, robot_spec = _robot(top.table("robot"), file)
+    robot, robot_spec = readers.robot(top.table("robot"), file)
     ctrl_robot, fcomp = _controller(top.table("controller", default={}), robot)
     st = top.table("simulation")
     s = _simulation(st, robot)
@@ -125,46 +133,11 @@ def build(raw: dict, file: str) -> Scenario:
     )
 
 
-def _robot(rt: Table, file: str) -> tuple[Robot, str]:
-    if rt.has("urdf") == rt.has("name"):
-        rt.fail("", "give exactly one of name (robots/ or example-robot-data) or urdf (a path)")
-    if rt.has("urdf"):
-        spec = rt.get("urdf", str)
-        if not Path(spec).is_absolute():
-            spec = str((Path(file).parent / spec).resolve())
-    else:
-        spec = rt.get("name", str)
-    locked = rt.get("locked_joints", dict, default={})
-    fixed = rt.get("fixed_base", bool, default=default_of(Robot.load, "fixed_base"))
-    pose = rt.get("base_pose", "vector", default=default_of(Robot.load, "base_pose"))
-    if pose is not None and not fixed:
-        rt.fail("base_pose", "applies with fixed_base = true")
-    ee = rt.get("ee_frame", str, default=default_of(Robot.load, "ee_frame"))
-    q_default = rt.get("q_default", "vector", default=default_of(Robot.load, "q_default"))
-    mimic = rt.get("mimic", bool, default=default_of(Robot.load, "mimic"))
-    dirs = rt.get("package_dirs", list, default=[])
-    if not all(isinstance(d, str) for d in dirs):
-        rt.fail("package_dirs", "must be a list of folder paths")
-    dirs = [d if Path(d).is_absolute() else str((Path(file).parent / d).resolve()) for d in dirs]
-    rt.done()
-    robot = Robot.load(
-        spec,
-        locked_joints=locked,
-        fixed_base=fixed,
-        base_pose=pose,
-        ee_frame=ee,
-        q_default=q_default,
-        package_dirs=dirs,
-        mimic=mimic,
-    )
-    return robot, spec
-
-
 def _controller(ct: Table, robot: Robot) -> tuple[Robot, Friction | None]:
     """[controller]: the controller's model (inertia scale) and its friction compensation."""
     inertia_scale = ct.get("inertia_scale", float, default=1.0, check=positive)
     fc_t = ct.table("friction_compensation", default=None)
-    fcomp = readers.friction(fc_t) if fc_t is not None else None
+    fcomp = readers.friction(fc_t, robot.nv) if fc_t is not None else None
     ct.done()
     return (robot.scaled(inertia_scale) if inertia_scale != 1.0 else robot), fcomp
 
@@ -176,7 +149,8 @@ def _simulation(st: Table, robot: Robot) -> _Sim:
         (int, str),
         default=default_of(Simulator, "substeps"),
         check=_substeps_ok,
-        desc="an integer ≥ 1 or 'auto'",
+        desc=SUBSTEPS,
+        bounds=(1, SUBSTEPS_MAX),
     )
     t_final = st.get("t_final", float, check=positive, desc="the run length [s]")
     q0_given = st.has("q0")
@@ -186,7 +160,9 @@ def _simulation(st: Table, robot: Robot) -> _Sim:
         # one angle per joint: continuous joints' (cos, sin) pairs formed here
         q0 = pin.integrate(robot.model, pin.neutral(robot.model), q0)
     if q0.shape != (robot.nq,):
-        st.fail("q0", f"has {q0.size} entries; robot {robot.name!r} needs {_q_layout(robot)}")
+        st.fail(
+            "q0", f"has {q0.size} entries; robot {robot.name!r} needs {readers.q_layout(robot)}"
+        )
     if v0.shape != (robot.nv,):
         st.fail("v0", f"has {v0.size} entries; robot {robot.name!r} needs nv = {robot.nv}")
     sampled = st.get("sampled", bool, default=True)
@@ -197,13 +173,13 @@ def _simulation(st: Table, robot: Robot) -> _Sim:
     noise = st.get(
         "noise_std", float, default=default_of(Simulator, "noise_std"), check=nonnegative
     )
-    seed = st.get("seed", int, default=default_of(Simulator, "seed"))
+    seed = st.get("seed", int, default=default_of(Simulator, "seed"), bounds=(0, SEED_MAX))
     incomputable = st.get(
         "incomputable", str, default=default_of(Simulator, "incomputable"), choices=("hold", "stop")
     )
     pt = st.table("plant", default={})
     plant_scale = pt.get("inertia_scale", float, default=1.0, check=positive)
-    plant_friction = readers.friction(pt, allow=("inertia_scale",))
+    plant_friction = readers.friction(pt, robot.nv, allow=("inertia_scale",))
     holds = [_hold(h, robot) for h in st.tables("hold")]
     external = [_external(e, robot) for e in st.tables("external")]
     st.done()
@@ -228,22 +204,12 @@ def _simulation(st: Table, robot: Robot) -> _Sim:
     return s
 
 
-def _q_layout(robot: Robot) -> str:
-    """nq (and nv, where they differ) with every joint's q slots, for error messages."""
-    m = robot.model
-    slots = []
-    for j in range(1, m.njoints):
-        i, k = m.idx_qs[j], m.nqs[j]
-        what = " (cos, sin)" if k == 2 and m.nvs[j] == 1 else ""
-        slots.append(f"{m.names[j]} q[{i}]" if k == 1 else f"{m.names[j]} q[{i}:{i + k}]{what}")
-    alt = f", or nv = {robot.nv} angles (one per joint)" if robot.nq != robot.nv else ""
-    return f"nq = {robot.nq}{alt}: {', '.join(slots)}"
-
-
 def _hold(h: Table, robot: Robot) -> Hold:
     t0 = h.get("t_start", float, check=nonnegative)
     t1 = h.get("t_end", float, check=_after(t0))
-    joints = h.get("joints", list, default=default_of(Hold, "joints"))
+    joints = h.get(
+        "joints", list, default=default_of(Hold, "joints"), desc="an array of joint names"
+    )
     for j in joints or ():
         if not isinstance(j, str) or j not in robot.joint_names:
             h.fail("joints", f"unknown joint {j!r}; joints: {', '.join(robot.joint_names)}")
@@ -255,9 +221,7 @@ def _hold(h: Table, robot: Robot) -> Hold:
 def _external(e: Table, robot: Robot) -> ExternalTorque:
     t0 = e.get("t_start", float, check=nonnegative)
     t1 = e.get("t_end", float, check=_after(t0))
-    tau = e.get("tau", "vector")
-    if tau.shape != (robot.nv,):
-        e.fail("tau", f"has {tau.size} entries; robot needs nv = {robot.nv}")
+    tau = e.get("tau", "vector", size=robot.nv, per=f"one per joint: nv = {robot.nv}")
     e.done()
     return ExternalTorque(t0, t1, tau)
 
@@ -326,7 +290,13 @@ def _constraint_gains(cc: Table, cmap: ConstraintMap, q_star: np.ndarray, s: _Si
     if cc.has("K_x") or cc.has("D_x"):
         if cc.has("omega_x") or cc.has("zeta"):
             cc.fail("omega_x", "give K_x and D_x, or omega_x/zeta for automatic gains, not both")
-        law = ConstraintPD(cmap.m, cc.get("K_x", "gain"), cc.get("D_x", "gain"))
+        per = f"a number, {cmap.m} diagonal entries or {cmap.m}×{cmap.m}: m = {cmap.m} rows"
+        K_x = cc.get("K_x", "gain", size=cmap.m, per=per)
+        D_x = cc.get("D_x", "gain", size=cmap.m, per=per)
+        try:
+            law = ConstraintPD(cmap.m, K_x, D_x)
+        except ConfigError as e:  # not symmetric positive definite: spd() names the gain
+            cc.fail("D_x" if str(e).startswith("D_x") else "K_x", str(e).split(" ", 1)[1])
         cc.done()
         return law, {"mode": "explicit"}
     omega = cc.get("omega_x", float, default=OMEGA_X_DT / s.dt, check=positive)
@@ -377,7 +347,7 @@ def _energy(nt: Table, robot: Robot, q_star, cmap: ConstraintMap, notes, q0, v0)
         T = 2 * np.pi * np.sqrt(ts.Lambda_n / (k_n * sigma**2)) if sigma else None
     if pot_kind == "joint":
         # on the submanifold by default (Garofalo et al., Remark 3): x(q_d) = 0
-        q_d = nt.get("q_d", "vector", default=q_star)
+        q_d = nt.get("q_d", "vector", default=q_star, size=robot.nq, per=f"nq = {robot.nq}")
         pot = JointPotential(robot, k_n, q_d)
         if np.allclose(q_d, q0, atol=1e-9) and not np.any(v0):
             notes.append(

@@ -19,6 +19,7 @@ Every error is a :class:`ScenarioError` naming the file, the key path and what i
 
 from __future__ import annotations
 
+import re
 import tomllib
 from pathlib import Path
 
@@ -26,6 +27,7 @@ from vddo.exceptions import ScenarioError, VddoError
 from vddo.scenario.build import build
 from vddo.scenario.paths import resolve_path
 from vddo.scenario.scenario import Scenario
+from vddo.scenario.table import MAX_DEPTH
 
 
 def load(spec: str | Path | None = None, overrides: dict | None = None) -> Scenario:
@@ -45,6 +47,19 @@ def loads(text: str, file: str = "<scenario>", overrides: dict | None = None) ->
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"{file}: not valid TOML: {e}") from None
+    except ValueError:  # Python refuses to read an integer of more than 4300 digits
+        key = _where(text, lambda line: re.search(r"\d{4300}", line) is not None)
+        raise ScenarioError(
+            f"{file}: {key}an integer of more than 4300 digits (TOML integers are 64-bit)",
+            file=file,
+        ) from None
+    except RecursionError:  # tomllib parses nested arrays recursively: ~500 levels
+        key = _where(text, _deeper_than(MAX_DEPTH))
+        raise ScenarioError(
+            f"{file}: {key}arrays or inline tables nested too deeply for the TOML reader "
+            f"(a scenario needs at most {MAX_DEPTH} levels)",
+            file=file,
+        ) from None
     if overrides:
         raw = _merge(raw, overrides)
     try:
@@ -57,6 +72,36 @@ def loads(text: str, file: str = "<scenario>", overrides: dict | None = None) ->
         raise ScenarioError(f"{file}: nested too deeply") from None
     sc.text, sc.overrides = text, dict(overrides or {})
     return sc
+
+
+def _where(text: str, bad) -> str:
+    """``"[table.key] (line n) "`` of the first line where ``bad(line)``, or ``""``: where
+    the TOML reader failed without saying (a RecursionError, a ValueError). A heuristic (a
+    multi-line array is named by the line it goes deep on), good enough for a message."""
+    table = ""
+    for n, line in enumerate(text.splitlines(), 1):
+        head = re.match(r"\s*\[\[?\s*([^\]\[=]+?)\s*\]\]?\s*(#.*)?$", line)
+        if head:
+            table = head.group(1)
+        elif bad(line):
+            key = line.split("=")[0].strip() if "=" in line else ""
+            path = ".".join(p for p in (table, key) if p)
+            return f"[{path}] (line {n}) " if path else f"(line {n}) "
+    return ""
+
+
+def _deeper_than(limit: int):
+    depth = 0
+
+    def bad(line: str) -> bool:  # brackets open across lines: the depth carries over
+        nonlocal depth
+        for ch in line:
+            depth += (ch in "[{") - (ch in "]}")
+            if depth > limit:
+                return True
+        return False
+
+    return bad
 
 
 def _merge(a, b):

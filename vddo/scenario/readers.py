@@ -3,10 +3,12 @@ a friction model. Defaults come from the constructors (:func:`~vddo.scenario.tab
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from vddo.dynamics.friction import Friction
-from vddo.exceptions import ScenarioError, VddoError
+from vddo.exceptions import RobotError, ScenarioError, VddoError
 from vddo.model import Robot
 from vddo.phase.laws import (
     LAWS,
@@ -28,27 +30,93 @@ from vddo.phase.orbits import (
     SuperEllipse,
     closed_orbit_problem,
 )
-from vddo.scenario.table import Table, default_of, nonnegative, positive
+from vddo.scenario.table import Table, brief, default_of, nonnegative, positive
 from vddo.task.terms import ConstraintTerm, FramePlanarAngle, FramePosition, JointOffset
 
 AXES = ("x", "y", "z")
 SIGNED_AXES = ("x", "y", "z", "-x", "-y", "-z")
 
 
-def friction(t: Table, allow=()) -> Friction:
+def robot(rt: Table, file: str) -> tuple[Robot, str]:
+    """[robot]: the robot loaded, and its spec (a name, or the URDF's absolute path)."""
+    if rt.has("urdf") == rt.has("name"):
+        rt.fail("", "give exactly one of name (robots/ or example-robot-data) or urdf (a path)")
+    key = "urdf" if rt.has("urdf") else "name"
+    spec = rt.get(key, str)
+    if key == "urdf" and not Path(spec).is_absolute():
+        spec = str((Path(file).parent / spec).resolve())
+    locked = rt.numbers("locked_joints", default={}, desc="a table of joint = value")
+    fixed = rt.get("fixed_base", bool, default=default_of(Robot.load, "fixed_base"))
+    pose = rt.get(
+        "base_pose",
+        "vector",
+        default=default_of(Robot.load, "base_pose"),
+        size=7,
+        per="x, y, z, qx, qy, qz, qw",
+    )
+    if pose is not None and not fixed:
+        rt.fail("base_pose", "applies with fixed_base = true")
+    ee = rt.get("ee_frame", str, default=default_of(Robot.load, "ee_frame"))
+    q_default = rt.get("q_default", "vector", default=default_of(Robot.load, "q_default"))
+    mimic = rt.get("mimic", bool, default=default_of(Robot.load, "mimic"))
+    dirs = rt.get("package_dirs", list, default=[], desc="an array of folder paths")
+    if not all(isinstance(d, str) and "\x00" not in d for d in dirs):
+        rt.fail("package_dirs", "must be an array of folder paths (no NUL character)")
+    dirs = [d if Path(d).is_absolute() else str((Path(file).parent / d).resolve()) for d in dirs]
+    rt.done()
+    try:
+        r = Robot.load(
+            spec,
+            locked_joints=locked,
+            fixed_base=fixed,
+            base_pose=pose,
+            ee_frame=ee,
+            package_dirs=dirs,
+            mimic=mimic,
+        )
+    except RobotError as e:
+        msg = " ".join(str(e).split())
+        rt.fail("ee_frame" if ee is not None and getattr(e, "name", None) == ee else "", msg)
+    except OSError as e:  # a name or path the system cannot take (longer than NAME_MAX)
+        rt.fail(key, f"cannot be read as a path: {e.strerror}")
+    if q_default is not None:  # checked here, where the key path is known, not in Robot.load
+        if q_default.shape != (r.nq,):
+            rt.fail(
+                "q_default", f"has {q_default.size} entries; robot {r.name!r} needs {q_layout(r)}"
+            )
+        r.q_default = r.check_q(q_default, "q_default")
+    return r, spec
+
+
+def friction(t: Table, n: int, allow=()) -> Friction:
+    """A friction table of a robot with ``n`` = nv joints (a vector has one entry per joint)."""
     for k in allow:
         t.used.add(k)
+    per = f"a number, or one per joint: nv = {n}"
+
+    def coefficient(key):
+        d = default_of(Friction, key)
+        return t.get(key, "num_or_vector", default=d, check=nonnegative, size=n, per=per)
+
     fr = Friction(
-        t.get(
-            "viscous", "num_or_vector", default=default_of(Friction, "viscous"), check=nonnegative
-        ),
-        t.get(
-            "coulomb", "num_or_vector", default=default_of(Friction, "coulomb"), check=nonnegative
-        ),
+        coefficient("viscous"),
+        coefficient("coulomb"),
         t.get("eps", float, default=default_of(Friction, "eps"), check=positive),
     )
     t.done()
     return fr
+
+
+def q_layout(robot: Robot) -> str:
+    """nq (and nv, where they differ) with every joint's q slots, for error messages."""
+    m = robot.model
+    slots = []
+    for j in range(1, m.njoints):
+        i, k = m.idx_qs[j], m.nqs[j]
+        what = " (cos, sin)" if k == 2 and m.nvs[j] == 1 else ""
+        slots.append(f"{m.names[j]} q[{i}]" if k == 1 else f"{m.names[j]} q[{i}:{i + k}]{what}")
+    alt = f", or nv = {robot.nv} angles (one per joint)" if robot.nq != robot.nv else ""
+    return f"nq = {robot.nq}{alt}: {', '.join(slots)}"
 
 
 def fc_term(fc: Friction, n: int):
@@ -69,8 +137,10 @@ def terms(t: Table, robot: Robot, notes: list | None = None) -> list[ConstraintT
         return [term(t, robot, notes=notes)]
     t.get("type", str)
     spec = t.get("joints", (list, str), desc='a list of joint names or "*"')
-    skip = t.get("except", list, default=[])
+    skip = t.get("except", list, default=[], desc="an array of joint names")
     for j in skip:
+        if not isinstance(j, str):
+            t.fail("except", f"must be an array of joint names, got {brief(j)} in it")
         if j not in robot.joint_names:
             t.fail("except", f"unknown joint {j!r}; joints: {', '.join(robot.joint_names)}")
     if spec == "*":
@@ -86,11 +156,9 @@ def terms(t: Table, robot: Robot, notes: list | None = None) -> list[ConstraintT
     for j in names:
         if j not in robot.joint_names:
             t.fail("joints", f"unknown joint {j!r}; joints: {', '.join(robot.joint_names)}")
-    targets = t.get("targets", "vector", default=None)
+    targets = t.get("targets", "vector", default=None, size=len(names), per="one per joint")
     if targets is None:
         targets = [_joint_value(robot, j) for j in names]
-    elif len(targets) != len(names):
-        t.fail("targets", f"has {len(targets)} entries for {len(names)} joints")
     t.done()
     if not names:
         t.fail("joints", "selects no joint")
@@ -128,22 +196,26 @@ def term(
     target = t.get("target", float, default=0.0) if target_key else 0.0
     if kind == "joint":
         term = JointOffset(robot, t.get("joint", str, choices=robot.joint_names), target)
-    elif kind == "position":
-        frame = t.get("frame", str, default=default_frame(robot, notes))
-        term = FramePosition(robot, frame, t.get("axis", str, choices=AXES), target)
     else:
         frame = t.get("frame", str, default=default_frame(robot, notes))
-        d = FramePlanarAngle
-        term = FramePlanarAngle(
-            robot,
-            frame,
-            target,
-            axis=t.get("axis", str, default=default_of(d, "axis"), choices=AXES),
-            zero=t.get("zero", str, default=default_of(d, "zero"), choices=SIGNED_AXES),
-            frame_axis=t.get(
-                "frame_axis", str, default=default_of(d, "frame_axis"), choices=SIGNED_AXES
-            ),
-        )
+        try:
+            robot.frame_id(frame)
+        except RobotError as e:
+            t.fail("frame", " ".join(str(e).split()))
+        if kind == "position":
+            term = FramePosition(robot, frame, t.get("axis", str, choices=AXES), target)
+        else:
+            d = FramePlanarAngle
+            term = FramePlanarAngle(
+                robot,
+                frame,
+                target,
+                axis=t.get("axis", str, default=default_of(d, "axis"), choices=AXES),
+                zero=t.get("zero", str, default=default_of(d, "zero"), choices=SIGNED_AXES),
+                frame_axis=t.get(
+                    "frame_axis", str, default=default_of(d, "frame_axis"), choices=SIGNED_AXES
+                ),
+            )
     t.done()
     return term
 
