@@ -31,6 +31,7 @@ from vddo.scenario.table import Table, check_document, default_of, nonnegative, 
 from vddo.sim.simulator import Simulator
 from vddo.task.projection import project
 from vddo.task.state import ConstraintMap, TaskState
+from vddo.task.terms import JointOffset
 
 
 def _after(t0):
@@ -59,7 +60,7 @@ class _Sim:
     q0: np.ndarray
     v0: np.ndarray
     sampled: bool
-    predict: bool
+    predict: bool | None
     saturate: bool
     noise_std: float
     seed: int
@@ -69,6 +70,7 @@ class _Sim:
     holds: list
     external: list
     q0_given: bool = True
+    v0_given: bool = True
     gains: dict | None = None
     notes: list = field(default_factory=list)
 
@@ -94,7 +96,7 @@ def build(raw: dict, file: str) -> Scenario:
             )
         if not s.sampled:
             st.fail("sampled", "per-joint VDDO-family controllers are sampled by nature")
-        controller: Controller = _joint_orbits(top, ctrl_robot, fcomp, orbits, coords)
+        controller: Controller = _joint_orbits(top, ctrl_robot, fcomp, orbits, coords, s.notes)
     else:
         controller, cmap = _task_controller(top, ctrl_robot, fcomp, s, orbits, coords)
     if top.has("output"):
@@ -166,7 +168,7 @@ def _simulation(st: Table, robot: Robot) -> _Sim:
     if v0.shape != (robot.nv,):
         st.fail("v0", f"has {v0.size} entries; robot {robot.name!r} needs nv = {robot.nv}")
     sampled = st.get("sampled", bool, default=True)
-    predict = st.get("predict", bool, default=False)
+    predict = st.get("predict", bool, default=None)  # None: on for sampled energy laws
     if predict and not sampled:
         st.fail("predict", "applies to sampled controllers only (sampled = false here)")
     saturate = st.get("saturate", bool, default=default_of(Plant, "saturate"))
@@ -201,6 +203,7 @@ def _simulation(st: Table, robot: Robot) -> _Sim:
         external,
     )
     s.q0_given = q0_given
+    s.v0_given = st.has("v0")
     return s
 
 
@@ -226,13 +229,17 @@ def _external(e: Table, robot: Robot) -> ExternalTorque:
     return ExternalTorque(t0, t1, tau)
 
 
-def _joint_orbits(top: Table, robot: Robot, fcomp, orbits: list, coords: list) -> Controller:
+def _joint_orbits(
+    top: Table, robot: Robot, fcomp, orbits: list, coords: list, notes: list
+) -> Controller:
     laws = {}
     for jt in top.tables("joint_orbit"):
         j = jt.get("joint", str, choices=robot.joint_names)
         if j in laws:
             jt.fail("joint", f"joint {j!r} already has a [[joint_orbit]] (one per joint)")
-        orbit = readers.orbit(jt.table("orbit"))
+        orbit = readers.orbit(
+            jt.table("orbit"), readers.joint_value(robot, j), notes, readers.limits(robot, j)
+        )
         laws[j] = readers.law(jt.table("law"), orbit)
         jt.done()
         orbits.append(orbit)
@@ -248,10 +255,21 @@ def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coo
         )
     cmap = ConstraintMap(robot, terms)
     st = top.table("simulation")
+    try:  # the home posture: q_default projected on the submanifold
+        q_home = project(cmap, robot.q_default)
+    except VddoError as e:
+        if not s.q0_given:
+            top.fail(
+                "constraint",
+                "the home posture q_default cannot be projected on the submanifold the "
+                f"constraints define (a target out of reach?): {' '.join(str(e).split())}; "
+                "check the targets, or give [simulation] q0 near the submanifold",
+            )
+        q_home = None
+    if not s.q0_given:  # the start: at home
+        s.q0 = q_home.copy()
+        s.notes.append(f"q0 = q_default projected on the submanifold: {np.round(s.q0, 4)}")
     try:
-        if not s.q0_given:  # q_default projected on the submanifold, at rest
-            s.q0 = project(cmap, s.q0)
-            s.notes.append(f"q0 = q_default projected on the submanifold: {np.round(s.q0, 4)}")
         q_star = project(cmap, s.q0)
     except VddoError as e:
         st.fail("q0", str(e))
@@ -262,12 +280,24 @@ def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coo
     nt = top.table("nullspace")
     kind = nt.get("type", str, choices=("energy", "phase"))
     if kind == "energy":
-        law_n: NullSpaceLaw = _energy(nt, robot, q_star, cmap, s.notes, s.q0, s.v0)
+        q_d = q_home if q_home is not None else q_star
+        law_n: NullSpaceLaw = _energy(nt, robot, q_d, cmap, s.notes)
         if top.has("orbit") or top.has("law"):
             top.fail("orbit", "an energy null-space law has no phase orbit; drop [orbit]/[law]")
+        if not s.q0_given and not s.v0_given:
+            s.v0 = _on_energy_level(law_n, cmap, s.q0, s.notes)
+        if s.predict is None and s.sampled:
+            s.predict = True
+            s.notes.append(
+                "energy law: predict = true by default (the law at the mid-interval state: the "
+                "zero-order hold's steady bias on H, 2.6e-3 H_d on the planar arm, drops to 3e-5)"
+            )
     else:
         coord = readers.term(nt.table("coordinate"), robot, target_key=False)
-        orbit = readers.orbit(top.table("orbit"))
+        home = _value(coord, robot, q_home) if q_home is not None else None
+        joint = isinstance(coord, JointOffset) and not coord.continuous
+        lim = readers.q_limits(robot, coord.iq) if joint else None
+        orbit = readers.orbit(top.table("orbit"), home, s.notes, lim)
         law_n = PhaseNullSpaceLaw(robot, coord, readers.law(top.table("law"), orbit))
         orbits.append(orbit)
         coords.append(coord.name)
@@ -282,6 +312,28 @@ def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coo
         predict_dt=0.5 * s.dt if s.predict else 0.0,
     )
     return controller, cmap
+
+
+def _value(term, robot: Robot, q: np.ndarray) -> float:
+    """The one-row term's value s(q) (its target is 0)."""
+    x, J, Jd = np.zeros(1), np.zeros((1, robot.nv)), np.zeros((1, robot.nv))
+    term.fill(robot.update(q, np.zeros(robot.nv)), x, J, Jd)
+    return float(x[0])
+
+
+def _on_energy_level(law: EnergyLaw, cmap: ConstraintMap, q0, notes) -> np.ndarray:
+    """v0 = Zᵀν₀ with ½Λ_nν₀² + U(q0) = H_d: the start on the desired energy level, moving along
+    the submanifold (ẋ = J Zᵀ ν₀ = 0); at rest where U(q0) ≥ H_d already."""
+    ts = TaskState(cmap).update(q0, np.zeros(cmap.robot.nv))
+    U = float(law.potential.value_grad(ts)[0])
+    if U >= law.H_d:
+        return np.zeros(cmap.robot.nv)
+    nu0 = float(np.sqrt(2.0 * (law.H_d - U) / ts.Lambda_n))
+    notes.append(
+        f"v0 = Zᵀν₀ with ν₀ = {nu0:.4g}: the start on the energy level H = H_d "
+        "(give [simulation] v0 or q0 to start elsewhere)"
+    )
+    return np.asarray(ts.Z, float).ravel() * nu0
 
 
 def _constraint_gains(cc: Table, cmap: ConstraintMap, q_star: np.ndarray, s: _Sim):
@@ -318,7 +370,7 @@ def _constraint_gains(cc: Table, cmap: ConstraintMap, q_star: np.ndarray, s: _Si
     return ConstraintPD(cmap.m, K_x, D_x), gains
 
 
-def _energy(nt: Table, robot: Robot, q_star, cmap: ConstraintMap, notes, q0, v0) -> EnergyLaw:
+def _energy(nt: Table, robot: Robot, q_star, cmap: ConstraintMap, notes) -> EnergyLaw:
     """[nullspace] type = "energy": k_n directly, or ``period = T`` [s], from which
     k_n = Λ_n(q*)(2π/T)² / σ² (σ = 1 for the joint potential, σ = ∂x_task/∂q·Zᵀ for a task
     one), so the linearised null-space motion has period T; d_n defaults to Λ_n/(H_d T), which
@@ -346,14 +398,10 @@ def _energy(nt: Table, robot: Robot, q_star, cmap: ConstraintMap, notes, q0, v0)
         k_n = nt.get("k_n", float, check=positive)
         T = 2 * np.pi * np.sqrt(ts.Lambda_n / (k_n * sigma**2)) if sigma else None
     if pot_kind == "joint":
-        # on the submanifold by default (Garofalo et al., Remark 3): x(q_d) = 0
+        # the home posture, on the submanifold (Garofalo et al., Remark 3: x(q_d) = 0); not
+        # the start, so that the potential's centre does not move with q0
         q_d = nt.get("q_d", "vector", default=q_star, size=robot.nq, per=f"nq = {robot.nq}")
         pot = JointPotential(robot, k_n, q_d)
-        if np.allclose(q_d, q0, atol=1e-9) and not np.any(v0):
-            notes.append(
-                "warning: the start is at rest at the potential's minimum q_d, an equilibrium "
-                "of the energy law (ν = 0): give v0, or q0 or q_d apart"
-            )
     else:
         pot = TaskCoordinatePotential(robot, k_n, task)
     if nt.has("d_n") or T is None:

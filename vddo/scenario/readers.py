@@ -3,6 +3,7 @@ a friction model. Defaults come from the constructors (:func:`~vddo.scenario.tab
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -158,20 +159,33 @@ def terms(t: Table, robot: Robot, notes: list | None = None) -> list[ConstraintT
             t.fail("joints", f"unknown joint {j!r}; joints: {', '.join(robot.joint_names)}")
     targets = t.get("targets", "vector", default=None, size=len(names), per="one per joint")
     if targets is None:
-        targets = [_joint_value(robot, j) for j in names]
+        targets = [joint_value(robot, j) for j in names]
     t.done()
     if not names:
         t.fail("joints", "selects no joint")
     return [JointOffset(robot, j, float(x)) for j, x in zip(names, targets, strict=True)]
 
 
-def _joint_value(robot: Robot, joint: str) -> float:
+def joint_value(robot: Robot, joint: str) -> float:
     """A 1-DOF joint's value in q_default (the angle of a continuous joint's (cos, sin))."""
     i = robot.joint_q_index(joint)
     q = robot.q_default
     if robot.model.nqs[robot.joint_id(joint)] == 2:
         return float(np.arctan2(q[i + 1], q[i]))
     return float(q[i])
+
+
+def limits(robot: Robot, joint: str) -> tuple[float, float] | None:
+    """A 1-DOF joint's finite position limits (None for continuous or unlimited joints)."""
+    if robot.model.nqs[robot.joint_id(joint)] != 1:
+        return None
+    return q_limits(robot, robot.joint_q_index(joint))
+
+
+def q_limits(robot: Robot, i: int) -> tuple[float, float] | None:
+    """The finite position limits of configuration entry ``i`` (None where unlimited)."""
+    lo, hi = float(robot.model.lowerPositionLimit[i]), float(robot.model.upperPositionLimit[i])
+    return (lo, hi) if np.isfinite(lo) and np.isfinite(hi) and hi > lo else None
 
 
 def default_frame(robot: Robot, notes: list | None = None) -> str:
@@ -220,13 +234,36 @@ def term(
     return term
 
 
-def orbit(t: Table) -> Orbit:
+def orbit(t: Table, home: float | None = None, notes: list | None = None, limits=None) -> Orbit:
+    """[orbit]: the curve and its normalisation. ``theta_c`` defaults to ``home``, the phase
+    coordinate's value at the home posture (the projected q_default), where given — an orbit
+    about 0 would leave the limits of a joint whose range does not hold 0 — moved by the least
+    amount that keeps the orbit's range inside the coordinate's ``limits`` (lower, upper) with a
+    2 % margin, where it fits (the pre-run analysis warns where it does not)."""
+    o = _orbit(t, default_of(Normalisation, "theta_c"))
+    if home is None or t.has("theta_c"):
+        return o
+    poly = np.vstack(o.curve_bar(400))[:, 0] / o.norm.alpha_theta  # θ − θ_c along the curve
+    centre, why = float(home), "the phase coordinate at the home posture"
+    if limits is not None:
+        margin = 0.02 * (limits[1] - limits[0])
+        lo, hi = limits[0] - poly.min() + margin, limits[1] - poly.max() - margin
+        if lo <= hi and not lo <= centre <= hi:
+            centre = float(np.clip(centre, lo, hi))
+            why += f" ({home:.4g}), moved to keep the orbit inside the joint's limits"
+    o.norm = dataclasses.replace(o.norm, theta_c=centre)
+    if abs(centre) > 1e-12 and notes is not None:
+        notes.append(f"orbit centre theta_c = {centre:.4g}: {why}; [orbit] theta_c sets it")
+    return o
+
+
+def _orbit(t: Table, centre: float) -> Orbit:
     kind = t.get("type", str, choices=tuple(ORBITS))
     N = Normalisation
     norm = N(
         t.get("alpha_theta", float, default=default_of(N, "alpha_theta"), check=positive),
         t.get("alpha_omega", float, default=default_of(N, "alpha_omega"), check=positive),
-        t.get("theta_c", float, default=default_of(N, "theta_c")),
+        t.get("theta_c", float, default=centre),
         t.get("omega_c", float, default=default_of(N, "omega_c")),
     )
     if kind in ("circle", "ellipse"):

@@ -192,7 +192,11 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
     ),
     (S, "v0"): ("rad/s or m/s", "start velocity (nv)"),
     (S, "sampled"): ("", "zero-order hold at ΔT (true) or evaluated at every RK4 stage"),
-    (S, "predict"): ("", "sampled: evaluate the law at the state predicted half a tick ahead"),
+    (S, "predict"): (
+        "",
+        "sampled: evaluate the law at the state predicted half a tick ahead; default true for "
+        "the energy law (it removes the zero-order hold's bias on H), false otherwise",
+    ),
     (S, "saturate"): ("", "clip the commanded torque at the URDF effort limits"),
     (S, "noise_std"): ("rad/s", "velocity-measurement noise the controller sees"),
     (S, "seed"): ("", "seed of the noise"),
@@ -253,7 +257,11 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
     ("orbit", "type"): ("", "circle | ellipse | superellipse | spiric | formula"),
     ("orbit", "alpha_theta"): ("1/rad", "θ̄ = α_θ(θ − θ_c)"),
     ("orbit", "alpha_omega"): ("s/rad", "ω̄ = α_ω(ω − ω_c)"),
-    ("orbit", "theta_c"): ("rad or m", "centre θ_c"),
+    ("orbit", "theta_c"): (
+        "rad or m",
+        "centre θ_c; default the coordinate's value at the home posture, moved to keep a "
+        "joint orbit inside the joint's limits",
+    ),
     ("orbit", "omega_c"): ("rad/s", "centre ω_c"),
     ("orbit", "a"): ("", "circle/ellipse: θ̄ semi-axis"),
     ("orbit", "b"): ("", "circle/ellipse: ω̄ semi-axis"),

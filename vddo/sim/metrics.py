@@ -380,6 +380,12 @@ def summarize(
                             f"more than {c.settle_fraction:g} × its tolerance {tol:g}: a "
                             "longer t_final tells where it settles"
                         )
+            if reasons and not out["state_moved"]:
+                reasons.append(
+                    "the state never left its start: it is an equilibrium of the law (e.g. plain "
+                    "VDDO at rest where ∂ξ/∂ω̄ = 0, or an energy law at rest at its potential's "
+                    'minimum): give [simulation] v0, or use [law] type = "zda"'
+                )
             if tr.stopped_incomputable_at is not None:
                 reasons.append(f"the run stopped at an incomputable tick, t = {tr.t[-1]:.4g} s")
             if ratio_free is not None and ratio_free > c.effort_tol:
