@@ -1,7 +1,28 @@
+import os
+
 import numpy as np
 import pytest
 
+from vddo import core as _core
 from vddo.model import Robot
+
+COMPILED = pytest.param("compiled", marks=pytest.mark.core)
+"""The "compiled" value of a backend parameter: skipped where the core is off."""
+
+
+def pytest_sessionstart(session):
+    # CI builds the core and must not pass by skipping its tests
+    if os.environ.get("VDDO_REQUIRE_CORE") == "1" and _core.core is None:
+        raise pytest.UsageError(f"VDDO_REQUIRE_CORE=1 but {_core.unavailable}")
+
+
+def pytest_collection_modifyitems(config, items):
+    if _core.core is not None:
+        return
+    skip = pytest.mark.skip(reason=_core.unavailable)
+    for item in items:
+        if "core" in item.keywords:
+            item.add_marker(skip)
 
 ROBOTS = ["planar_3dof", "ur5", "panda", "double_pendulum_continuous"]
 

@@ -16,6 +16,9 @@ import pytest
 from vddo import scenario
 from vddo.outputs import dumps
 
+# the pins are the compiled loop's figures (the Python loop equals them to round-off, which
+# the chaotic TALOS and Garofalo cases amplify past 1e-6)
+pytestmark = pytest.mark.core
 PINS = Path(__file__).parent / "pins"
 UPDATE = os.environ.get("VDDO_UPDATE_PINS") == "1"
 FIELDS = (

@@ -465,6 +465,7 @@ def test_default_and_interaction_example_earn_converged(name):
     assert s["max_effort_ratio"] <= 1.0
 
 
+@pytest.mark.core
 def test_readme_shows_the_literal_output_of_vddo_run(tmp_path, monkeypatch, capsys):
     import re
 

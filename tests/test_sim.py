@@ -172,6 +172,7 @@ def test_viscous_friction_decay(robots):
         Plant(r, friction=Friction(viscous=-1.0))
 
 
+@pytest.mark.core
 def test_core_rk4_step_equals_numpy(robots):
     """A held torque on a quiet plant steps in the core (Rk4: aba stages composed with
     pinocchio::integrate); equal to the NumPy branches to round-off, vector-space and manifold

@@ -15,6 +15,8 @@ from vddo.task import (
     check_user_term,
 )
 
+from conftest import COMPILED
+
 
 def _panda_terms(r):
     """The panda_line_circle example's constraints (hand on a vertical line, joint 3 held)."""
@@ -64,7 +66,7 @@ def _update(ts, q, v):
         return None
 
 
-@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+@pytest.mark.parametrize("backend", [COMPILED, "numpy"])
 def test_identities(case, rng, backend):
     r, cm = case
     ts = TaskState(cm, backend=backend)
@@ -182,6 +184,7 @@ def test_user_term_checker(robots):
 QUANTITIES = TaskState.QUANTITIES
 
 
+@pytest.mark.core
 def test_compiled_core_is_built():
     # setup.py builds it as an optional extension; a silent fallback would lose the speed
     from vddo.core import core, unavailable
@@ -212,6 +215,7 @@ def _mixed_terms(r):
     ]
 
 
+@pytest.mark.core
 @pytest.mark.parametrize("which", [*CASES, "mixed"])
 def test_compiled_equals_numpy(which, robots, rng):
     """Every quantity of the compiled snapshot equals the NumPy reference at random states,
@@ -240,6 +244,7 @@ def test_compiled_equals_numpy(which, robots, rng):
     assert compared >= 6
 
 
+@pytest.mark.core
 def test_compiled_rank_check_near_singular(robots):
     """Near the stretched pose the cheap bound fails first; the SVD then decides, as in the
     NumPy path: accepted just below cond_max, refused above it."""
@@ -264,6 +269,7 @@ def test_compiled_rank_check_near_singular(robots):
     assert verdicts[0] and not verdicts[-1]
 
 
+@pytest.mark.core
 def test_backend_choice_errors(robots):
     r = robots["planar_3dof"]
     cm = ConstraintMap(r, [JointOffset(r, "joint2"), JointOffset(r, "joint3")])
@@ -272,6 +278,7 @@ def test_backend_choice_errors(robots):
     assert TaskState(cm).backend == "compiled"
 
 
+@pytest.mark.core
 def test_bench_reports_budgets(tmp_path, capsys):
     """`vddo bench` prints each budgeted figure with its budget and verdict and writes them to
     the JSON (the budgets themselves are checked by `vddo bench --check`, not here: timings
@@ -288,6 +295,7 @@ def test_bench_reports_budgets(tmp_path, capsys):
     assert "rk4_step_over_4_aba" not in figs  # --only task
 
 
+@pytest.mark.core
 @pytest.mark.slow
 def test_speed_budgets_of_the_compiled_paths():
     """The task snapshot and the RK4 step within their budgets (≤ 6 and ≤ 1.5 bare Pinocchio
@@ -301,6 +309,7 @@ def test_speed_budgets_of_the_compiled_paths():
     assert figs["task_update_numpy_over_computeAllTerms"]["value"] > 3 * ratio
 
 
+@pytest.mark.core
 def test_core_checks_its_inputs_and_reports_bad_mass_matrix(robots):
     """The C++ TaskKernel refuses inconsistent specs and sizes (no out-of-bounds writes) and
     reports a mass matrix that is not positive definite instead of returning garbage."""
@@ -335,6 +344,7 @@ def test_core_checks_its_inputs_and_reports_bad_mass_matrix(robots):
         ts_bad.update(np.array([0.3, 0.5, -0.4]), np.zeros(3))
 
 
+@pytest.mark.core
 def test_a_20_dof_chain_needs_no_svd(monkeypatch, rng):
     """The condition bound ‖JJᵀ‖_F·trace((JJᵀ)⁻¹) stays within m^{3/2} of cond(J)²: a
     well-conditioned 20-DOF chain with 19 constraints decides without an SVD on both paths
@@ -369,7 +379,7 @@ def test_bench_check_fails_on_a_missed_budget(monkeypatch, capsys):
     assert err == ["vddo: error: budget missed: task_update_over_computeAllTerms"]
 
 
-@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+@pytest.mark.parametrize("backend", [COMPILED, "numpy"])
 def test_planar_angle_undefined_is_a_singularity(robots, backend):
     """The tool axis along the rotation axis leaves the planar angle undefined: a named
     SingularityError on both backends, not a division by zero."""
@@ -382,7 +392,7 @@ def test_planar_angle_undefined_is_a_singularity(robots, backend):
         TaskState(cm, backend=backend).update(np.array([0.3, 0.5, -0.4]), np.zeros(3))
 
 
-@pytest.mark.parametrize("backend", ["numpy", "compiled"])
+@pytest.mark.parametrize("backend", ["numpy", COMPILED])
 def test_task_state_arrays_are_read_only_views_valid_until_the_next_update(robots, backend):
     """One contract on both backends: a kept array is updated in place by the next update and
     cannot be written through."""

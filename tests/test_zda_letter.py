@@ -81,6 +81,7 @@ def _batch_arrays(batches):
     ]
 
 
+@pytest.mark.core
 def test_compiled_batch_equals_numpy_bit_for_bit():
     """The core's phase_batch runs the exact-step batch with the NumPy branch's arithmetic: identical
     bits on the letter's 375 trials and on variants (constant gain, shifted centre, a ≠ b,
