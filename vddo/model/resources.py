@@ -154,12 +154,18 @@ def erd_model(name: str, mimic: bool = False) -> tuple[pin.Model, np.ndarray | N
 
 
 def _lock_reference(full: pin.Model, locked: dict[str, float]) -> np.ndarray:
+    """The neutral configuration with each locked joint at its value: a coordinate, or for a
+    continuous joint (cos, sin) an angle [rad]."""
     q_ref = pin.neutral(full)
     for name, value in locked.items():
         j = full.getJointId(name)
-        if full.nqs[j] != 1:
+        iq = full.idx_qs[j]
+        if full.nqs[j] == 2 and full.nvs[j] == 1:  # continuous: the angle's (cos, sin)
+            q_ref[iq : iq + 2] = np.cos(float(value)), np.sin(float(value))
+        elif full.nqs[j] == 1:
+            q_ref[iq] = float(value)
+        else:
             raise RobotError(f"only 1-DOF joints can be locked at a value; {name!r} has nq > 1")
-        q_ref[full.idx_qs[j]] = float(value)
     return q_ref
 
 

@@ -18,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from vddo.exceptions import ConfigError, RobotError, choices
+from vddo.model import postures
 from vddo.model.resources import (
     RobotSource,
     _build_model,
@@ -43,7 +44,21 @@ class Robot:
         model: ``pin.Model`` (reduced when joints are locked).
         name: robot name.
         ee_frame: name of the end-effector frame (``None`` if not declared).
-        q_default: default configuration ∈ R^nq.
+        q_default: default configuration ∈ R^nq. Where :meth:`load` chooses it (the neutral
+            pose, or the robot's SRDF reference posture) it lies inside the joint limits, at
+            least 1 % of the range from either bound: a 1-DOF joint on or beyond a bound (or
+            nearer than that) is turned by whole turns into the range (a revolute joint) or
+            else put 1 % of its range inside the nearer bound, and a note names the joints
+            moved. A q_default the caller or the description gives is kept as given.
+        massless_joints: joints :meth:`load` locked at their q_default value because they move
+            no mass there, which would leave M singular and no torque law computable; a note
+            names them. Either they move only massless bodies (their diagonal entry of M at
+            q_default is at most 1e-12 × the largest: a gripper's fingers without <inertial>),
+            or, while M stays singular (smallest eigenvalue at most 1e-12 × the largest
+            diagonal entry), one joint of a combination that moves no mass (iCub's neck roll
+            and yaw about its point-mass head): the one taking the largest part of it.
+        notes: what loading chose for the user, one sentence each (``vddo run`` and
+            ``vddo inspect`` print them).
     """
 
     def __init__(
@@ -66,6 +81,7 @@ class Robot:
         self.state = RobotState(self)
         self.geometry_warnings: list[str] = []  # meshes visual_model could not find
         self.notes: list[str] = []  # what loading chose for the user (printed by the CLI)
+        self.massless_joints: list[str] = []  # locked by load: they move only massless bodies
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -85,11 +101,13 @@ class Robot:
         Args:
             spec: path to a ``.urdf`` file, or a name (``planar_3dof``, ``panda``, ``talos``...).
             locked_joints: joint name -> value [rad or m] to lock; added to the description's.
-            fixed_base: weld a floating base (a free-flyer root joint) at ``base_pose``.
+            fixed_base: weld a floating base (a free-flyer root joint) at ``base_pose``; on a
+                robot whose root is already fixed, a note (and ``base_pose`` an error).
             base_pose: (x, y, z, qx, qy, qz, qw) of the welded base [m, unit quaternion];
                 default the identity.
             ee_frame: the end-effector frame (overrides the description's).
-            q_default: the default configuration (nq entries of the final model).
+            q_default: the default configuration: nq entries of the final model, or of the
+                model before the massless joints are locked (their home values then).
             package_dirs: folders to look for ``package://`` meshes in (besides
                 ROS_PACKAGE_PATH and the URDF's own ancestors); meshes matter only to meshcat.
             mimic: build URDF ``<mimic>`` joints as Pinocchio mimic joints (their followers
@@ -133,6 +151,8 @@ class Robot:
         source.package_dirs = [str(p) for p in package_dirs]
         source.mimic = bool(mimic)
         full, q_ref = _build_model(source)
+        chosen = q_default is None  # vddo picks the posture: it must lie inside the limits
+        posture = "neutral pose" if q_ref is None else "the robot's reference posture (SRDF)"
         if q_default is None and q_ref is not None:
             q_default = q_ref
         floating = full.njoints > 1 and full.joints[1].shortname() == "JointModelFreeFlyer"
@@ -146,28 +166,34 @@ class Robot:
         if floating and not fixed_base:
             raise RobotError(
                 f"robot {name!r} has a floating base (a free-flyer root joint): vddo's "
-                "controllers assume every joint is actuated; add `fixed_base = true` to [robot] "
-                "(`--fixed-base` for `vddo inspect`) to weld the root at `base_pose` (x, y, z, "
-                "qx, qy, qz, qw; default identity) and study a limb (underactuated orbit control is out of scope)",
+                "controllers assume every joint is actuated; weld the root with "
+                "`[robot] fixed_base = true` in a scenario (`--fixed-base` for `vddo inspect`), "
+                "at `base_pose` (x, y, z, qx, qy, qz, qw; default identity), and study a limb "
+                "(underactuated orbit control is out of scope)",
                 name=name,
             )
+        notes = []
         if floating:
-            full, q_default = _weld_base(full, base_pose, q_default)
-            source.base_pose = list(_pose(base_pose))
-        elif fixed_base:
-            raise RobotError(f"robot {name!r} has no floating base to fix (fixed_base = true)")
-        model = _lock(full, locked) if locked else full
-        if model.nv == 0:
+            full, q_default = postures._weld_base(full, base_pose, q_default)
+            source.base_pose = list(postures._pose(base_pose))
+        elif fixed_base and base_pose is not None:
             raise RobotError(
-                f"robot {name!r} has no degree of freedom left"
-                + (f" once {', '.join(map(repr, locked))} are locked" if locked else "")
-                + ": nothing to control; lock fewer joints or choose another robot",
+                f"robot {name!r}: base_pose places a floating base, and this robot's root is "
+                "already fixed by its URDF (no free-flyer joint to weld): drop base_pose",
                 name=name,
             )
+        elif fixed_base:  # what was asked holds already: a first try need not know the root
+            notes.append(
+                f"robot {name!r}: fixed_base = true (`--fixed-base`): its root is already fixed "
+                "(no free-flyer joint), nothing to weld"
+            )
+        model = _lock(full, locked) if locked else full
+        postures._some_dof(model, name, locked)
         if q_default is not None and locked and len(q_default) == full.nq != model.nq:
             keep = np.ones(full.nq, bool)
             for j in locked:
-                keep[full.idx_qs[full.getJointId(j)]] = False
+                jid = full.getJointId(j)
+                keep[full.idx_qs[jid] : full.idx_qs[jid] + full.nqs[jid]] = False
             q_default = np.asarray(q_default, float)[keep]
         if q_default is not None and len(q_default) != model.nq:
             raise RobotError(
@@ -176,14 +202,29 @@ class Robot:
             )
         if given_ee is not None:
             ee_frame = given_ee
-        if given_q is not None:
+        before = model.nq
+        if given_q is not None and len(given_q) == before:  # home of the massless joints
+            q_default, chosen = np.asarray(given_q, float), False
+        q_default = pin.neutral(model) if q_default is None else np.asarray(q_default, float)
+        model, q_default, moved, home, tied = postures.settle(model, name, q_default, chosen)
+        if given_q is not None and len(given_q) != before:  # given for the final model
             q_default = np.asarray(given_q, float)
             if len(q_default) != model.nq:
                 raise RobotError(
                     f"robot {name!r}: q_default has {len(q_default)} entries, the model has "
                     f"nq = {model.nq}"
                 )
+            moved = [m for m in moved if m[0] in {**home, **tied}]  # the rest as given
+        if moved:
+            notes.append(postures.moved_note(name, posture, moved))
+        source.locked = {**locked, **home, **tied}
+        if home:
+            notes.append(postures.massless_note(name, home))
+        if tied:
+            notes.append(postures.tied_note(name, tied))
         robot = cls(model, name, ee_frame, q_default, source)
+        robot.massless_joints = list(home) + list(tied)
+        robot.notes += notes
         for said in source.parser_said:  # it loaded, without what the parser could not read
             robot.notes.append(f"robot {name!r}: the URDF parser said: {said}")
         followers = mimic_joints(source.path) if source.kind == "urdf" else []
@@ -229,7 +270,9 @@ class Robot:
             model.inertias[i] = pin.Inertia(
                 Y.mass * inertia_scale, Y.lever.copy(), Y.inertia * inertia_scale
             )
-        return Robot(model, self.name, self.ee_frame, self.q_default, self.source)
+        copy = Robot(model, self.name, self.ee_frame, self.q_default, self.source)
+        copy.notes, copy.massless_joints = list(self.notes), list(self.massless_joints)
+        return copy
 
     # ------------------------------------------------------------------ lookups
     @cached_property
@@ -238,6 +281,13 @@ class Robot:
         return [self.model.names[j] for j in range(1, self.model.njoints) if self.model.nvs[j] > 0]
 
     def joint_id(self, name: str) -> int:
+        if name in self.massless_joints:
+            raise RobotError(
+                f"robot {self.name!r}: joint {name!r} is locked at q_default, as it moves no "
+                f"mass there (see the notes); joints: {choices(self.joint_names)}",
+                name=name,
+                choices=self.joint_names,
+            )
         if not self.model.existJointName(name) or name == "universe":
             raise RobotError(
                 f"robot {self.name!r} has no joint {name!r}; joints: {choices(self.joint_names)}",
@@ -370,20 +420,3 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, ee_frame={self.ee_frame!r})"
-
-
-def _pose(base_pose) -> np.ndarray:
-    p = np.array([0, 0, 0, 0, 0, 0, 1.0]) if base_pose is None else np.asarray(base_pose, float)
-    if p.shape != (7,) or not np.isfinite(p).all() or not abs(np.linalg.norm(p[3:]) - 1) < 1e-6:
-        raise RobotError(
-            f"base_pose must be (x, y, z, qx, qy, qz, qw) with a unit quaternion, got {base_pose!r}"
-        )
-    return p
-
-
-def _weld_base(full: pin.Model, base_pose, q_default):
-    """The model with its free-flyer root locked at ``base_pose``, and q_default reduced."""
-    q = pin.neutral(full) if q_default is None else np.asarray(q_default, float).copy()
-    q[:7] = _pose(base_pose)
-    model = reduce_model(full, [1], q)
-    return model, q[7:]

@@ -74,18 +74,15 @@ def robot(rt: Table, file: str) -> tuple[Robot, str]:
             ee_frame=ee,
             package_dirs=dirs,
             mimic=mimic,
+            q_default=q_default,  # either size: before or after the joints vddo locks
         )
     except RobotError as e:
         msg = " ".join(str(e).split())
+        if q_default is not None and "q_default" in msg:
+            rt.fail("q_default", msg)
         rt.fail("ee_frame" if ee is not None and getattr(e, "name", None) == ee else "", msg)
     except OSError as e:  # a name or path the system cannot take (longer than NAME_MAX)
         rt.fail(key, f"cannot be read as a path: {e.strerror}")
-    if q_default is not None:  # checked here, where the key path is known, not in Robot.load
-        if q_default.shape != (r.nq,):
-            rt.fail(
-                "q_default", f"has {q_default.size} entries; robot {r.name!r} needs {q_layout(r)}"
-            )
-        r.q_default = r.check_q(q_default, "q_default")
     return r, spec
 
 

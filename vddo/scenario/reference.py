@@ -166,10 +166,18 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
     (R, "urdf"): ("", "a URDF path (relative to the scenario file); or name"),
     (R, "name"): ("", "a robots/ entry or an example-robot-data name; or urdf"),
     (R, "locked_joints"): ("rad or m", "joint name → value: joints welded at a value"),
-    (R, "fixed_base"): ("", "weld a floating base (free-flyer root) at base_pose"),
+    (R, "fixed_base"): (
+        "",
+        "weld a floating base (free-flyer root) at base_pose; a note where the root is "
+        "already fixed",
+    ),
     (R, "base_pose"): ("m, quaternion", "x, y, z, qx, qy, qz, qw of the welded base"),
     (R, "ee_frame"): ("", "the end-effector frame: default for frame-less terms and the trace"),
-    (R, "q_default"): ("rad or m", "default configuration (nq; continuous joints as cos, sin)"),
+    (R, "q_default"): (
+        "rad or m",
+        "default configuration (nq; continuous joints as cos, sin; joints that move no mass "
+        "are locked at it, with a note, and may be given or left out)",
+    ),
     (R, "mimic"): (
         "",
         "build URDF <mimic> joints as Pinocchio mimic joints (followers have no DOF of their own); otherwise independent, with a note",
@@ -300,7 +308,9 @@ COMPUTED = {  # defaults that depend on the robot, the orbit, dt or the context
     (R, "urdf"): "give name or urdf",
     (S, "q0"): "q_default projected",
     (S, "v0"): "zeros",
-    (R, "q_default"): "the SRDF posture, else neutral",
+    (R, "q_default"): (
+        "the SRDF posture, else neutral, kept 1 % of each range inside the joint limits"
+    ),
     ("nullspace", "q_d"): "q*",
     ("law", "K_omega"): "20 α_θ/α_ω",
     ("law", "u0"): "α_θ/α_ω²",
