@@ -61,7 +61,7 @@ def period(sec: Section) -> float | None:
 def convergence_time(tr: Trajectory, summary_criteria, orbits=(), H_d=None) -> float | None:
     """The first time after which every per-tick error stays below the verdict thresholds
     (orbit distance, |x|, |H − H_d|/H_d); None if they are not all below at the end."""
-    from vddo.sim.metrics import distance_to_curve
+    from vddo.sim.orbit_distance import distance_to_orbit
 
     t = tr.t_ticks
     ok = np.ones(len(t), bool)
@@ -77,7 +77,7 @@ def convergence_time(tr: Trajectory, summary_criteria, orbits=(), H_d=None) -> f
             P = np.c_[o.norm.theta_bar(S[:, i]), o.norm.omega_bar(Sd[:, i])]
             fin = np.isfinite(P).all(axis=1)
             d = np.full(len(t), np.inf)
-            d[fin] = distance_to_curve(P[fin], o.curve_bar(1000))
+            d[fin] = distance_to_orbit(P[fin], o)
             ok &= d <= summary_criteria.orbit_tol
     if not ok[-1]:
         return None

@@ -23,6 +23,8 @@ import numpy as np
 
 from vddo.control import logs
 from vddo.sim.motion import joint_travel, tick_oscillation
+from vddo.sim.orbit_distance import distance_to_curve  # noqa: F401 (its former home)
+from vddo.sim.orbit_distance import distance_to_orbit
 from vddo.sim.stability import TOLERANCE, consistency
 
 VERDICTS = ("converged", "not_converged", "unresolved", "diverged", "incomputable")
@@ -106,34 +108,6 @@ def window_mean_abs(t, x, window: float) -> float | None:
     return float(np.mean(np.abs(w))) if w.size else None
 
 
-def distance_to_curve(points: np.ndarray, polylines: list[np.ndarray]) -> np.ndarray:
-    """Euclidean distance of each point (P×2) to the polylines: the nearest vertex found with
-    one matrix product (|p|² + |a|² − 2 p·a), then the exact distance to the 8 segments around
-    it (tested equal to the distance to every segment)."""
-    P = np.asarray(points, float).reshape(-1, 2)
-    best = np.full(len(P), np.inf)
-    for c in polylines:
-        c = np.asarray(c, float)
-        if len(c) < 2:
-            continue
-        d2 = (P**2).sum(axis=1)[:, None] + (c**2).sum(axis=1)[None, :] - 2.0 * P @ c.T
-        k = np.argmin(d2, axis=1)
-        nseg = len(c) - 1
-        closed = np.allclose(c[0], c[-1])
-        # the segments around the nearest vertex (a window: contour polylines are unevenly
-        # spaced, so the nearest segment need not touch the nearest vertex)
-        for off in range(-4, 4):
-            j = k + off
-            seg0 = np.mod(j, nseg) if closed else np.clip(j, 0, nseg - 1)
-            a, b = c[seg0], c[seg0 + 1]
-            ab = b - a
-            L2 = np.maximum((ab**2).sum(axis=1), 1e-300)
-            s = np.clip(((P - a) * ab).sum(axis=1) / L2, 0.0, 1.0)
-            d = np.sqrt((((a + s[:, None] * ab) - P) ** 2).sum(axis=1))
-            best = np.minimum(best, d)
-    return best
-
-
 def orbit_distance_rms(t, s, s_dot, orbit, window: float = 2.0) -> float | None:
     """RMS over the final window of the distance of (θ̄, ω̄) = (α_θ(s − θ_c), α_ω(ṡ − ω_c)) to
     the desired curve ξ̄ = 0 (normalised units, the same meaning for every orbit)."""
@@ -152,7 +126,7 @@ def orbit_distance_windows(t, s, s_dot, orbit, window: float = 2.0):
     if not ok.any():
         return None, None, None
     d = np.full(len(P), np.nan)
-    d[ok] = distance_to_curve(P[ok], orbit.curve_bar(2000))
+    d[ok] = distance_to_orbit(P[ok], orbit)
     late = final_window(t, 0.5 * window)[span]
     out = []
     for m in (np.ones_like(late), ~late, late):
