@@ -8,6 +8,7 @@ import pytest
 
 from vddo import scenario
 from vddo.cli import main
+from vddo.control.gains import OMEGA_X_DT
 
 NEW = [
     "ur10_joint_circle",
@@ -27,7 +28,7 @@ def test_new_robot_examples_use_automatic_gains_and_stay_within_limits(name):
     raw = tomllib.loads((scenario.examples_dir() / f"{name}.toml").read_text())
     assert "constraint_controller" not in raw and "q0" not in raw["simulation"]
     sc = scenario.load(name)
-    assert sc.gains["mode"] == "auto" and sc.gains["omega_x_dt"] == pytest.approx(0.04)
+    assert sc.gains["mode"] == "auto" and sc.gains["omega_x_dt"] == pytest.approx(OMEGA_X_DT)
     K = sc.controller.constraint.K_x
     assert np.allclose(K, K.T) and np.linalg.eigvalsh(K).min() > 0
     s = sc.summarize(sc.run(t_final=3.0))
@@ -114,7 +115,7 @@ def test_summary_reports_the_gains(tmp_path):
         == 0
     )
     s = json.loads((out / "summary.json").read_text())
-    assert s["gains"]["mode"] == "auto" and s["gains"]["omega_x"] == pytest.approx(40.0)
+    assert s["gains"]["mode"] == "auto" and s["gains"]["omega_x"] == pytest.approx(OMEGA_X_DT / 0.001)
 
 
 def test_inspect_lists_joints_frames_and_gains(capsys):
@@ -124,7 +125,7 @@ def test_inspect_lists_joints_frames_and_gains(capsys):
     assert "likely end effectors first: j2s6s200_link_finger_tip_2" in out
     assert main(["inspect", "--scenario", "ur10_joint_circle"]) == 0
     out = capsys.readouterr().out
-    assert "automatic gains: ω_x = 40 rad/s" in out and "Λ_x diagonal" in out
+    assert f"automatic gains: ω_x = {OMEGA_X_DT / 0.001:g} rad/s" in out and "Λ_x diagonal" in out
     assert main(["inspect", "talos"]) == 2 and "fixed_base" in capsys.readouterr().err
     assert main(["inspect", "talos", "--fixed-base"]) == 0 and "nv = 32" in capsys.readouterr().out
 

@@ -16,6 +16,7 @@ import pytest
 from vddo import scenario
 from vddo.cli.bench import chain_urdf
 from vddo.cli.main import main
+from vddo.control.gains import OMEGA_X_DT
 from vddo.model import Robot, erd_names
 from vddo.sim import stability
 from vddo.sim.zoh import (
@@ -23,6 +24,7 @@ from vddo.sim.zoh import (
     dense_limit_evaluations,
     dense_radii,
     modal_pairs,
+    zoh_matrix,
     zoh_stability_limit,
 )
 
@@ -162,7 +164,7 @@ def test_modal_zoh_radius_equals_the_dense_one_for_commuting_gains():
     Li = np.linalg.inv(L_now)
     dts = np.geomspace(1e-4, 0.1, 40)
     cases = {
-        "inertia-shaped": (Li @ (40.0**2 * L_star), Li @ (80.0 * L_star)),
+        "inertia-shaped": (Li @ (40.0**2 * L_star), Li @ (80.0 * L_star)),  # a fixed ω = 40
         "scalar": (Li * 400.0, Li * 28.0),
     }
     for what, (A_K, A_D) in cases.items():
@@ -239,7 +241,11 @@ def test_the_analysis_of_a_60_joint_chain_is_quick_and_the_run_starts(tmp_path, 
     # before: ~200 dense 118×118 eigenvalue problems for the ZOH limit alone (15 s); now one
     # 59×59 eigendecomposition per state
     assert seconds < 8.0, seconds
-    assert a.zoh_rho == pytest.approx(np.exp(-0.04), abs=5e-3) and a.zoh_dt_limit > 0.01
+    # the automatic gains' modes are scalar critically damped pairs at ω·ΔT = OMEGA_X_DT
+    w = OMEGA_X_DT / sc.simulator.dt
+    pair = zoh_matrix(sc.simulator.dt, np.array([[w * w]]), np.array([[2.0 * w]]))
+    assert a.zoh_rho == pytest.approx(max(abs(np.linalg.eigvals(pair))), abs=5e-3)
+    assert a.zoh_dt_limit > 0.01
     assert capfd.readouterr().err == ""  # stderr is no terminal here: no progress bar
     tr = sc.run(t_final=0.02, analysis=a)
     assert len(tr.t) == 21 and np.isfinite(tr.q).all()

@@ -30,11 +30,13 @@ def positive(name: str, x) -> float:
     return float(x)
 
 
-OMEGA_X_DT = 0.04
+OMEGA_X_DT = 0.08
 """Default ω_x·ΔT of the automatic constraint gains: a critically damped pair under zero-order
-hold is unstable from ω_x·ΔT = 1 (vddo.sim.stability.zoh_stability_limit); 0.04 keeps the
-sampled loop within 1 % of the continuous one (ρ = 0.961 vs e^{−0.04} = 0.961) and leaves room
-for Λ_x changing along the orbit."""
+hold is unstable from ω_x·ΔT = 1 (vddo.sim.stability.zoh_stability_limit); 0.08 keeps the
+sampled loop's decay within 15 % of the continuous one's rate (ρ = 0.934 per tick against
+e^{−0.08} = 0.923) and an order of magnitude below the limit, for Λ_x changing along the orbit.
+It was 0.04 until the first-try survey (tests/first_try.py): six small robots then ended
+1.06–1.53e-3 off their constraint (criterion 1e-3); at 0.08 they converge."""
 ZETA = 1.0
 
 

@@ -25,7 +25,7 @@ from vddo.model import Robot
 from vddo.outputs import check_name
 from vddo.plant.interaction import ExternalTorque, Hold
 from vddo.plant.plant import Plant
-from vddo.scenario import readers
+from vddo.scenario import readers, starts
 from vddo.scenario.scenario import Scenario
 from vddo.scenario.table import Table, check_document, default_of, nonnegative, positive
 from vddo.sim.simulator import Simulator
@@ -97,6 +97,13 @@ def build(raw: dict, file: str) -> Scenario:
         if not s.sampled:
             st.fail("sampled", "per-joint VDDO-family controllers are sampled by nature")
         controller: Controller = _joint_orbits(top, ctrl_robot, fcomp, orbits, coords, s.notes)
+        if not s.q0_given and not s.v0_given:  # no start given: on each orbit, at rest
+            for iq, law in zip(controller.iq, controller.laws, strict=True):
+                s.q0[iq] = starts.orbit_start(law.orbit)
+            s.notes.append(
+                f"q0 = the home posture with each orbit's joint at its point at rest: "
+                f"{np.round(s.q0, 4)} (give [simulation] q0 to start elsewhere)"
+            )
     else:
         controller, cmap = _task_controller(top, ctrl_robot, fcomp, s, orbits, coords)
     if top.has("output"):
@@ -285,7 +292,7 @@ def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coo
         if top.has("orbit") or top.has("law"):
             top.fail("orbit", "an energy null-space law has no phase orbit; drop [orbit]/[law]")
         if not s.q0_given and not s.v0_given:
-            s.v0 = _on_energy_level(law_n, cmap, s.q0, s.notes)
+            s.v0 = starts.on_energy_level(law_n, cmap, s.q0, s.notes)
         if s.predict is None and s.sampled:
             s.predict = True
             s.notes.append(
@@ -294,10 +301,20 @@ def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coo
             )
     else:
         coord = readers.term(nt.table("coordinate"), robot, target_key=False)
-        home = _value(coord, robot, q_home) if q_home is not None else None
+        home = starts.value(coord, robot, q_home) if q_home is not None else None
         joint = isinstance(coord, JointOffset) and not coord.continuous
         lim = readers.q_limits(robot, coord.iq) if joint else None
         orbit = readers.orbit(top.table("orbit"), home, s.notes, lim)
+        if not s.q0_given and not s.v0_given:  # no start given: on the orbit, at rest
+            try:
+                s.q0 = project(cmap, s.q0, extra=(coord, starts.orbit_start(orbit)))
+                q_star = s.q0
+                s.notes.append(
+                    f"q0 = the home posture moved to the orbit's point at rest, {coord.name} = "
+                    f"{starts.orbit_start(orbit):.4g} (give [simulation] q0 to start elsewhere)"
+                )
+            except VddoError:  # unreachable there: the home posture (the pre-run check says)
+                pass
         law_n = PhaseNullSpaceLaw(robot, coord, readers.law(top.table("law"), orbit))
         orbits.append(orbit)
         coords.append(coord.name)
@@ -312,28 +329,6 @@ def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coo
         predict_dt=0.5 * s.dt if s.predict else 0.0,
     )
     return controller, cmap
-
-
-def _value(term, robot: Robot, q: np.ndarray) -> float:
-    """The one-row term's value s(q) (its target is 0)."""
-    x, J, Jd = np.zeros(1), np.zeros((1, robot.nv)), np.zeros((1, robot.nv))
-    term.fill(robot.update(q, np.zeros(robot.nv)), x, J, Jd)
-    return float(x[0])
-
-
-def _on_energy_level(law: EnergyLaw, cmap: ConstraintMap, q0, notes) -> np.ndarray:
-    """v0 = Zᵀν₀ with ½Λ_nν₀² + U(q0) = H_d: the start on the desired energy level, moving along
-    the submanifold (ẋ = J Zᵀ ν₀ = 0); at rest where U(q0) ≥ H_d already."""
-    ts = TaskState(cmap).update(q0, np.zeros(cmap.robot.nv))
-    U = float(law.potential.value_grad(ts)[0])
-    if U >= law.H_d:
-        return np.zeros(cmap.robot.nv)
-    nu0 = float(np.sqrt(2.0 * (law.H_d - U) / ts.Lambda_n))
-    notes.append(
-        f"v0 = Zᵀν₀ with ν₀ = {nu0:.4g}: the start on the energy level H = H_d "
-        "(give [simulation] v0 or q0 to start elsewhere)"
-    )
-    return np.asarray(ts.Z, float).ravel() * nu0
 
 
 def _constraint_gains(cc: Table, cmap: ConstraintMap, q_star: np.ndarray, s: _Sim):

@@ -255,11 +255,19 @@ def preflight(sc: Scenario, t_final: float | None = None, progress=None) -> Pref
     _check_orbit_range(sc, pf)
     _check_energy(sc, pf, t_final)
     g = pin.computeGeneralizedGravity(robot.model, robot.model.createData(), q_star)
-    ratio = float(np.max(np.abs(g) / robot.effort_limit))
+    r = np.abs(g) / robot.effort_limit
+    ratio, worst = float(np.max(r)), int(np.argmax(r))
     pf.lines.append(f"  gravity at the start needs {ratio:.1%} of the tightest effort limit")
     if ratio > 1:
+        name = next(
+            robot.model.names[j]
+            for j in range(1, robot.model.njoints)
+            if robot.model.idx_vs[j] <= worst < robot.model.idx_vs[j] + robot.model.nvs[j]
+        )
         pf.blocking.append(
-            f"holding the start against gravity needs {ratio:.3g}× the effort limits"
+            f"holding the start against gravity needs {ratio:.3g}× the effort limits (joint "
+            f"{name}: {abs(g[worst]):.3g} N·m or N against {robot.effort_limit[worst]:.3g}): "
+            "start from a posture its joints can hold ([robot] q_default or [simulation] q0)"
         )
     elif ratio > 0.8:
         pf.warnings.append(f"holding the start against gravity already needs {ratio:.0%} of the limits")

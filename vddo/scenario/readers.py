@@ -236,7 +236,9 @@ def orbit(t: Table, home: float | None = None, notes: list | None = None, limits
     coordinate's value at the home posture (the projected q_default), where given — an orbit
     about 0 would leave the limits of a joint whose range does not hold 0 — moved by the least
     amount that keeps the orbit's range inside the coordinate's ``limits`` (lower, upper) with a
-    2 % margin, where it fits (the pre-run analysis warns where it does not)."""
+    2 % margin; where the default size (``alpha_theta`` not given) does not fit at all, the
+    orbit is scaled to span 80 % of that room. A given size that does not fit is the user's (the
+    pre-run analysis warns)."""
     o = _orbit(t, default_of(Normalisation, "theta_c"))
     if home is None or t.has("theta_c"):
         return o
@@ -244,6 +246,20 @@ def orbit(t: Table, home: float | None = None, notes: list | None = None, limits
     centre, why = float(home), "the phase coordinate at the home posture"
     if limits is not None:
         margin = 0.02 * (limits[1] - limits[0])
+        room = limits[1] - limits[0] - 2 * margin
+        span = float(poly.max() - poly.min())
+        if span > room and not t.has("alpha_theta"):  # the default size does not fit: 80 %
+            k = span / (0.8 * room)
+            # α_ω with it (where not given): the same period Ω = α_θ/α_ω, a smaller motion
+            a_w = o.norm.alpha_omega * (1.0 if t.has("alpha_omega") else k)
+            o.norm = dataclasses.replace(o.norm, alpha_theta=o.norm.alpha_theta * k, alpha_omega=a_w)
+            poly = poly / k
+            if notes is not None:
+                notes.append(
+                    f"orbit alpha_theta = {o.norm.alpha_theta:.4g}, alpha_omega = {a_w:.4g}: the "
+                    f"orbit spans 80 % of the joint's range [{limits[0]:.4g}, {limits[1]:.4g}] "
+                    "(the default size did not fit); [orbit] alpha_theta sets it"
+                )
         lo, hi = limits[0] - poly.min() + margin, limits[1] - poly.max() - margin
         if lo <= hi and not lo <= centre <= hi:
             centre = float(np.clip(centre, lo, hi))

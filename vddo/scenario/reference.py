@@ -243,7 +243,7 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
     ("constraint_controller", "D_x"): ("N·s/m or N·m·s/rad", "as K_x"),
     ("constraint_controller", "omega_x"): (
         "rad/s",
-        "automatic gains K_x = ω²Λ_x(q*), D_x = 2ζωΛ_x(q*); default 0.04/ΔT",
+        "automatic gains K_x = ω²Λ_x(q*), D_x = 2ζωΛ_x(q*); default 0.08/ΔT",
     ),
     ("constraint_controller", "zeta"): ("", "damping ratio of the automatic gains"),
     ("nullspace", "type"): ("", "energy | phase"),
@@ -314,7 +314,7 @@ COMPUTED = {  # defaults that depend on the robot, the orbit, dt or the context
     ("nullspace", "q_d"): "q*",
     ("law", "K_omega"): "20 α_θ/α_ω",
     ("law", "u0"): "α_θ/α_ω²",
-    ("constraint_controller", "omega_x"): "0.04/ΔT",
+    ("constraint_controller", "omega_x"): "0.08/ΔT",
     ("nullspace", "d_n"): "Λ_n/(H_d T)",
     ("nullspace", "k_n"): "give k_n or period",
     ("nullspace", "period"): "give k_n or period",

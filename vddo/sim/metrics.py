@@ -23,8 +23,10 @@ import numpy as np
 
 from vddo.control import logs
 from vddo.sim.motion import joint_travel, tick_oscillation
-from vddo.sim.orbit_distance import distance_to_curve  # noqa: F401 (its former home)
-from vddo.sim.orbit_distance import distance_to_orbit
+from vddo.sim.orbit_distance import (
+    distance_to_curve,  # noqa: F401 (its former home)
+    distance_to_orbit,
+)
 from vddo.sim.stability import TOLERANCE, consistency
 
 VERDICTS = ("converged", "not_converged", "unresolved", "diverged", "incomputable")
