@@ -124,6 +124,16 @@ def test_no_module_is_over_430_lines():
     assert not long, long
 
 
+# the compiled core's C++ (headers per concept, docs/architecture.md) is held to the same cap
+CPP_FILES = sorted(p for ext in ("cpp", "hpp", "h") for p in (PKG / "core").glob(f"*.{ext}"))
+
+
+def test_no_cpp_file_is_over_430_lines():
+    assert CPP_FILES, "no C++ found under vddo/core/"
+    long = {p.name: n for p in CPP_FILES if (n := len(p.read_text().splitlines())) > 430}
+    assert not long, long
+
+
 def test_public_api():
     for name in vddo.__all__:
         assert hasattr(vddo, name), name

@@ -297,3 +297,39 @@ def test_holds_and_external_torques_equal():
     _same(ta, tb)
     held = (ta.t[:-1] >= 0.2) & (ta.t[:-1] < 0.5)
     assert np.abs(ta.v[1:][held, 0]).max() < np.abs(ta.v[1:][~held, 0]).max()
+
+
+# which classes write each of the core's log sets (their names are declared in control/logs.py)
+_LOG_WRITERS = {
+    "task": {"TaskController", "ConstraintPD", "PhaseNullSpaceLaw"},
+    "energy": {"TaskController", "ConstraintPD", "EnergyLaw"},
+    "joint": {"JointPhaseController"},
+}
+
+
+@pytest.mark.parametrize("kind", sorted(_LOG_WRITERS))
+def test_the_cores_log_names_are_the_schemas(kind):
+    """The names the C++ loop fills (loop.hpp, exported as _core.LOG_NAMES) are exactly what
+    the schema declares for those writers, and compiled.py reads them from the core."""
+    from vddo.control.logs import SCHEMA
+
+    names = core.LOG_NAMES[kind]
+    assert len(set(names)) == len(names), names
+    declared = {f.name for f in SCHEMA.values() if set(f.writers) & _LOG_WRITERS[kind]}
+    assert set(names) == declared, (kind, names, sorted(declared))
+    assert compiled.LOG_NAMES[kind] == tuple(names)
+    assert set(core.LOG_NAMES) == set(_LOG_WRITERS)
+
+
+@pytest.mark.parametrize(
+    ("name", "kind"),
+    [
+        ("planar3_joint_spiric", "task"),
+        ("panda_line_energy", "energy"),
+        ("double_pendulum_per_joint", "joint"),
+    ],
+)
+def test_a_compiled_run_logs_the_cores_names(name, kind):
+    tr = scenario.load(name).run(t_final=0.02)
+    assert tr.meta["loop"] == "compiled", tr.meta
+    assert set(tr.logs) == set(core.LOG_NAMES[kind])

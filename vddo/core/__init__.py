@@ -1,4 +1,5 @@
-"""vddo's compiled core (``_core.cpp``: C++ on Pinocchio's and Eigen's API, bound with pybind11).
+"""vddo's compiled core (``vddo/core/*.hpp, *.cpp``: C++ on Pinocchio's and Eigen's API, bound
+with pybind11 in ``bindings.cpp``; the layout is in docs/architecture.md).
 
 ``core`` is the extension module, or None where it was not built or does not match the
 Pinocchio it runs with; ``unavailable`` then says why in one line (the runs say it once and
@@ -26,6 +27,11 @@ else:
             unavailable = (
                 f"the compiled core was built against Pinocchio {core.PINOCCHIO_VERSION}, this "
                 f"is {pinocchio.__version__}: reinstall vddo; the Python path runs"
+            )
+            core = None
+        elif not hasattr(core, "LOG_NAMES"):  # pragma: no cover - a build of an older vddo
+            unavailable = (
+                "the compiled core is older than this vddo: reinstall vddo; the Python path runs"
             )
             core = None
 

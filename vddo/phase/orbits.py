@@ -52,7 +52,7 @@ INT_POWER_MAX = 64
 
 def power(x, e: float):
     """x^e; for a whole e in [0, INT_POWER_MAX] by binary powering (left-to-right products
-    fixed below, so ``vddo/_phase.c`` reproduces it bit for bit; NumPy's own ``**`` differs
+    fixed below, so the core's ``int_power`` (``vddo/core/phase_law.hpp``, used by ``phase_batch``) reproduces it bit for bit; NumPy's own ``**`` differs
     from libm's pow in the last bit for ~5 % of arguments), else ``x ** e``."""
     if not (e == int(e) and 0 <= e <= INT_POWER_MAX):
         return np.asarray(x) ** e

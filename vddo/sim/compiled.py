@@ -1,6 +1,6 @@
 """The closed loop in the compiled core: which runs qualify, and running one.
 
-``ClosedLoop`` (``vddo/core/_core.cpp``) is the twin of :meth:`Simulator.run` for the built-in
+``ClosedLoop`` (``vddo/core/loop.hpp``) is the twin of :meth:`Simulator.run` for the built-in
 parts: a sampled :class:`~vddo.control.TaskController` with :class:`ConstraintPD` and a
 :class:`PhaseNullSpaceLaw` (ZDA-VDDO, VDDO-IR or VDDO on an ellipse, super-ellipse or spiric
 section, a built-in phase coordinate) or an :class:`EnergyLaw` with a joint or task-coordinate
@@ -35,20 +35,9 @@ from vddo.phase.orbits import Ellipse, SpiricSection, SuperEllipse
 from vddo.plant.plant import Plant
 from vddo.sim.trajectory import Trajectory
 
-# the core's log arrays, by the schema's names (control/logs.py)
-LOG_NAMES = {
-    "x": logs.X,
-    "x_dot": logs.X_DOT,
-    "nu": logs.NU,
-    "V_x": logs.V_X,
-    "s": logs.S,
-    "s_dot": logs.S_DOT,
-    "u": logs.U,
-    "sigma": logs.SIGMA,
-    "xi": logs.XI,
-    "H": logs.H,
-    "H_tilde": logs.H_TILDE,
-}
+# the log arrays ClosedLoop.run fills, per controller: the core's own names (_core.LOG_NAMES,
+# vddo/core/loop.hpp), which tests/test_core.py checks are the schema's (control/logs.py)
+LOG_NAMES: dict[str, tuple[str, ...]] = dict(core.LOG_NAMES) if core is not None else {}
 _DUMMY_TERM = (1, 0, -1, [0, 0, 0, 0], [0.0] * 4)
 CHUNK = 500  # ticks per call when a progress bar is shown
 
@@ -257,12 +246,11 @@ def run(sim, args: dict, T, Q, V, TAU, meta: dict, observer, observe_every: int,
     joint = args.get("joint")
     if joint is not None:  # the per-joint controller logs s, ṡ, u, ξ per law: (K, k)
         k_laws = len(joint["laws"])
-        arrays = {c: np.full((K, k_laws), np.nan) for c in ("s", "s_dot", "u", "xi")}
+        arrays = {c: np.full((K, k_laws), np.nan) for c in LOG_NAMES["joint"]}
     else:
         m = args["K_x"].shape[0]
-        names = ("x", "x_dot", "nu", "V_x")
-        names += ("H", "H_tilde") if args.get("energy") else ("s", "s_dot", "u", "sigma", "xi")
-        arrays = {c: np.full((K, m) if c in ("x", "x_dot") else K, np.nan) for c in names}
+        names = LOG_NAMES["energy" if args.get("energy") else "task"]
+        arrays = {c: np.full((K, m) if c in (logs.X, logs.X_DOT) else K, np.nan) for c in names}
     checks = np.full((-(-K // sim.check_every), 3), np.nan)
     rng = np.random.default_rng(sim.seed)
     noise = rng.normal(0.0, sim.noise_std, (K, n)) if sim.noise_std > 0 else np.empty((0, n))
@@ -318,7 +306,7 @@ def run(sim, args: dict, T, Q, V, TAU, meta: dict, observer, observe_every: int,
 
 def _trajectory(T, Q, V, TAU, arrays, checks, k, meta, n_incomp, start, sim) -> Trajectory:
     computed = k - n_incomp
-    lg = {LOG_NAMES[c]: a[:k] for c, a in arrays.items()} if computed > 0 else {}
+    lg = {c: a[:k] for c, a in arrays.items()} if computed > 0 else {}
     n_checks = -(-k // sim.check_every) if k else 0
     return Trajectory(
         t=T[: k + 1],

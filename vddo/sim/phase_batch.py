@@ -15,7 +15,7 @@ from vddo.phase.laws import VDDO, VDDOIR, ZDAVDDO, cancelled_from, normalised_te
 
 
 def _phase_columns_known(laws) -> bool:
-    """Whether the compiled batch (``phase_batch`` in ``vddo/core/_core.cpp``) evaluates every law's orbit (the built-in ones, not
+    """Whether the compiled batch (``phase_batch`` in ``vddo/core/phase_batch.hpp``) evaluates every law's orbit (the built-in ones, not
     subclasses or formulas)."""
     from vddo.phase.orbits import INT_POWER_MAX, Ellipse, SpiricSection, SuperEllipse
 

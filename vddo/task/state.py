@@ -87,7 +87,7 @@ def _shape(block: str, n: int, m: int) -> tuple[int, ...]:
     }.get(block, (m,))
 
 
-# output blocks of the workspace, in the compiled core's order (TaskKernel in core/_core.cpp)
+# output blocks of the workspace, in the compiled core's order (TaskKernel in vddo/core/task_kernel.hpp)
 _BLOCKS = (
     "x",
     "xd",
@@ -116,7 +116,7 @@ class TaskState:
     Args:
         cmap: the constraint map.
         robot_state: share an existing :class:`RobotState` (default: a new one).
-        backend: ``"compiled"`` (``TaskKernel`` of the compiled core, ``vddo/core/_core.cpp``:
+        backend: ``"compiled"`` (``TaskKernel`` of the compiled core, ``vddo/core/task_kernel.hpp``:
             Pinocchio's pass, the built-in constraint rows and every null-space quantity in one
             C++ call, on the RobotState's own Pinocchio data), ``"numpy"`` (the reference
             implementation below, its Python twin) or ``"auto"`` (compiled where built).

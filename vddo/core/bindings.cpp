@@ -1,0 +1,73 @@
+// vddo's compiled core, on Pinocchio's and Eigen's own C++ API, bound with pybind11: the Python
+// module vddo.core._core. Its four parts, each the twin of a Python reference:
+//
+// TaskKernel (task_kernel.hpp): one control tick's task snapshot (vddo.task.state) on the very
+// pinocchio.Model / pinocchio.Data of a Python RobotState, written into the TaskState's workspace.
+// Rk4 (rk4.hpp): one RK4 step of the free forward dynamics (vddo.dynamics.rk4.rk4_step under a
+// held torque).
+// ClosedLoop (loop.hpp): Simulator.run for the built-in controllers and plant.
+// phase_batch (phase_batch.hpp): the exact-step branch of vddo.sim.simulate_phase_batch.
+//
+// Layout (docs/architecture.md): one header per concept mirroring the Python layers, two
+// translation units compiled in parallel (setup.py): this one (the bindings, the plant's and
+// Rk4's aba, the task kernel) and loop.cpp (the tick loop and the controllers).
+#include <iterator>
+
+#include "loop.hpp"
+#include "phase_batch.hpp"
+#include "plant_dynamics.hpp"
+#include "rk4.hpp"
+#include "task_kernel.hpp"
+
+using namespace vddo_core;
+
+PYBIND11_MODULE(_core, mod) {
+  mod.doc() = "vddo's compiled core on Pinocchio's C++ API (see vddo/core/bindings.cpp)";
+  mod.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+  // the names of the log arrays ClosedLoop.run fills, per controller (tested against the schema)
+  auto names = [](const char *const *a, size_t n) {
+    py::tuple t(n);
+    for (size_t i = 0; i < n; ++i) t[i] = py::str(a[i]);
+    return t;
+  };
+  py::dict log_names;
+  log_names["task"] = names(TASK_LOGS, std::size(TASK_LOGS));
+  log_names["energy"] = names(ENERGY_LOGS, std::size(ENERGY_LOGS));
+  log_names["joint"] = names(JOINT_LOGS, std::size(JOINT_LOGS));
+  mod.attr("LOG_NAMES") = log_names;
+  py::class_<TaskKernel>(mod, "TaskKernel")
+      .def(py::init<py::object, py::object, py::list, double,
+                    py::array_t<double, py::array::c_style>, std::vector<int64_t>>(),
+           py::arg("model"), py::arg("data"), py::arg("terms"), py::arg("cond_max"),
+           py::arg("workspace"), py::arg("offsets"))
+      .def("robot_update", &TaskKernel::robot_update, py::arg("q"), py::arg("v"))
+      .def("update", &TaskKernel::update, py::arg("q"), py::arg("v"), py::arg("robot") = true,
+           "(status, Lambda_n, nu, Gamma_n) after writing the workspace; see the source");
+  py::class_<ClosedLoop>(mod, "ClosedLoop")
+      .def(
+          py::init<py::object, py::object, py::list, double, py::tuple, Eigen::Ref<const MatrixXd>,
+                   Eigen::Ref<const MatrixXd>, py::dict, double, double, Eigen::Ref<const VectorXd>,
+                   bool, Eigen::Ref<const VectorXd>, Eigen::Ref<const VectorXd>, double, bool,
+                   double, int, int, bool, bool, bool, py::object, py::object, py::object>(),
+          py::arg("ctrl_model"), py::arg("plant_model"), py::arg("terms"), py::arg("cond_max"),
+          py::arg("coordinate"), py::arg("K_x"), py::arg("D_x"), py::arg("law"),
+          py::arg("sigma_min"), py::arg("predict_dt"), py::arg("limit"), py::arg("clip"),
+          py::arg("viscous"), py::arg("coulomb"), py::arg("eps"), py::arg("friction"),
+          py::arg("dt"), py::arg("substeps"), py::arg("check_every"), py::arg("stop"),
+          py::arg("vector_space"), py::arg("same_model") = false, py::arg("joint") = py::none(),
+          py::arg("energy") = py::none(), py::arg("interaction") = py::none())
+      .def("reset", &ClosedLoop::reset)
+      .def("run", &ClosedLoop::run, py::arg("k0"), py::arg("k1"), py::arg("Q"), py::arg("V"),
+           py::arg("TAU"), py::arg("noise"), py::arg("logs"), py::arg("checks"), py::arg("tau0"),
+           "ticks k0 … k1−1 of a run; see the source")
+      .def("control", &ClosedLoop::control, py::arg("q"), py::arg("v"),
+           "the controller alone: τ (nv) [N·m] at (q, v), its memory committed");
+  mod.def("phase_batch", &phase_batch, py::arg("ci"), py::arg("cf"), py::arg("th"), py::arg("om"),
+          py::arg("u_prev"), py::arg("TH"), py::arg("OM"), py::arg("U"), py::arg("inc"),
+          py::arg("K"), py::arg("dt"), py::arg("c2"), py::arg("I"), py::arg("I_hat"),
+          "the letter's exact-step batch; see the source");
+  py::class_<Rk4>(mod, "Rk4")
+      .def(py::init<py::object>(), py::arg("model"))
+      .def("step", &Rk4::step, py::arg("q"), py::arg("v"), py::arg("tau"), py::arg("h"),
+           "(q, v) after one RK4 step of length h [s] under the held tau (nv) [N·m]");
+}

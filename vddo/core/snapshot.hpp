@@ -1,0 +1,259 @@
+// The task state at one state (vddo.task.state): Pinocchio's pass, the constraint rows and the
+// null-space quantities into ten output blocks; the TaskState's workspace or an own buffer.
+#pragma once
+
+#include "terms.hpp"
+
+namespace vddo_core {
+
+// the output blocks of the TaskState workspace, in vddo.task.state._BLOCKS order
+enum Block { B_X, B_XD, B_J, B_JD, B_Z, B_ZD, B_LX, B_JPM, B_N, B_GXN, NBLOCKS };
+
+// The task snapshot at one state: Pinocchio's pass on (model, data), the constraint rows and
+// the null-space quantities (vddo.task.state), into ten output blocks at ptr[].
+class Snapshot {
+ public:
+  // all_frames: every frame placement is updated (the Python side may read any); otherwise
+  // only the frames the terms use
+  Snapshot(const pin::Model &model, pin::Data &data, const std::vector<Term> &terms,
+           double cond_max, bool all_frames = true)
+      : model_(model),
+        data_(data),
+        cond_max_(cond_max),
+        cond2_max_(cond_max * cond_max),
+        all_frames_(all_frames) {
+    n_ = model_.nv;
+    m_ = n_ - 1;
+    for (Term tm : terms) {
+      if (tm.kind >= 2) tm.frame = slot(tm.frame);
+      terms_.push_back(tm);
+    }
+    qr_ = Eigen::HouseholderQR<MatrixXd>(n_, m_);
+  }
+
+  // a frame's place among the Jacobians computed per update (added once)
+  int slot(int frame_id) {
+    for (size_t s = 0; s < frames_.size(); ++s)
+      if (frames_[s] == frame_id) return static_cast<int>(s);
+    frames_.push_back(frame_id);
+    Jf_.emplace_back(Matrix6x::Zero(6, n_));
+    Jdf_.emplace_back(Matrix6x::Zero(6, n_));
+    return static_cast<int>(frames_.size()) - 1;
+  }
+
+  // storage of the outputs: the Python workspace, or an own buffer
+  void bind(double *const ptr[NBLOCKS]) {
+    for (int k = 0; k < NBLOCKS; ++k) ptr_[k] = ptr[k];
+  }
+  void own() {
+    const int n = n_, m = m_;
+    const int size[NBLOCKS] = {m, m, m * n, m * n, n, n, m * m, n * m, n, m};
+    int total = 0;
+    for (int k = 0; k < NBLOCKS; ++k) total += size[k];
+    buf_.assign(total, 0.0);
+    double *p = buf_.data();
+    for (int k = 0; k < NBLOCKS; ++k) ptr_[k] = p, p += size[k];
+  }
+
+  // Pinocchio's pass of RobotState.update(q, v, with_dJ=True): J, J̇, oMf, M (both
+  // triangles), C, g into the data. computeCoriolisMatrix's forward pass sets data.J,
+  // data.dJ, oMi and ov exactly as computeJointJacobiansTimeVariation does (the same
+  // expressions in Pinocchio's rnea.hxx), so that call is not repeated here.
+  template <class Q, class V>
+  void robot(const Q &q, const V &v) {
+    pin::crba(model_, data_, q);
+    data_.M.triangularView<Eigen::StrictlyLower>() =
+        data_.M.transpose().triangularView<Eigen::StrictlyLower>();
+    pin::computeCoriolisMatrix(model_, data_, q, v);
+    if (all_frames_)
+      pin::updateFramePlacements(model_, data_);
+    else
+      for (int f : frames_) pin::updateFramePlacement(model_, data_, f);
+    pin::computeGeneralizedGravity(model_, data_, q);
+  }
+
+  void frame_jacobians() {
+    for (size_t s = 0; s < frames_.size(); ++s) {
+      Jf_[s].setZero();
+      Jdf_[s].setZero();
+      pin::getFrameJacobian(model_, data_, frames_[s], pin::LOCAL_WORLD_ALIGNED, Jf_[s]);
+      pin::getFrameJacobianTimeVariation(model_, data_, frames_[s], pin::LOCAL_WORLD_ALIGNED,
+                                         Jdf_[s]);
+    }
+  }
+
+  // one row of a built-in term (vddo.task.terms): x[0], J row, J̇ row; false where a planar
+  // angle is undefined. `t.frame` is a slot.
+  template <class Q, class V, class R>
+  bool fill(const Term &t, const Q &q, const V &v, double &x, R Jr, R Jdr) const {
+    if (t.kind == 1) {  // i: iq, iv, continuous; f: target, cos, sin
+      const int iq = t.i[0], iv = t.i[1];
+      if (t.i[2]) {
+        const double c = q[iq], s = q[iq + 1];
+        x = std::atan2(s * t.f[1] - c * t.f[2], c * t.f[1] + s * t.f[2]);
+      } else {
+        x = q[iq] - t.f[0];
+      }
+      Jr.setZero();
+      Jdr.setZero();
+      Jr(iv) = 1.0;
+    } else if (t.kind == 2) {  // i: axis; f: target
+      const int k = t.i[0];
+      x = data_.oMf[frames_[t.frame]].translation()[k] - t.f[0];
+      Jr = Jf_[t.frame].row(k);
+      Jdr = Jdf_[t.frame].row(k);
+    } else {  // i: ia, ir, j, ib; f: target, s_r, s_sin, s_b
+      const int ia = t.i[0], ir = t.i[1], jj = t.i[2], ib = t.i[3];
+      const auto Ja = Jf_[t.frame].bottomRows<3>();
+      const auto Jda = Jdf_[t.frame].bottomRows<3>();
+      const Eigen::Vector3d d = t.f[3] * data_.oMf[frames_[t.frame]].rotation().col(ib);
+      const Eigen::Vector3d o = Ja * v;
+      const Eigen::Vector3d dd = o.cross(d);  // ḋ = ω × d
+      const double al = d[ia], rho = 1.0 - al * al, ald = dd[ia];
+      if (rho <= RHO_MIN) return false;
+      const double kk = 2.0 * al * ald / rho;
+      Eigen::Vector3d w = -al * d / rho;
+      w[ia] += 1.0 / rho;
+      const Eigen::Vector3d wd = (-ald * d - al * dd) / rho + w * kk;
+      const double phi = std::atan2(t.f[2] * d[jj], t.f[1] * d[ir]) - t.f[0];
+      double rr = std::fmod(phi + M_PI, 2.0 * M_PI);  // Python's %: in [0, 2π)
+      if (rr < 0) rr += 2.0 * M_PI;
+      x = rr - M_PI;
+      Jr = w.transpose() * Ja;
+      Jdr = wd.transpose() * Ja + w.transpose() * Jda;
+    }
+    return true;
+  }
+
+  // status 0 ok, 1 the condition bound exceeded cond_max (all computed; the caller decides
+  // with an SVD), 2 J rank-deficient, 3 M not positive definite, 4 a planar angle undefined.
+  // robot = false: Pinocchio's pass ran already and Python-defined rows are in place.
+  template <class Q, class V>
+  int update(const Q &q, const V &v, bool robot_pass = true) {
+    if (robot_pass) robot(q, v);
+    frame_jacobians();
+    const int n = n_, m = m_;
+    VecMap x(ptr_[B_X], m), xd(ptr_[B_XD], m), Z(ptr_[B_Z], n), Zd(ptr_[B_ZD], n), N(ptr_[B_N], n),
+        Gxn(ptr_[B_GXN], m);
+    RowMap J(ptr_[B_J], m, n), Jd(ptr_[B_JD], m, n), Lx(ptr_[B_LX], m, m), Jp(ptr_[B_JPM], n, m);
+    Ln = nu = Gn = std::nan("");
+    for (const Term &t : terms_)
+      if (!fill(t, q, v, x[t.row], J.row(t.row), Jd.row(t.row))) return 4;
+    // ---- Z from a Householder QR of Jᵀ = Q [R; 0]: u = Q e_n spans J's null space and
+    // det[J; uᵀ] = det R · det Q, so Z = ±u oriented as the generalised cross product z
+    // (z_i = (−1)^i det J₋ᵢ, det[J; zᵀ] = (−1)^{n−1}|z|²). A function of J alone.
+    qr_.compute(J.transpose());
+    const auto R = qr_.matrixQR().topRows(m).triangularView<Eigen::Upper>();
+    double sign = (n % 2) ? 1.0 : -1.0;
+    for (int i = 0; i < m; ++i) {
+      const double rii = qr_.matrixQR()(i, i);
+      if (!(std::abs(rii) > 0.0) || !std::isfinite(rii)) return 2;
+      if (rii < 0) sign = -sign;
+      if (qr_.hCoeffs()[i] != 0.0) sign = -sign;  // a reflection: det −1
+    }
+    Z = VectorXd::Unit(n, n - 1);
+    Z.applyOnTheLeft(qr_.householderQ());
+    Z *= sign;
+    // ---- condition: cond(J)² = cond(JJᵀ) ≤ ‖J‖_F² · trace((JJᵀ)⁻¹), trace((RᵀR)⁻¹) =
+    // ‖R⁻¹‖_F² (at most m² above the truth: an orthonormal J gives m², not 1)
+    Ri_.setIdentity(m, m);
+    R.solveInPlace(Ri_);
+    const int status = J.squaredNorm() * Ri_.squaredNorm() > cond2_max_ ? 1 : 0;
+    // ---- with M = LLᵀ and W = L⁻¹Jᵀ: J M⁻¹ Jᵀ = WᵀW, M⁻¹Jᵀ = L⁻ᵀW; Λ_x = (WᵀW)⁻¹ through
+    // its Cholesky factor; J^{+M} = M⁻¹ Jᵀ Λ_x (M⁻¹ itself, which no controller uses, is formed
+    // in Python on access)
+    const auto &M = data_.M;
+    const auto &C = data_.C;
+    llt_.compute(M);
+    if (llt_.info() != Eigen::Success) return 3;
+    W_ = J.transpose();
+    llt_.matrixL().solveInPlace(W_);
+    // small matrices: lazy products (the blocked kernels' set-up costs more than they save);
+    // larger: the symmetric rank update, half the work
+    const bool small = m <= 8;
+    if (small) {
+      A0_.noalias() = W_.transpose().lazyProduct(W_);
+    } else {
+      A0_.setZero(m, m);
+      A0_.selfadjointView<Eigen::Lower>().rankUpdate(W_.transpose());
+    }
+    MiJt_ = W_;
+    llt_.matrixU().solveInPlace(MiJt_);
+    l0_.compute(A0_);  // reads the lower triangle
+    if (l0_.info() != Eigen::Success) return 2;
+    Li0_.setIdentity(m, m);
+    l0_.matrixL().solveInPlace(Li0_);
+    if (small) {  // Λ_x = L₀⁻ᵀL₀⁻¹: its lower triangle, mirrored (exactly symmetric)
+      tmp_m_.noalias() = Li0_.transpose().lazyProduct(Li0_);
+    } else {
+      tmp_m_.setZero(m, m);
+      tmp_m_.selfadjointView<Eigen::Lower>().rankUpdate(Li0_.transpose());
+    }
+    Lx = tmp_m_.selfadjointView<Eigen::Lower>();
+    if (small)
+      Jp.noalias() = MiJt_.lazyProduct(Lx);
+    else
+      Jp.noalias() = MiJt_ * Lx;
+    // ---- Żᵀ = Z (Z·y) − y, y = J^{+M} J̇ Zᵀ
+    tm_.noalias() = Jd * Z;
+    yv_.noalias() = Jp * tm_;
+    Zd = Z * Z.dot(yv_) - yv_;
+    // ---- Λ_n = Z M Zᵀ, N = Z M / Λ_n, ẋ = J v, ν = N v
+    MZ_.noalias() = M * Z;
+    Ln = Z.dot(MZ_);
+    N = MZ_ / Ln;
+    xd = J * v;
+    nu = N.dot(v);
+    // ---- Γ_xn = Λ_x (J M⁻¹ C − J̇) Zᵀ (Γ_x, which no controller uses, is formed in Python
+    // on access), Γ_n = Z(C Zᵀ + M Żᵀ)
+    Gxn = Lx * (MiJt_.transpose() * (C * Z) - Jd * Z);
+    Gn = Z.dot(C * Z + M * Zd);
+    return status;
+  }
+
+  // q̈ = M⁻¹(τ − C v − g) from this snapshot's factorised M, C and g (the state of its last
+  // update): the forward dynamics of the same model at the same state, without a pass
+  void forward(const VectorXd &v, const VectorXd &tau, VectorXd &a) {
+    a.noalias() = tau - data_.g;
+    a.noalias() -= data_.C * v;
+    llt_.solveInPlace(a);
+  }
+
+  // whether an update's status lets the tick go on: 0, or 1 with the exact condition number
+  // (an SVD, as TaskState._check_rank) within cond_max
+  bool accepted(int status) const {
+    if (status == 0) return true;
+    if (status != 1) return false;
+    const RowMap J(ptr_[B_J], m_, n_);
+    if (!J.allFinite()) return false;
+    Eigen::JacobiSVD<MatrixXd> svd(J);
+    const auto &sv = svd.singularValues();
+    return sv[sv.size() - 1] > sv[0] / cond_max_;
+  }
+
+  int n() const { return n_; }
+  int m() const { return m_; }
+  const pin::Data &data() const { return data_; }
+  VecMap vec(Block b, int size) const { return VecMap(ptr_[b], size); }
+  RowMap mat(Block b, int rows, int cols) const { return RowMap(ptr_[b], rows, cols); }
+
+  double Ln = 0, nu = 0, Gn = 0;
+
+ private:
+  const pin::Model &model_;
+  pin::Data &data_;
+  double cond_max_, cond2_max_;
+  bool all_frames_;
+  int n_ = 0, m_ = 0;
+  double *ptr_[NBLOCKS] = {};
+  std::vector<double> buf_;
+  std::vector<Term> terms_;
+  std::vector<int> frames_;
+  std::vector<Matrix6x> Jf_, Jdf_;
+  Eigen::HouseholderQR<MatrixXd> qr_;
+  Eigen::LLT<MatrixXd> llt_, l0_;
+  MatrixXd Ri_, W_, Li0_, MiJt_, A0_, tmp_m_;
+  VectorXd tm_, yv_, MZ_;
+};
+
+}  // namespace vddo_core
