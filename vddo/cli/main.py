@@ -13,6 +13,8 @@ import signal
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from vddo.cli.common import (
     EXIT_BAD_INPUT,
     EXIT_DIVERGED,
@@ -374,6 +376,13 @@ def main(argv=None) -> int:
         if a.debug:
             raise
         _error(" ".join(str(e).split()))
+        return EXIT_BAD_INPUT
+    except (ArithmeticError, np.linalg.LinAlgError) as e:  # a number the checks let through
+        # broke the numerics: one line, as for any bad input
+        if a.debug:
+            raise
+        _error(f"a numerical failure ({type(e).__name__}: {e}): check the robot's inertias "
+               "and the scenario's gains")
         return EXIT_BAD_INPUT
     except MemoryError:
         _error("out of memory (use a larger dt or a shorter t_final)")

@@ -17,6 +17,11 @@ def cmd_view(a) -> int:
     tr = Trajectory.load(a.run)
     out = Path(a.out) if a.out else Path(a.run).resolve().parent
     check_files_dir(out, "--out")
+    overrides = tr.meta.get("overrides")
+    if overrides is not None and not (
+        isinstance(overrides, dict) and all(isinstance(k, str) for k in overrides)
+    ):
+        raise ConfigError(f"{a.run!r}: its meta's overrides are not a table of key paths")
     text = tr.meta.get("scenario_text")
     if isinstance(text, str) and text:  # the run carries its scenario: no path is re-read
         sc = scenario.loads(text, str(tr.meta.get("file", "<scenario>")), tr.meta.get("overrides"))
@@ -25,6 +30,7 @@ def cmd_view(a) -> int:
     else:
         raise ConfigError(f"{a.run!r} names no scenario (meta has no scenario_text or file)")
     tr.check_against(sc.robot.model.nq, sc.robot.model.nv, a.run)  # before anything is written
+    _check_logs(tr, sc, a.run)
     if not a.no_record:
         for w in sc.robot.check_meshes(a.light):
             print(f"vddo: warning: {w}", file=sys.stderr)
@@ -43,3 +49,19 @@ def cmd_view(a) -> int:
 
     write_files(out, "--out", make)
     return 0
+
+
+def _check_logs(tr, sc, path) -> None:
+    """The logs the figures read are there, with a column per orbit."""
+    from vddo.control import logs
+
+    if not sc.orbits:
+        return
+    K = len(tr.t_ticks)
+    for key in (logs.S, logs.S_DOT):
+        x = tr.logs.get(key)
+        if x is None or x.size < K * len(sc.orbits):
+            raise ConfigError(
+                f"{str(path)!r}: the log {key!r} of the run's {len(sc.orbits)} orbit(s) is "
+                "missing or too short; it was not written by vddo run for this scenario"
+            )

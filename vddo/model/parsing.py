@@ -189,3 +189,28 @@ def reduce_model(full: pin.Model, joint_ids, q_ref: np.ndarray, geometry=None):
         if f.name in real:
             f.name = real[f.name]
     return reduced if geometry is None else (reduced, geom)
+
+
+MASS_MAX = 1e6
+"""Largest body mass [kg] (or rotational inertia [kg·m²], or CoM offset ×1e3 [m]) accepted."""
+
+
+def check_inertias(model: pin.Model, name: str) -> None:
+    """Refuse a model whose bodies carry a non-finite, negative or absurd inertia (a URDF typo
+    such as ``ixy="1e308"`` would otherwise fail deep inside the dynamics)."""
+    for j in range(1, model.njoints):
+        Y = model.inertias[j]
+        m, c, I = float(Y.mass), np.asarray(Y.lever), np.asarray(Y.inertia)
+        what = None
+        if not (np.isfinite(m) and np.isfinite(c).all() and np.isfinite(I).all()):
+            what = "is not finite"
+        elif not 0.0 <= m <= MASS_MAX or np.abs(I).max() > MASS_MAX or np.abs(c).max() > 1e3:
+            what = f"is out of range (mass {m:.3g} kg, max |I| {np.abs(I).max():.3g} kg·m²)"
+        elif np.linalg.eigvalsh(0.5 * (I + I.T)).min() < -1e-9 * max(1.0, np.abs(I).max()):
+            what = "has a rotational inertia that is not positive semidefinite"
+        if what:
+            raise RobotError(
+                f"robot {name!r}: the inertia of the body moved by joint {model.names[j]!r} "
+                f"{what}; fix its <inertial> in the URDF",
+                name=name,
+            )

@@ -387,7 +387,8 @@ def urdf_geometry(
         return ET.tostring(root, encoding="unicode"), warnings
 
     def build(xml: str) -> pin.GeometryModel:
-        return pin.buildGeomFromUrdfString(model, xml, kind, package_dirs=[str(urdf.parent)])
+        with captured_fd2():  # urdfdom's own lines: the model's parse already reported them
+            return pin.buildGeomFromUrdfString(model, xml, kind, package_dirs=[str(urdf.parent)])
 
     xml, warnings = substitute()
     try:

@@ -19,6 +19,7 @@ import pinocchio as pin
 
 from vddo.exceptions import ConfigError, RobotError, choices
 from vddo.model import postures
+from vddo.model.parsing import check_inertias
 from vddo.model.resources import (
     RobotSource,
     _build_model,
@@ -206,6 +207,7 @@ class Robot:
         if given_q is not None and len(given_q) == before:  # home of the massless joints
             q_default, chosen = np.asarray(given_q, float), False
         q_default = pin.neutral(model) if q_default is None else np.asarray(q_default, float)
+        check_inertias(model, name)
         model, q_default, moved, home, tied = postures.settle(model, name, q_default, chosen)
         if given_q is not None and len(given_q) != before:  # given for the final model
             q_default = np.asarray(given_q, float)
