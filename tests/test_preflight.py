@@ -108,3 +108,18 @@ def test_every_example_passes_the_preflight(name):
     pf = preflight(sc)
     assert pf.blocking == [], pf.blocking
     assert pf.analysis is not None and pf.lines
+
+
+def test_an_orbit_through_postures_too_heavy_to_hold_is_refused(capsys):
+    """Bravo 7's joint 2 (effort limit 9 N·m) circled ±1 rad about its home: at θ = 2.06 rad
+    gravity alone needs 1.14× its limit (the run saturated at 28× and missed the orbit)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from first_try import SCENARIO
+
+    sc = scenario.loads(SCENARIO.format(name="bravo7_gripper", joint="joint2", fixed=""), "<b>")
+    pf = preflight(sc)
+    assert pf.blocking and "gravity load needs" in pf.blocking[0] and "joint joint2" in pf.blocking[0]
+    assert "alpha_theta" in pf.blocking[0]

@@ -163,7 +163,8 @@ def _check_submanifold(sc: Scenario, pf: Preflight) -> np.ndarray | None:
     if not (hasattr(sc.controller.nullspace, "coord") and sc.orbits):
         return q_star
     rng = _orbit_range(sc.orbits[0])
-    conds, unreachable, q = [], [], q_star
+    conds, unreachable, q, load = [], [], q_star, (0.0, None, None)
+    data = robot.model.createData()
     for th in np.linspace(*rng, 9):
         qq, c = _reach(sc, th, q)
         if qq is None:
@@ -171,6 +172,9 @@ def _check_submanifold(sc: Scenario, pf: Preflight) -> np.ndarray | None:
         else:
             conds.append(c)
             q = qq
+            r = np.abs(pin.computeGeneralizedGravity(robot.model, data, q)) / robot.effort_limit
+            if r.max() > load[0]:
+                load = (float(r.max()), int(np.argmax(r)), th)
     pf.lines.append(
         f"  along the orbit's range θ ∈ [{rng[0]:.3g}, {rng[1]:.3g}]: "
         f"max cond(J) = {max(conds) if conds else float('nan'):.3g}"
@@ -184,7 +188,18 @@ def _check_submanifold(sc: Scenario, pf: Preflight) -> np.ndarray | None:
         )
     if conds and max(conds) > 1e4:
         pf.warnings.append(f"cond(J) reaches {max(conds):.3g} along the orbit (near-singular)")
+    if load[0] > 1.0:  # the orbit passes postures its joints cannot even hold still
+        pf.blocking.append(
+            f"[orbit] at θ = {load[2]:.3g} the orbit passes a posture whose gravity load needs "
+            f"{load[0]:.3g}× the effort limit of joint {_v_joint(robot, load[1])}: make the orbit "
+            "smaller (alpha_theta) or move its centre (theta_c)"
+        )
     return q_star
+
+
+def _v_joint(robot, i: int) -> str:
+    m = robot.model
+    return next(m.names[j] for j in range(1, m.njoints) if m.idx_vs[j] <= i < m.idx_vs[j] + m.nvs[j])
 
 
 def _row_name(cmap, k: int) -> str:
