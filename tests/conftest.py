@@ -35,3 +35,25 @@ def robots():
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+PLANAR_ENERGY = """name = "planar_energy"
+[robot]
+name = "planar_3dof"
+[[constraint]]
+type = "joint"
+joint = "joint2"
+[[constraint]]
+type = "joint"
+joint = "joint3"
+[nullspace]
+type = "energy"
+potential = "joint"
+k_n = 5.0
+d_n = 8.0
+H_d = 1.0
+[simulation]
+dt = 0.002
+t_final = 30.0
+"""
+"""The planar arm's joint-space energy case (Garofalo's G32 set-up), sampled, no start given."""

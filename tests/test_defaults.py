@@ -10,26 +10,10 @@ import pytest
 from vddo import scenario
 from vddo.cli.main import main
 
+from conftest import PLANAR_ENERGY
+
 DEFAULT = (files("vddo.scenario") / "default_scenario.toml").read_text()
-ENERGY = """name = "planar_energy"
-[robot]
-name = "planar_3dof"
-[[constraint]]
-type = "joint"
-joint = "joint2"
-[[constraint]]
-type = "joint"
-joint = "joint3"
-[nullspace]
-type = "energy"
-potential = "joint"
-k_n = 5.0
-d_n = 8.0
-H_d = 1.0
-[simulation]
-dt = 0.002
-t_final = 30.0
-"""
+ENERGY = PLANAR_ENERGY
 
 
 def test_the_energy_law_starts_on_its_level_and_predicts_by_default():

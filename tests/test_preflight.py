@@ -10,6 +10,8 @@ from vddo import scenario
 from vddo.cli.main import main
 from vddo.scenario.preflight import preflight
 
+from conftest import PLANAR_ENERGY
+
 DEFAULT = (files("vddo.scenario") / "default_scenario.toml").read_text()
 
 
@@ -69,25 +71,7 @@ def test_a_phase_joint_that_is_also_held_is_refused_by_both(tmp_path, capsys):
         assert "[nullspace] coordinate" in err and "cannot reach" in err, err
 
 
-ENERGY = """name = "planar_energy"
-[robot]
-name = "planar_3dof"
-[[constraint]]
-type = "joint"
-joint = "joint2"
-[[constraint]]
-type = "joint"
-joint = "joint3"
-[nullspace]
-type = "energy"
-potential = "joint"
-k_n = 5.0
-d_n = 8.0
-H_d = 1.0
-[simulation]
-dt = 0.002
-t_final = 20.0
-"""
+ENERGY = PLANAR_ENERGY.replace("t_final = 30.0", "t_final = 20.0")
 
 
 def test_energy_start_and_settling_time_are_checked(tmp_path, capsys):
