@@ -188,7 +188,10 @@ def _check_submanifold(sc: Scenario, pf: Preflight) -> np.ndarray | None:
         )
     if conds and max(conds) > 1e4:
         pf.warnings.append(f"cond(J) reaches {max(conds):.3g} along the orbit (near-singular)")
-    if load[0] > 1.0:  # the orbit passes postures its joints cannot even hold still
+    at_start = np.abs(pin.computeGeneralizedGravity(robot.model, data, q_star)) / robot.effort_limit
+    # the orbit passes postures its joints cannot even hold still (where the start itself
+    # cannot be held, that is the problem to name: below)
+    if load[0] > 1.0 and at_start.max() <= 1.0:
         pf.blocking.append(
             f"[orbit] at θ = {load[2]:.3g} the orbit passes a posture whose gravity load needs "
             f"{load[0]:.3g}× the effort limit of joint {_v_joint(robot, load[1])}: make the orbit "
