@@ -310,8 +310,9 @@ def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coo
                 s.q0 = project(cmap, s.q0, extra=(coord, starts.orbit_start(orbit)))
                 q_star = s.q0
                 s.notes.append(
-                    f"q0 = the home posture moved to the orbit's point at rest, {coord.name} = "
-                    f"{starts.orbit_start(orbit):.4g} (give [simulation] q0 to start elsewhere)"
+                    "q0 = the home posture moved to the orbit's point at rest, "
+                    f"{coord.name.removesuffix(' - 0')} = {starts.orbit_start(orbit):.4g} "
+                    "(give [simulation] q0 to start elsewhere)"
                 )
             except VddoError:  # unreachable there: the home posture (the pre-run check says)
                 pass
