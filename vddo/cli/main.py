@@ -25,6 +25,7 @@ from vddo.cli.common import (
     positive_option,
     write_files,
 )
+from vddo.cli.listing import cmd_list, version_text
 from vddo.cli.signals import Terminated, install_signals, quiet_stdout
 from vddo.cli.study import cmd_analyze, cmd_check, cmd_inspect, cmd_sweep, letter_sweep
 from vddo.cli.view import cmd_view
@@ -170,16 +171,6 @@ def cmd_run(a) -> int:
     return EXIT_OK
 
 
-def cmd_list(a) -> int:
-    from vddo import scenario
-    from vddo.model import robot_names
-
-    print("robots (robots/):", ", ".join(robot_names()))
-    print("scenarios (examples/):", ", ".join(scenario.example_names()))
-    print("reproductions: zda-letter, zda-interaction, garofalo")
-    return 0
-
-
 def cmd_reproduce(a) -> int:
     letter_only = [o for o in ("sweep", "basin", "workers", "scheduler", "out") if getattr(a, o)]
     if letter_only and a.name != "zda-letter":
@@ -246,6 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="vddo", description="Clock-free orbital control of URDF robots."
     )
     p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.add_argument("--version", action="version", version=f"vddo {version_text()}")
     sub = p.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="run a scenario (default: the embedded planar 3-DOF demo)")
     r.add_argument("scenario", nargs="?", help="TOML file or example name")
@@ -253,16 +245,18 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--summary", help="also write the summary JSON here")
     r.add_argument("--t-final", type=float, help="override the run length [s]")
     r.add_argument("--live", action="store_true", help="stream to a meshcat server on 127.0.0.1")
-    r.add_argument("--fps", type=float, default=30.0)
+    r.add_argument(
+        "--fps", type=float, default=30.0, help="frames per second of the page or the live view"
+    )
     r.add_argument("--speed", type=float, default=1.0, help="live playback speed (× real time)")
     r.add_argument(
         "--light",
         action="store_true",
         help="record/stream collision meshes where the robot has them (small pages)",
     )
-    r.add_argument("--no-figures", action="store_true")
-    r.add_argument("--no-record", action="store_true")
-    r.add_argument("--quiet", action="store_true")
+    r.add_argument("--no-figures", action="store_true", help="write no PNG figures")
+    r.add_argument("--no-record", action="store_true", help="write no recording.html")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument(
         "--strict", action="store_true", help="exit 4 when the verdict is not 'converged'"
     )
@@ -279,8 +273,8 @@ def build_parser() -> argparse.ArgumentParser:
     an = sub.add_parser("analyze", help="period, convergence and Floquet multipliers")
     an.add_argument("scenario", nargs="?", help="TOML file or example name")
     an.add_argument("--t-final", type=float, help="run length to steady state [s]")
-    an.add_argument("--json")
-    an.add_argument("--figures")
+    an.add_argument("--json", help="also write the analysis as strict JSON here")
+    an.add_argument("--figures", help="write the analysis figures into this folder")
     an.set_defaults(fn=cmd_analyze)
     sp = sub.add_parser("sweep", help="a scenario at many points of its keys, on Dask")
     sp.add_argument("scenario", nargs="?", help="TOML file or example name")
@@ -292,28 +286,37 @@ def build_parser() -> argparse.ArgumentParser:
         help="e.g. simulation.q0[0]=-0.5:0.5:11 or law.K_omega=50,100,200",
     )
     sp.add_argument("--samples", type=int, help="random points from the ranges instead of a grid")
-    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--seed", type=int, default=0, help="seed of --samples")
     sp.add_argument("--workers", type=int, help="LocalCluster worker processes (default: cores)")
     sp.add_argument("--scheduler", help="an existing Dask scheduler, tcp://HOST:PORT")
     sp.add_argument("--t-final", type=float, help="override each run's length [s]")
     sp.add_argument(
         "--out", help="output folder (default results/<name>_sweep/); resumed if vddo's"
     )
-    sp.add_argument("--quiet", action="store_true")
+    sp.add_argument("--quiet", action="store_true", help="no progress bar")
     sp.set_defaults(fn=cmd_sweep)
     s = sub.add_parser("list", help="robots and scenarios")
+    s.add_argument(
+        "--robots",
+        action="store_true",
+        help="every robot name vddo loads (robots/ and example-robot-data) with nq and nv",
+    )
     s.set_defaults(fn=cmd_list)
     v = sub.add_parser("view", help="re-render figures and the recording of a saved run")
-    v.add_argument("run")
-    v.add_argument("--out")
-    v.add_argument("--no-record", action="store_true")
-    v.add_argument("--light", action="store_true")
+    v.add_argument("run", help="a trajectory.npz written by vddo run")
+    v.add_argument("--out", help="folder for the figures and page (default: the run's own)")
+    v.add_argument("--no-record", action="store_true", help="write no recording.html")
+    v.add_argument(
+        "--light", action="store_true", help="collision meshes where the robot has them"
+    )
     v.set_defaults(fn=cmd_view)
     rp = sub.add_parser("reproduce", help="paper reproductions")
-    rp.add_argument("name", choices=("zda-letter", "zda-interaction", "garofalo"))
-    rp.add_argument("--json")
-    rp.add_argument("--figures")
-    rp.add_argument("--quiet", action="store_true")
+    rp.add_argument(
+        "name", choices=("zda-letter", "zda-interaction", "garofalo"), help="which paper result"
+    )
+    rp.add_argument("--json", help="also write the table as strict JSON here")
+    rp.add_argument("--figures", help="write the figures into this folder")
+    rp.add_argument("--quiet", action="store_true", help="no progress bar")
     rp.add_argument(
         "--sweep",
         action="store_true",
@@ -330,7 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", help="--sweep: keep the rows here (resumed by the same command)")
     rp.set_defaults(fn=cmd_reproduce)
     b = sub.add_parser("bench", help="speed figures (ratios against bare Pinocchio calls)")
-    b.add_argument("--json")
+    b.add_argument("--json", help="also write the figures as strict JSON here")
     b.add_argument("--quick", action="store_true", help="fewer repetitions")
     b.add_argument(
         "--only",
