@@ -138,9 +138,11 @@ def _size_limited(limit: int):
 
 def test_a_write_that_fails_leaves_nothing_not_even_parent_folders(here):
     """The kernel refuses any write past 64 kB (RLIMIT_FSIZE): the trajectory cannot be written.
-    Nothing is left, including the folders a/ and a/b/ vddo made, and the message names --out."""
+    Nothing is left, including the folders a/ and a/b/ vddo made and the --summary file (staged,
+    renamed only once the run folder is in place), and the message names --out."""
     p = subprocess.run(
-        [sys.executable, "-m", "vddo.cli", "run", "my.toml", "--out", "a/b/run", "--quiet"],
+        [sys.executable, "-m", "vddo.cli", "run", "my.toml", "--out", "a/b/run", "--quiet",
+         "--summary", "s.json"],
         cwd=here,
         capture_output=True,
         text=True,
