@@ -361,7 +361,11 @@ def test_ctrl_c_is_exit_130_and_writes_nothing(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
     )
-    time.sleep(4.0)  # robot loaded, simulating
+    # the first note is printed once the scenario is built (a loaded machine can take longer
+    # than a fixed sleep just to import); the run then goes on for 60 s of simulated time
+    first = p.stdout.readline()
+    assert first.startswith(b"vddo: "), first
+    time.sleep(1.0)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
