@@ -99,3 +99,4 @@ t_final = 1.0
     assert main(["check", str(f)]) == 2
     err = capsys.readouterr().err
     assert "[constraint]" in err and "q_default" in err and "[simulation.q0]" not in err, err
+    assert "largest residual: [[constraint]] 0" in err, err  # the row out of reach, named

@@ -37,14 +37,6 @@ def _joint_rows(robot: Robot) -> list[str]:
     return rows
 
 
-def _joint_of_v(m: pin.Model, i: int) -> str:
-    """The name of the joint that velocity index i belongs to (multi-DOF joints span several)."""
-    for j in range(1, m.njoints):
-        if m.idx_vs[j] <= i < m.idx_vs[j] + m.nvs[j]:
-            return m.names[j]
-    return str(i)
-
-
 def inspect_robot(robot: Robot, q=None, sc: Scenario | None = None) -> str:
     m = robot.model
     q = robot.q_default if q is None else robot.check_q(q, "--q")
@@ -72,7 +64,7 @@ def inspect_robot(robot: Robot, q=None, sc: Scenario | None = None) -> str:
     j = int(np.argmax(ratio))
     lines.append(
         f"  gravity holding torque: max {ratio[j]:.2%} of the effort limit (joint "
-        f"{_joint_of_v(m, j)})"
+        f"{robot.joint_of_v(j)})"
     )
     if sc is not None and sc.cmap is not None:
         q_star = project(sc.cmap, q)

@@ -46,20 +46,14 @@ class Robot:
         name: robot name.
         ee_frame: name of the end-effector frame (``None`` if not declared).
         q_default: default configuration ∈ R^nq. Where :meth:`load` chooses it (the neutral
-            pose, or the robot's SRDF reference posture) it lies inside the joint limits, at
-            least 1 % of the range from either bound: a 1-DOF joint on or beyond a bound (or
-            nearer than that) is turned by whole turns into the range (a revolute joint) or
-            else put 1 % of its range inside the nearer bound, and a note names the joints
-            moved. A q_default the caller or the description gives is kept as given.
-        massless_joints: joints :meth:`load` locked at their q_default value because they move
-            no mass there, which would leave M singular and no torque law computable; a note
-            names them. Either they move only massless bodies (their diagonal entry of M at
-            q_default is at most 1e-12 × the largest: a gripper's fingers without <inertial>),
-            or, while M stays singular (smallest eigenvalue at most 1e-12 × the largest
-            diagonal entry), one joint of a combination that moves no mass (iCub's neck roll
-            and yaw about its point-mass head): the one taking the largest part of it.
-        notes: what loading chose for the user, one sentence each (``vddo run`` and
-            ``vddo inspect`` print them).
+            pose, or the SRDF posture) each limited 1-DOF joint lies at least 1 % of its range
+            inside its limits (turned by whole turns, or else moved inside the nearer bound), a
+            note naming the joints moved; a q_default the caller or description gives is kept.
+        massless_joints: joints :meth:`load` locked at q_default because they move no mass
+            there (M would be singular): their diagonal entry of M ≤ 1e-12 × the largest, or,
+            while M stays singular, the joint with the largest part of a combination that moves
+            no mass (iCub's neck roll and yaw about its point-mass head).
+        notes: what loading chose for the user, one sentence each (run and inspect print them).
     """
 
     def __init__(
@@ -305,6 +299,14 @@ class Robot:
             raise RobotError(f"joint {name!r} has {self.model.nvs[j]} DOF; a 1-DOF joint is needed")
         return self.model.idx_vs[j]
 
+    def joint_of_v(self, i: int) -> str:
+        """The joint velocity index ``i`` belongs to (``str(i)`` if none)."""
+        return _joint_at(self.model.idx_vs, self.model.nvs, self.model.names, i)
+
+    def joint_of_q(self, i: int) -> str:
+        """The joint configuration index ``i`` belongs to (``str(i)`` if none)."""
+        return _joint_at(self.model.idx_qs, self.model.nqs, self.model.names, i)
+
     def joint_q_index(self, name: str) -> int:
         return self.model.idx_qs[self.joint_id(name)]
 
@@ -422,3 +424,7 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, ee_frame={self.ee_frame!r})"
+
+
+def _joint_at(idx, n, names, i: int) -> str:
+    return next((names[j] for j in range(1, len(idx)) if idx[j] <= i < idx[j] + n[j]), str(i))

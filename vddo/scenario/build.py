@@ -269,8 +269,9 @@ def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coo
             top.fail(
                 "constraint",
                 "the home posture q_default cannot be projected on the submanifold the "
-                f"constraints define (a target out of reach?): {' '.join(str(e).split())}; "
-                "check the targets, or give [simulation] q0 near the submanifold",
+                f"constraints define{starts.worst_row(cmap, robot.q_default)} (a target out "
+                f"of reach?): {' '.join(str(e).split())}; check the targets, or give "
+                "[simulation] q0 near the submanifold",
             )
         q_home = None
     if not s.q0_given:  # the start: at home

@@ -29,7 +29,9 @@ import numpy as np
 import pinocchio as pin
 
 from vddo.exceptions import VddoError
+from vddo.scenario.readers import q_limits
 from vddo.scenario.scenario import Scenario
+from vddo.scenario.starts import worst_row
 from vddo.task.projection import project
 from vddo.task.state import TaskState
 from vddo.task.terms import JointOffset
@@ -52,12 +54,6 @@ class Preflight:
     analysis: object = None
 
 
-def _limits(robot, iq: int) -> tuple[float, float] | None:
-    m = robot.model
-    lo, hi = float(m.lowerPositionLimit[iq]), float(m.upperPositionLimit[iq])
-    return (lo, hi) if np.isfinite(lo) and np.isfinite(hi) and hi > lo else None
-
-
 def _outside(robot, q: np.ndarray, tol: float = 1e-9) -> list[tuple[str, float, float, float]]:
     """(joint, q_i, lower, upper) of the 1-DOF joints of ``q`` outside their limits."""
     m, out = robot.model, []
@@ -65,7 +61,7 @@ def _outside(robot, q: np.ndarray, tol: float = 1e-9) -> list[tuple[str, float, 
         if m.nqs[j] != 1:
             continue
         iq = m.idx_qs[j]
-        lim = _limits(robot, iq)
+        lim = q_limits(robot, iq)
         if lim and not (lim[0] - tol <= q[iq] <= lim[1] + tol):
             out.append((m.names[j], float(q[iq]), *lim))
     return out
@@ -87,18 +83,13 @@ def _check_limits(sc: Scenario, pf: Preflight) -> None:
         return
     for i, term in enumerate(sc.cmap.terms):
         if isinstance(term, JointOffset) and not term.continuous:
-            lim = _limits(robot, term.iq)
+            lim = q_limits(robot, term.iq)
             if lim and not (lim[0] - 1e-9 <= term.target <= lim[1] + 1e-9):
                 pf.blocking.append(
-                    f"[[constraint]] {i} holds joint {robot.model.names[_joint(robot, term.iq)]} "
+                    f"[[constraint]] {i} holds joint {robot.joint_of_q(term.iq)} "
                     f"at target = {term.target:.4g}, outside its limits [{lim[0]:.4g}, "
                     f"{lim[1]:.4g}]: give a target inside them"
                 )
-
-
-def _joint(robot, iq: int) -> int:
-    m = robot.model
-    return next(j for j in range(1, m.njoints) if m.idx_qs[j] == iq)
 
 
 def _orbit_range(orbit) -> tuple[float, float]:
@@ -121,8 +112,8 @@ def _orbit_joints(sc: Scenario) -> list[tuple[object, int]]:
 def _check_orbit_range(sc: Scenario, pf: Preflight) -> None:
     for orbit, iq in _orbit_joints(sc):
         lo, hi = _orbit_range(orbit)
-        lim = _limits(sc.robot, iq)
-        name = sc.robot.model.names[_joint(sc.robot, iq)]
+        lim = q_limits(sc.robot, iq)
+        name = sc.robot.joint_of_q(iq)
         pf.lines.append(f"  orbit on joint {name}: θ ∈ [{lo:.3g}, {hi:.3g}] rad")
         if lim and (lo < lim[0] or hi > lim[1]):
             pf.warnings.append(
@@ -143,25 +134,23 @@ def _reach(sc: Scenario, theta: float, q0: np.ndarray):
     return q, float(np.linalg.cond(s.J))
 
 
-def _check_submanifold(sc: Scenario, pf: Preflight) -> np.ndarray | None:
-    """q* (the start on the submanifold), the orbit's reach along it; None if unreachable."""
+def _check_submanifold(sc: Scenario, pf: Preflight):
+    """(q*, load): the start on the submanifold (None if it cannot be projected) and, along the
+    orbit's range, the largest gravity load (ratio to the effort limit, its velocity index,
+    θ), None without a phase orbit."""
     robot = sc.robot
     try:
         q_star = project(sc.cmap, sc.q0)
     except VddoError as e:
-        res = sc.cmap.x(sc.q0) if hasattr(sc.cmap, "x") else None
-        worst = ""
-        if res is not None:
-            k = int(np.argmax(np.abs(res)))
-            worst = f" (largest residual: row {k}, {_row_name(sc.cmap, k)}, {res[k]:.3g})"
         pf.blocking.append(
-            f"[[constraint]] the start cannot be projected on the submanifold{worst}: {e}"
+            "[[constraint]] the start cannot be projected on the submanifold"
+            f"{worst_row(sc.cmap, sc.q0)}: {e}"
         )
-        return None
+        return None, None
     s = TaskState(sc.cmap).update(q_star, np.zeros(robot.nv))
     pf.lines.append(f"  constraints: m = {sc.cmap.m}, cond(J) at q* = {np.linalg.cond(s.J):.3g}")
     if not (hasattr(sc.controller.nullspace, "coord") and sc.orbits):
-        return q_star
+        return q_star, None
     rng = _orbit_range(sc.orbits[0])
     conds, unreachable, q, load = [], [], q_star, (0.0, None, None)
     data = robot.model.createData()
@@ -188,28 +177,7 @@ def _check_submanifold(sc: Scenario, pf: Preflight) -> np.ndarray | None:
         )
     if conds and max(conds) > 1e4:
         pf.warnings.append(f"cond(J) reaches {max(conds):.3g} along the orbit (near-singular)")
-    at_start = np.abs(pin.computeGeneralizedGravity(robot.model, data, q_star)) / robot.effort_limit
-    # the orbit passes postures its joints cannot even hold still (where the start itself
-    # cannot be held, that is the problem to name: below)
-    if load[0] > 1.0 and at_start.max() <= 1.0:
-        pf.blocking.append(
-            f"[orbit] at θ = {load[2]:.3g} the orbit passes a posture whose gravity load needs "
-            f"{load[0]:.3g}× the effort limit of joint {_v_joint(robot, load[1])}: make the orbit "
-            "smaller (alpha_theta) or move its centre (theta_c)"
-        )
-    return q_star
-
-
-def _v_joint(robot, i: int) -> str:
-    m = robot.model
-    return next(m.names[j] for j in range(1, m.njoints) if m.idx_vs[j] <= i < m.idx_vs[j] + m.nvs[j])
-
-
-def _row_name(cmap, k: int) -> str:
-    for i, (term, sl) in enumerate(zip(cmap.terms, cmap.slices, strict=True)):
-        if sl.start <= k < sl.stop:
-            return f"[[constraint]] {i} ({term.name})"
-    return "?"
+    return q_star, load
 
 
 def _check_energy(sc: Scenario, pf: Preflight, t_final: float) -> None:
@@ -267,7 +235,7 @@ def preflight(sc: Scenario, t_final: float | None = None, progress=None) -> Pref
     )
     _check_gains(sc, pf)
     _check_limits(sc, pf)
-    q_star = _check_submanifold(sc, pf) if sc.cmap is not None else sc.q0
+    q_star, load = _check_submanifold(sc, pf) if sc.cmap is not None else (sc.q0, None)
     if q_star is None:
         return pf
     _check_orbit_range(sc, pf)
@@ -277,15 +245,17 @@ def preflight(sc: Scenario, t_final: float | None = None, progress=None) -> Pref
     ratio, worst = float(np.max(r)), int(np.argmax(r))
     pf.lines.append(f"  gravity at the start needs {ratio:.1%} of the tightest effort limit")
     if ratio > 1:
-        name = next(
-            robot.model.names[j]
-            for j in range(1, robot.model.njoints)
-            if robot.model.idx_vs[j] <= worst < robot.model.idx_vs[j] + robot.model.nvs[j]
-        )
         pf.blocking.append(
             f"holding the start against gravity needs {ratio:.3g}× the effort limits (joint "
-            f"{name}: {abs(g[worst]):.3g} N·m or N against {robot.effort_limit[worst]:.3g}): "
-            "start from a posture its joints can hold ([robot] q_default or [simulation] q0)"
+            f"{robot.joint_of_v(worst)}: {abs(g[worst]):.3g} N·m or N against "
+            f"{robot.effort_limit[worst]:.3g}): start from a posture its joints can hold "
+            "([robot] q_default or [simulation] q0)"
+        )
+    elif load is not None and load[0] > 1.0:  # postures on the orbit it cannot even hold still
+        pf.blocking.append(
+            f"[orbit] at θ = {load[2]:.3g} the orbit passes a posture whose gravity load needs "
+            f"{load[0]:.3g}× the effort limit of joint {robot.joint_of_v(load[1])}: make the "
+            "orbit smaller (alpha_theta) or move its centre (theta_c)"
         )
     elif ratio > 0.8:
         pf.warnings.append(f"holding the start against gravity already needs {ratio:.0%} of the limits")

@@ -110,12 +110,6 @@ def window_mean_abs(t, x, window: float) -> float | None:
     return float(np.mean(np.abs(w))) if w.size else None
 
 
-def orbit_distance_rms(t, s, s_dot, orbit, window: float = 2.0) -> float | None:
-    """RMS over the final window of the distance of (θ̄, ω̄) = (α_θ(s − θ_c), α_ω(ṡ − ω_c)) to
-    the desired curve ξ̄ = 0 (normalised units, the same meaning for every orbit)."""
-    return orbit_distance_windows(t, s, s_dot, orbit, window)[0]
-
-
 def orbit_distance_windows(t, s, s_dot, orbit, window: float = 2.0):
     """RMS distance over the final window, and over its first and second halves (for the
     settling test); the curve is contoured once (None where no computable tick is left)."""
@@ -320,7 +314,7 @@ def summarize(
         dt = float(tr.meta.get("dt") or 0.0)
         lim = f" (its zero-order-hold limit is {limit * 1e3:.3g} ms)" if limit else ""
         reasons.append(
-            f"a tick-rate oscillation: v of joint {_v_name(robot, osc['joint'])!r} alternates "
+            f"a tick-rate oscillation: v of joint {robot.joint_of_v(osc['joint'])!r} alternates "
             f"by ±{osc['amplitude']:.3g} m/s or rad/s every tick — the sampled loop is unstable at dt = {dt * 1e3:.3g} ms{lim}: lower "
             "[simulation] dt or the gains (substeps cannot help)"
         )
@@ -378,14 +372,6 @@ def summarize(
     out["converged"] = verdict == "converged"
     out["criteria"] = asdict(c)
     return out
-
-
-def _v_name(robot, i: int) -> str:
-    m = robot.model
-    for j in range(1, m.njoints):
-        if m.idx_vs[j] <= i < m.idx_vs[j] + m.nvs[j]:
-            return m.names[j]
-    return str(i)
 
 
 def _max_or_none(xs):

@@ -63,11 +63,13 @@ def distance_to_curve(points: np.ndarray, polylines: list[np.ndarray]) -> np.nda
 def curve_cloud(orbit) -> np.ndarray:
     """Points exactly on ξ̄ = 0 (K×2), computed once per orbit and kept on it: the nodes of a
     ``COARSE`` × ``COARSE`` grid within two cells of the curve, each taken onto it by Newton
-    steps of ξ̄ along ∇ξ̄. Unlike a contour's polylines, the cloud has no gap at a pinch point
-    (a saddle of ξ̄ on the curve), and every point of it is on the curve."""
-    cached = getattr(orbit, "_curve_cloud", None)
-    if cached is not None:
-        return cached
+    steps of ξ̄ along one axis (not along ∇ξ̄, which ends nodes near a saddle on the saddle).
+    Unlike a contour's polylines, the cloud has no gap at a pinch point (a saddle of ξ̄ on the
+    curve), and every point of it is on the curve."""
+    return _kept(orbit, "_curve_cloud", _cloud)
+
+
+def _cloud(orbit) -> np.ndarray:
     L = 1.3 * orbit.extent_bar()
     g = np.linspace(-L, L, COARSE)
     T, W = np.meshgrid(g, g)
@@ -99,10 +101,6 @@ def curve_cloud(orbit) -> np.ndarray:
     cloud = np.unique(np.round(c[on], 9), axis=0)  # nodes near a saddle all land on it
     if not len(cloud):  # a curve the grid misses: its contour instead
         cloud = np.vstack(orbit.curve_bar(4 * COARSE))
-    try:
-        orbit._curve_cloud = cloud
-    except AttributeError:  # an orbit with __slots__: recomputed next time
-        pass
     return cloud
 
 
@@ -156,14 +154,20 @@ def _nearest_feet(orbit, P, C, d2, K, iterations):
 
 def fine_curve(orbit) -> list[np.ndarray]:
     """The 2000 × 2000 contour (today's reference), computed once per orbit where needed."""
-    cached = getattr(orbit, "_fine_curve", None)
-    if cached is None:
-        cached = orbit.curve_bar(2000)
+    return _kept(orbit, "_fine_curve", lambda o: o.curve_bar(2000))
+
+
+def _kept(orbit, attr: str, make):
+    """``make(orbit)``, computed once and kept on the orbit object (a function of its curve
+    only, in normalised coordinates, so a changed normalisation keeps it valid)."""
+    value = getattr(orbit, attr, None)
+    if value is None:
+        value = make(orbit)
         try:
-            orbit._fine_curve = cached
-        except AttributeError:
+            setattr(orbit, attr, value)
+        except AttributeError:  # an orbit with __slots__: computed again next time
             pass
-    return cached
+    return value
 
 
 def _refine(orbit, P, c, iterations: int):
