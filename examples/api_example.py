@@ -17,6 +17,7 @@ sim = vddo.Simulator(vddo.Plant(robot), law, dt=0.002)
 traj = sim.run(np.array([0.4, 0.6, -0.5]), None, t_final=40.0)
 summary = vddo.summarize(traj, robot, cmap, H_d=1.0)
 print(
-    f"|H - H_d| = {abs(traj.logs['H_tilde'][-1]):.1e} J, max|x| = {np.abs(traj.logs['x'][-1]).max():.1e}, "
+    f"|H - H_d| = {abs(traj.logs['H_tilde'][-1]):.1e} J, "
+    f"max|x| = {np.abs(traj.logs['x'][-1]).max():.1e}, "
     f"{summary['verdict']}"
 )

@@ -24,6 +24,7 @@ def pytest_collection_modifyitems(config, items):
         if "core" in item.keywords:
             item.add_marker(skip)
 
+
 ROBOTS = ["planar_3dof", "ur5", "panda", "double_pendulum_continuous"]
 
 

@@ -73,8 +73,18 @@ def try_robot(name: str, folder: Path) -> tuple[str, str]:
     f.write_text(SCENARIO.format(name=name, joint=joint, fixed=fixed))
     out = folder / f"run_{name}"
     p = subprocess.run(
-        [sys.executable, "-m", "vddo.cli", "run", str(f), "--out", str(out), "--quiet",
-         "--no-record", "--no-figures"],
+        [
+            sys.executable,
+            "-m",
+            "vddo.cli",
+            "run",
+            str(f),
+            "--out",
+            str(out),
+            "--quiet",
+            "--no-record",
+            "--no-figures",
+        ],
         capture_output=True,
         text=True,
         timeout=600,

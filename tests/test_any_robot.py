@@ -115,7 +115,9 @@ def test_summary_reports_the_gains(tmp_path):
         == 0
     )
     s = json.loads((out / "summary.json").read_text())
-    assert s["gains"]["mode"] == "auto" and s["gains"]["omega_x"] == pytest.approx(OMEGA_X_DT / 0.001)
+    assert s["gains"]["mode"] == "auto" and s["gains"]["omega_x"] == pytest.approx(
+        OMEGA_X_DT / 0.001
+    )
 
 
 def test_inspect_lists_joints_frames_and_gains(capsys):
@@ -197,7 +199,10 @@ def _mesh_robot(tmp_path):
     return text.replace('name = "planar_3dof"', 'urdf = "arm.urdf"')
 
 
-STL = "solid c\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 0.1 0 0\nvertex 0 0.1 0\nendloop\nendfacet\nendsolid c\n"
+STL = (
+    "solid c\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 0.1 0 0\nvertex 0 0.1 0\n"
+    "endloop\nendfacet\nendsolid c\n"
+)
 
 
 def test_missing_mesh_is_a_warning_and_a_plain_box(tmp_path, capsys):

@@ -28,7 +28,9 @@ def test_the_energy_law_starts_on_its_level_and_predicts_by_default():
     s = sc.summarize(tr)
     assert s["verdict"] == "converged" and s["energy_error_relative"] < 1e-3, s["reasons"]
     # and without the prediction (stated explicitly) the hold's bias is the criterion's size
-    plain = scenario.loads(ENERGY.replace("t_final = 30.0", "t_final = 30.0\npredict = false"), "<e>")
+    plain = scenario.loads(
+        ENERGY.replace("t_final = 30.0", "t_final = 30.0\npredict = false"), "<e>"
+    )
     s_plain = plain.summarize(plain.run())
     assert s_plain["energy_error_relative"] > 30 * s["energy_error_relative"]
 
@@ -45,13 +47,16 @@ def test_the_potential_is_centred_at_home_not_at_the_start():
 
 def test_an_orbit_is_centred_at_home_and_kept_inside_the_limits(tmp_path):
     text = DEFAULT.replace(
-        '[robot]\nname = "planar_3dof"', '[robot]\nname = "planar_3dof"\nq_default = [0.3, 0.0, 0.0]'
+        '[robot]\nname = "planar_3dof"',
+        '[robot]\nname = "planar_3dof"\nq_default = [0.3, 0.0, 0.0]',
     )
     sc = scenario.loads(text, "<o>")
     assert sc.orbits[0].norm.theta_c == pytest.approx(0.3)
     assert any("orbit centre theta_c = 0.3" in n for n in sc.notes)
     # an explicit theta_c is the user's
-    sc = scenario.loads(text.replace("alpha_theta = 2.0", "alpha_theta = 2.0\ntheta_c = 0.0"), "<o>")
+    sc = scenario.loads(
+        text.replace("alpha_theta = 2.0", "alpha_theta = 2.0\ntheta_c = 0.0"), "<o>"
+    )
     assert sc.orbits[0].norm.theta_c == 0.0
     # TALOS's shoulder: home 0.2585 rad, limit 0.524, orbit ±0.5: moved inside
     sc = scenario.load("talos_fixed_joint_circle")
@@ -66,8 +71,22 @@ def test_plain_vddo_at_rest_says_why_nothing_moves(tmp_path, capsys):
         .replace("w_F = 0.01\nu0 = 30.0\n", "")
         .replace("q0 = [0.0, 0.2, -0.15]", "q0 = [0.0, 0.0, 0.0]")
     )
-    assert main(["run", str(f), "--out", str(tmp_path / "r"), "--quiet", "--no-record",
-                 "--no-figures", "--t-final", "3"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                str(f),
+                "--out",
+                str(tmp_path / "r"),
+                "--quiet",
+                "--no-record",
+                "--no-figures",
+                "--t-final",
+                "3",
+            ]
+        )
+        == 0
+    )
     err = capsys.readouterr().err
     assert "never left its start" in err and "v0" in err
 

@@ -57,12 +57,23 @@ def urdf_mutation(draw):
         m = spots[draw(st.integers(0, len(spots) - 1))]
         v = draw(st.sampled_from(VALUES))
         text = text[: m.start(2)] + v + text[m.end(2) :]
-        return text.encode("utf-8", "surrogateescape") if "\xff" not in v else (
-            text.replace("\xff\xfe", "").encode() [: m.start(2)] + b"\xff\xfe"
-            + text.replace("\xff\xfe", "").encode()[m.start(2) :]
+        return (
+            text.encode("utf-8", "surrogateescape")
+            if "\xff" not in v
+            else (
+                text.replace("\xff\xfe", "").encode()[: m.start(2)]
+                + b"\xff\xfe"
+                + text.replace("\xff\xfe", "").encode()[m.start(2) :]
+            )
         )
     if kind in ("drop", "dup"):
-        tags = list(re.finditer(r"<(link|joint|inertial|origin|axis|limit|mass|visual)\b[^>]*?(/>|>.*?</\1>)", text, re.S))
+        tags = list(
+            re.finditer(
+                r"<(link|joint|inertial|origin|axis|limit|mass|visual)\b[^>]*?(/>|>.*?</\1>)",
+                text,
+                re.S,
+            )
+        )
         m = tags[draw(st.integers(0, len(tags) - 1))]
         piece = m.group(0)
         text = text[: m.start()] + ("" if kind == "drop" else piece + piece) + text[m.end() :]
@@ -105,8 +116,22 @@ def test_fuzz_urdf(data):
 @pytest.fixture(scope="module")
 def good_npz(tmp_path_factory):
     d = tmp_path_factory.mktemp("run")
-    assert main(["run", "planar3_joint_spiric", "--out", str(d / "r"), "--quiet", "--t-final",
-                 "0.2", "--no-record", "--no-figures"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "planar3_joint_spiric",
+                "--out",
+                str(d / "r"),
+                "--quiet",
+                "--t-final",
+                "0.2",
+                "--no-record",
+                "--no-figures",
+            ]
+        )
+        == 0
+    )
     return (d / "r" / "trajectory.npz").read_bytes()
 
 
@@ -146,7 +171,12 @@ def npz_mutation(draw, raw: bytes):
         elif choice == "text":
             a["meta"] = np.array("not json {")
         else:
-            field = {"dt": "dt", "file": "file", "overrides": "overrides", "ticks": "incomputable_ticks"}[choice]
+            field = {
+                "dt": "dt",
+                "file": "file",
+                "overrides": "overrides",
+                "ticks": "incomputable_ticks",
+            }[choice]
             m[field] = draw(st.sampled_from([None, -1.0, "x", [1], {"a": 1}, 1e308]))
             if choice == "file":
                 m.pop("scenario_text", None)

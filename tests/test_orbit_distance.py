@@ -36,7 +36,11 @@ def test_exact_on_the_unit_circle():
 
 @pytest.mark.parametrize(
     "orbit",
-    [SuperEllipse(4.0), SpiricSection(1.5, 1.0, 0.5), FormulaOrbit("tb**2 + wb**2 + 0.3*tb*wb**2 - 1")],
+    [
+        SuperEllipse(4.0),
+        SpiricSection(1.5, 1.0, 0.5),
+        FormulaOrbit("tb**2 + wb**2 + 0.3*tb*wb**2 - 1"),
+    ],
     ids=["superellipse", "spiric_two_loops", "formula"],
 )
 def test_equal_to_the_fine_contour_where_the_curve_is_smooth(orbit):
@@ -54,7 +58,10 @@ def test_better_than_the_fine_contour_at_the_spiric_pinch():
     up to 7.6e-4 there; the projection is within the exact samples' own spacing."""
     o = SpiricSection()
     C = _spiric_points()
-    P = np.c_[np.random.default_rng(3).uniform(-0.15, 0.15, 300), np.random.default_rng(4).uniform(-1.15, -0.85, 300)]
+    P = np.c_[
+        np.random.default_rng(3).uniform(-0.15, 0.15, 300),
+        np.random.default_rng(4).uniform(-1.15, -0.85, 300),
+    ]
     exact = np.array([np.sqrt(((C - p) ** 2).sum(axis=1).min()) for p in P])
     d = distance_to_orbit(P, o)
     fine = distance_to_curve(P, o.curve_bar(2000))

@@ -106,7 +106,9 @@ def test_a_marker_without_manifest_or_of_another_kind_is_refused(here, capsys):
 
 
 def test_view_adds_to_its_manifest_and_refuses_foreign_folders(here, capsys):
-    assert main(["run", "my.toml", "--out", "run", "--quiet", "--t-final", "0.2", "--no-figures"]) == 0
+    assert (
+        main(["run", "my.toml", "--out", "run", "--quiet", "--t-final", "0.2", "--no-figures"]) == 0
+    )
     assert main(["view", "run/trajectory.npz", "--no-record"]) == 0  # into the run's folder
     assert "time_series.png" in read_manifest(here / "run")["files"]
     assert main(["run", "my.toml", "--out", "run", *QUICK]) == 0  # still only vddo's files
@@ -141,8 +143,18 @@ def test_a_write_that_fails_leaves_nothing_not_even_parent_folders(here):
     Nothing is left, including the folders a/ and a/b/ vddo made and the --summary file (staged,
     renamed only once the run folder is in place), and the message names --out."""
     p = subprocess.run(
-        [sys.executable, "-m", "vddo.cli", "run", "my.toml", "--out", "a/b/run", "--quiet",
-         "--summary", "s.json"],
+        [
+            sys.executable,
+            "-m",
+            "vddo.cli",
+            "run",
+            "my.toml",
+            "--out",
+            "a/b/run",
+            "--quiet",
+            "--summary",
+            "s.json",
+        ],
         cwd=here,
         capture_output=True,
         text=True,
@@ -198,7 +210,9 @@ def _npz(path: Path, **arrays):
 
 
 def test_view_checks_the_npz_before_writing_anything(here, capsys):
-    assert main(["run", "my.toml", "--out", "run", "--quiet", "--t-final", "0.2", "--no-figures"]) == 0
+    assert (
+        main(["run", "my.toml", "--out", "run", "--quiet", "--t-final", "0.2", "--no-figures"]) == 0
+    )
     good = np.load(here / "run" / "trajectory.npz")
     meta = str(good["meta"])
     full = (here / "run" / "trajectory.npz").read_bytes()
@@ -223,7 +237,12 @@ def test_view_checks_the_npz_before_writing_anything(here, capsys):
     m = json.loads(meta)
     m["dt"] = "fast"
     _npz(
-        here / "baddt.npz", t=good["t"], q=good["q"], v=good["v"], tau=good["tau"], meta=json.dumps(m)
+        here / "baddt.npz",
+        t=good["t"],
+        q=good["q"],
+        v=good["v"],
+        tau=good["tau"],
+        meta=json.dumps(m),
     )
     names = [*cases, "nometa.npz", "wide.npz", "short.npz", "badmeta.npz", "baddt.npz"]
     for name in names:

@@ -153,7 +153,10 @@ def test_no_socket_is_opened_while_the_page_is_written(tmp_path, no_sockets):
 
 # ---------------------------------------------------------------------------- meshes
 
-STL = "solid {name}\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 0.1 0 0\nvertex 0 0.1 0\nendloop\nendfacet\nendsolid {name}\n"
+STL = (
+    "solid {name}\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 0.1 0 0\nvertex 0 0.1 0\n"
+    "endloop\nendfacet\nendsolid {name}\n"
+)
 
 
 def _arm(where, meshes):
@@ -162,7 +165,8 @@ def _arm(where, meshes):
     for link, fn in zip(("link1", "link2", "link3"), meshes, strict=False):
         s = s.replace(
             f'<link name="{link}">',
-            f'<link name="{link}">\n    <visual><geometry><mesh filename="{fn}"/></geometry></visual>',
+            f'<link name="{link}">\n    <visual><geometry><mesh filename="{fn}"/>'
+            "</geometry></visual>",
             1,
         )
     where.parent.mkdir(parents=True, exist_ok=True)
@@ -221,11 +225,15 @@ def test_mesh_outside_its_package_is_a_box_and_never_embedded(tmp_path, monkeypa
     data2 = _payloads(_page(robot2, tmp_path))
     assert b"SECRET_MARK" not in data2 and b"root:" not in data2
     # however the element is written: a '>' in another attribute, an entity, a closing tag
-    s = (urdf_dir() / "planar_3dof.urdf").read_text().replace(
-        '<link name="link1">',
-        '<link name="link1"><visual><geometry><mesh note=">" filename="&#46;./../outside/'
-        'secret.stl"></mesh></geometry></visual>',
-        1,
+    s = (
+        (urdf_dir() / "planar_3dof.urdf")
+        .read_text()
+        .replace(
+            '<link name="link1">',
+            '<link name="link1"><visual><geometry><mesh note=">" filename="&#46;./../outside/'
+            'secret.stl"></mesh></geometry></visual>',
+            1,
+        )
     )
     (pkg / "urdf" / "arm4.urdf").write_text(s)
     robot4 = Robot.load(pkg / "urdf" / "arm4.urdf")
@@ -272,7 +280,9 @@ def test_a_file_that_is_no_mesh_is_a_box_found_before_the_run(tmp_path):
     lfs = "version https://git-lfs.github.com/spec/v1\noid sha256:{}\nsize 12345\n".format("0" * 64)
     (tmp_path / "meshes" / "pointer.dae").write_text(lfs)
     (tmp_path / "meshes" / "empty.obj").write_text("# no vertices\n")
-    urdf = _arm(tmp_path / "arm.urdf", ["meshes/text.stl", "meshes/pointer.dae", "meshes/empty.obj"])
+    urdf = _arm(
+        tmp_path / "arm.urdf", ["meshes/text.stl", "meshes/pointer.dae", "meshes/empty.obj"]
+    )
     text = (scenario.examples_dir() / f"{SPIRIC}.toml").read_text()
     (tmp_path / "s.toml").write_text(text.replace('name = "planar_3dof"', 'urdf = "arm.urdf"'))
     sc = scenario.load(tmp_path / "s.toml")

@@ -279,8 +279,17 @@ def test_a_run_on_the_hand_prints_what_loading_chose(tmp_path, capsys):
         '[orbit]\ntype = "circle"\n[law]\ntype = "zda"\n[simulation]\nt_final = 0.2\n'
     )
     out = tmp_path / "o"
-    rc = main(["run", str(tmp_path / "s.toml"), "--out", str(out), "--quiet", "--no-record",
-               "--no-figures"])
+    rc = main(
+        [
+            "run",
+            str(tmp_path / "s.toml"),
+            "--out",
+            str(out),
+            "--quiet",
+            "--no-record",
+            "--no-figures",
+        ]
+    )
     said = capsys.readouterr().out
     assert rc == 0 and (out / "summary.json").is_file()
     assert "vddo: robot 'hand': fixed_base = true" in said

@@ -105,5 +105,7 @@ def test_an_orbit_through_postures_too_heavy_to_hold_is_refused(capsys):
 
     sc = scenario.loads(SCENARIO.format(name="bravo7_gripper", joint="joint2", fixed=""), "<b>")
     pf = preflight(sc)
-    assert pf.blocking and "gravity load needs" in pf.blocking[0] and "joint joint2" in pf.blocking[0]
+    assert (
+        pf.blocking and "gravity load needs" in pf.blocking[0] and "joint joint2" in pf.blocking[0]
+    )
     assert "alpha_theta" in pf.blocking[0]

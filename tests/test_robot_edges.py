@@ -174,8 +174,9 @@ def test_modal_zoh_radius_equals_the_dense_one_for_commuting_gains():
         assert rho.evaluations == 0
         dense = RadiusFunction(A_K, A_D)
         dense.pairs = None  # force the dense search
-        lim, lim_dense = zoh_stability_limit(1e-3, A_K, A_D), zoh_stability_limit(
-            1e-3, A_K, A_D, dense
+        lim, lim_dense = (
+            zoh_stability_limit(1e-3, A_K, A_D),
+            zoh_stability_limit(1e-3, A_K, A_D, dense),
         )
         assert np.isfinite(lim) and lim == pytest.approx(lim_dense, rel=1e-9), what
 

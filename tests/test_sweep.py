@@ -164,17 +164,20 @@ def test_toml_array_values_vary_tables_and_names(tmp_path):
 
 def test_three_keys_draw_parallel_coordinates(tmp_path):
     rows = [
-        {"a": float(i), "b": float(i % 2), "c": "x" if i % 3 else "y", "verdict": v,
-         "orbit_distance_rms": 10.0 ** -i}
+        {
+            "a": float(i),
+            "b": float(i % 2),
+            "c": "x" if i % 3 else "y",
+            "verdict": v,
+            "orbit_distance_rms": 10.0**-i,
+        }
         for i, v in enumerate(["converged", "not_converged", "diverged", "converged"])
     ]
     (p,) = figures(rows, ["a", "b", "c"], tmp_path)
     assert p.name == "sweep_parallel.png" and p.stat().st_size > 10_000
 
 
-@pytest.mark.parametrize(
-    "spec", ["[" * 600 + "]" * 600, "[" + "9" * 5000 + "]", "[1, 2", "[]"]
-)
+@pytest.mark.parametrize("spec", ["[" * 600 + "]" * 600, "[" + "9" * 5000 + "]", "[1, 2", "[]"])
 def test_a_hostile_vary_array_is_one_error(spec):
     with pytest.raises(ConfigError) as e:
         sw.parse_spec(spec)

@@ -101,7 +101,10 @@ def test_resume_after_editing_the_scenario_is_one_error_line(copy, scheduler, ca
 @pytest.mark.parametrize(
     ("change", "why"),
     [
-        ({"vary": ("simulation.q0[0]=-0.1,0.2",)}, "--vary differs: it began with simulation.q0[0]"),
+        (
+            {"vary": ("simulation.q0[0]=-0.1,0.2",)},
+            "--vary differs: it began with simulation.q0[0]",
+        ),
         ({"vary": ("law.K_omega=50,100",)}, "--vary differs"),
         ({"t_final": "0.2"}, "--t-final differs: it began with 0.1, now 0.2"),
     ],
@@ -140,8 +143,22 @@ def test_a_foreign_file_or_a_run_folder_is_refused(copy, scheduler, capsys, tmp_
     assert main(["run", str(toml), "--t-final", "0.05", "--out", str(out), "--no-record"]) == 2
     assert "not a vddo run folder" in _one_error_line(capsys)
     run = tmp_path / "run"
-    assert main(["run", str(toml), "--t-final", "0.05", "--out", str(run), "--no-record",
-                 "--no-figures", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                str(toml),
+                "--t-final",
+                "0.05",
+                "--out",
+                str(run),
+                "--no-record",
+                "--no-figures",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     assert main(_argv(toml, run, scheduler)) == 2
     assert "holds a vddo run, not a vddo sweep folder" in _one_error_line(capsys)
@@ -256,8 +273,10 @@ def test_the_letter_sweep_refuses_a_folder_of_other_trials(scheduler, tmp_path, 
     sw.sweep(zs.SCENARIO, "<zda-letter>", pts[:1], out, scheduler=scheduler)
     before = _snapshot(out)
     capsys.readouterr()
-    assert main(["reproduce", "zda-letter", "--sweep", "--scheduler", scheduler, "--out",
-                 str(out)]) == 2
+    assert (
+        main(["reproduce", "zda-letter", "--sweep", "--scheduler", scheduler, "--out", str(out)])
+        == 2
+    )
     line = _one_error_line(capsys)
     assert "its points differ (1 then, 375 now)" in line and "another --out" in line
     assert _snapshot(out) == before

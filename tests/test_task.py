@@ -338,8 +338,10 @@ def test_core_checks_its_inputs_and_reports_bad_mass_matrix(robots):
     bad.inertias[3] = pin.Inertia.Zero()
     robot = Robot.load("planar_3dof")
     robot.model = bad
-    ts_bad = TaskState(ConstraintMap(robot, [FramePosition(robot, "ee", "x", 0.85),
-                                             JointOffset(robot, "joint3")]), backend="compiled")
+    ts_bad = TaskState(
+        ConstraintMap(robot, [FramePosition(robot, "ee", "x", 0.85), JointOffset(robot, "joint3")]),
+        backend="compiled",
+    )
     with pytest.raises(RobotError, match="not positive definite"):
         ts_bad.update(np.array([0.3, 0.5, -0.4]), np.zeros(3))
 

@@ -99,9 +99,15 @@ def test_an_orbit_with_a_vertical_tangent_off_omega_zero_is_refused(tmp_path, ca
     at = re.search(r"\(θ̄, ω̄\) = \(([-\d.e]+), ([-\d.e]+)\)", why)
     tb, wb = float(at.group(1)), float(at.group(2))
     # it is a point of the curve where ∂ξ/∂ω̄ = wb + 0.1 sin(tb) vanishes
-    assert abs(wb + 0.1 * np.sin(tb)) < 1e-2 and abs(tb**2 + 0.5 * wb**2 + 0.1 * np.sin(tb) * wb - 1) < 1e-2
+    assert (
+        abs(wb + 0.1 * np.sin(tb)) < 1e-2
+        and abs(tb**2 + 0.5 * wb**2 + 0.1 * np.sin(tb) * wb - 1) < 1e-2
+    )
     text = re.sub(
-        r'type = "spiric"[^\[]*', f'type = "formula"\nformula = "{BAD}"\n\n', _default_text(), count=1
+        r'type = "spiric"[^\[]*',
+        f'type = "formula"\nformula = "{BAD}"\n\n',
+        _default_text(),
+        count=1,
     )
     f = tmp_path / "f.toml"
     f.write_text(text)

@@ -83,8 +83,8 @@ def _batch_arrays(batches):
 
 @pytest.mark.core
 def test_compiled_batch_equals_numpy_bit_for_bit():
-    """The core's phase_batch runs the exact-step batch with the NumPy branch's arithmetic: identical
-    bits on the letter's 375 trials and on variants (constant gain, shifted centre, a ≠ b,
+    """The core's phase_batch runs the exact-step batch with the NumPy branch's arithmetic:
+    identical bits on the letter's 375 trials and on variants (constant gain, shifted centre, a ≠ b,
     a cubic super-ellipse); a fractional exponent takes the NumPy branch."""
     import vddo.sim.phase_batch as sim
     from vddo.phase.laws import VDDO, VDDOIR, ZDAVDDO, Gain
@@ -153,8 +153,10 @@ def test_table_ii_through_the_sweep_on_two_workers(results, tmp_path, capsys):
     round-off driven VDDO super-ellipse e values (its incomputable count equal)."""
     from vddo.cli import main
 
-    assert main(["reproduce", "zda-letter", "--sweep", "--workers", "2",
-                 "--out", str(tmp_path / "t")]) == 0
+    assert (
+        main(["reproduce", "zda-letter", "--sweep", "--workers", "2", "--out", str(tmp_path / "t")])
+        == 0
+    )
     lines = capsys.readouterr().out.splitlines()
     ref = z.table(results).splitlines()
     for got, want in zip(lines[:7], ref, strict=True):

@@ -70,7 +70,8 @@ def inspect_robot(robot: Robot, q=None, sc: Scenario | None = None) -> str:
         q_star = project(sc.cmap, q)
         L = TaskState(sc.cmap).update(q_star, np.zeros(m.nv)).Lambda_x
         lines.append(
-            f"  scenario constraints at q* (q projected): Λ_x diagonal {np.round(np.diag(L), 5).tolist()}"
+            "  scenario constraints at q* (q projected): Λ_x diagonal "
+            f"{np.round(np.diag(L), 5).tolist()}"
         )
         if sc.gains.get("mode") == "auto":
             w = sc.gains["omega_x"]

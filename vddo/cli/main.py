@@ -74,9 +74,7 @@ def write_run(
 def _print_summary(name: str, summ: dict, out: Path) -> None:
     loop = summ.get("loop")
     how = "compiled loop" if loop == "compiled" else f"Python loop: {summ.get('loop_note')}"
-    print(
-        f"{name}: {summ['sim_seconds']:.2f} s simulated in {summ['wall_seconds']:.2f} s ({how})"
-    )
+    print(f"{name}: {summ['sim_seconds']:.2f} s simulated in {summ['wall_seconds']:.2f} s ({how})")
     shown = (
         "orbit_rmse",
         "orbit_distance_rms",
@@ -306,9 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("run", help="a trajectory.npz written by vddo run")
     v.add_argument("--out", help="folder for the figures and page (default: the run's own)")
     v.add_argument("--no-record", action="store_true", help="write no recording.html")
-    v.add_argument(
-        "--light", action="store_true", help="collision meshes where the robot has them"
-    )
+    v.add_argument("--light", action="store_true", help="collision meshes where the robot has them")
     v.set_defaults(fn=cmd_view)
     rp = sub.add_parser("reproduce", help="paper reproductions")
     rp.add_argument(
@@ -384,8 +380,10 @@ def main(argv=None) -> int:
         # broke the numerics: one line, as for any bad input
         if a.debug:
             raise
-        _error(f"a numerical failure ({type(e).__name__}: {e}): check the robot's inertias "
-               "and the scenario's gains")
+        _error(
+            f"a numerical failure ({type(e).__name__}: {e}): check the robot's inertias "
+            "and the scenario's gains"
+        )
         return EXIT_BAD_INPUT
     except MemoryError:
         _error("out of memory (use a larger dt or a shorter t_final)")

@@ -41,6 +41,7 @@ def cmd_check(a) -> int:
 def cmd_analyze(a) -> int:
     from vddo import scenario
     from vddo.analysis.analyze import analyze, figures
+
     positive_option(a, "t_final", "--t-final")
     sc = scenario.load(a.scenario)
     res = analyze(sc, a.t_final)

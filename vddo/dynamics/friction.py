@@ -1,4 +1,5 @@
-"""Smooth viscous + Coulomb joint friction (a plant force, also the model a controller compensates)."""
+"""Smooth viscous + Coulomb joint friction: a plant force, and the model a controller
+compensates."""
 
 from __future__ import annotations
 

@@ -17,7 +17,9 @@ _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevolute
 MASSLESS = 1e-12  # a diagonal entry of M at most this × the largest one: nothing moves
 
 
-def into_limits(model: pin.Model, q: np.ndarray) -> tuple[np.ndarray, list[tuple[str, float, float]]]:
+def into_limits(
+    model: pin.Model, q: np.ndarray
+) -> tuple[np.ndarray, list[tuple[str, float, float]]]:
     """``q`` with each 1-DOF joint that has finite limits (lower < upper) kept at least
     ``MARGIN`` of its range inside them: a value outside [lower + m, upper − m] (m = MARGIN ×
     range; on a bound, or beyond it) moves to the nearer end of that band, so the start stays

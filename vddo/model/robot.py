@@ -257,7 +257,7 @@ class Robot:
         return self.model.njoints > 1 and self.model.joints[1].shortname() == "JointModelFreeFlyer"
 
     def scaled(self, inertia_scale: float) -> Robot:
-        """A copy whose link masses and inertias are scaled by ``inertia_scale`` (plant mismatch)."""
+        """A copy with link masses and inertias scaled by ``inertia_scale`` (plant mismatch)."""
         if not inertia_scale > 0:
             raise ConfigError(f"inertia_scale must be > 0, got {inertia_scale!r}")
         model = self.model.copy()
@@ -362,7 +362,7 @@ class Robot:
         return v
 
     def random_state(self, rng: np.random.Generator, v_scale: float = 1.0):
-        """A random (q, v): q uniform in [-π, π] per revolute DOF (continuous joints on the circle)."""
+        """A random (q, v): q uniform in [-π, π] per revolute DOF (continuous: on the circle)."""
         dq = rng.uniform(-np.pi, np.pi, self.nv)
         q = pin.integrate(self.model, pin.neutral(self.model), dq)
         return q, v_scale * rng.standard_normal(self.nv)

@@ -211,7 +211,9 @@ class RunDir:
         try:
             self.made = _makedirs(self.out.parent)
             self.tmp = Path(
-                tempfile.mkdtemp(prefix=f".{self.out.name}.", suffix=".staging", dir=self.out.parent)
+                tempfile.mkdtemp(
+                    prefix=f".{self.out.name}.", suffix=".staging", dir=self.out.parent
+                )
             )
             os.chmod(self.tmp, _mode(0o777))
         except BaseException as e:
@@ -332,5 +334,3 @@ def remove_run_dir(path: Path) -> None:
     path = Path(path)
     if is_vddo_dir(path) and not foreign_files(path):
         shutil.rmtree(path, ignore_errors=True)
-
-

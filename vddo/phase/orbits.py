@@ -52,8 +52,9 @@ INT_POWER_MAX = 64
 
 def power(x, e: float):
     """x^e; for a whole e in [0, INT_POWER_MAX] by binary powering (left-to-right products
-    fixed below, so the core's ``int_power`` (``vddo/core/phase_law.hpp``, used by ``phase_batch``) reproduces it bit for bit; NumPy's own ``**`` differs
-    from libm's pow in the last bit for ~5 % of arguments), else ``x ** e``."""
+    fixed below, so the core's ``int_power`` (``vddo/core/phase_law.hpp``, used by
+    ``phase_batch``) reproduces it bit for bit; NumPy's own ``**`` differs from libm's pow
+    in the last bit for ~5 % of arguments), else ``x ** e``."""
     if not (e == int(e) and 0 <= e <= INT_POWER_MAX):
         return np.asarray(x) ** e
     k, base, out = int(e), np.asarray(x, float), None
@@ -287,7 +288,9 @@ def vertical_tangent_problem(orbit: Orbit, samples: int = 801) -> str | None:
     tol_w = 1e-2 * orbit.extent_bar()
     with np.errstate(all="ignore"):
         for c in _contour_polylines(orbit, samples):
-            gt, gw = (np.asarray(g, float) + 0.0 * c[:, 0] for g in orbit.grad_bar(c[:, 0], c[:, 1]))
+            gt, gw = (
+                np.asarray(g, float) + 0.0 * c[:, 0] for g in orbit.grad_bar(c[:, 0], c[:, 1])
+            )
             scale = float(np.nanmax(np.hypot(gt, gw))) or 1.0
             flip = np.nonzero(np.sign(gw[:-1]) * np.sign(gw[1:]) < 0)[0]
             for k in flip:

@@ -102,7 +102,9 @@ def basin_figure(basins, out: Path) -> Path:
                 ax.set_xlabel(r"$\bar\theta_0$")
             if j == 0:
                 ax.set_ylabel(oname + "\n" + r"$\bar\omega_0$")
-    fig.colorbar(im, ax=axes, shrink=0.6, label=r"log10 RMS $\xi$ over the last 2 s (grey: incomputable)")
+    fig.colorbar(
+        im, ax=axes, shrink=0.6, label=r"log10 RMS $\xi$ over the last 2 s (grey: incomputable)"
+    )
     n = basins[ORBIT_NAMES[0]][CONTROLLERS[0]].grid.size
     fig.suptitle(f"Masuya letter Sec. IV from {n} × {n} starts per set (white: desired orbit)")
     return save_figure(fig, out / "zda_letter_basins.png", dpi=80)

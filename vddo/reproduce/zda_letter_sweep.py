@@ -150,9 +150,6 @@ def table_from_rows(rows: list[dict], sets: list[tuple[str, str]]) -> dict:
         return math.sqrt(sum(v) / len(v)) if v else math.nan
 
     return {
-        o: {
-            c: SweepCell(rms(W), rms(WO), inc, still)
-            for c, (W, WO, inc, still) in acc[o].items()
-        }
+        o: {c: SweepCell(rms(W), rms(WO), inc, still) for c, (W, WO, inc, still) in acc[o].items()}
         for o in ORBIT_NAMES
     }

@@ -258,7 +258,9 @@ def preflight(sc: Scenario, t_final: float | None = None, progress=None) -> Pref
             "orbit smaller (alpha_theta) or move its centre (theta_c)"
         )
     elif ratio > 0.8:
-        pf.warnings.append(f"holding the start against gravity already needs {ratio:.0%} of the limits")
+        pf.warnings.append(
+            f"holding the start against gravity already needs {ratio:.0%} of the limits"
+        )
     a = sc.simulator.analyse(sc.q0, sc.v0, progress)
     pf.analysis = a
     pf.lines.append(
@@ -270,5 +272,7 @@ def preflight(sc: Scenario, t_final: float | None = None, progress=None) -> Pref
         )
     )
     pf.warnings += a.warnings
-    pf.lines.append(f"  orbit(s): {', '.join(type(o).__name__ for o in sc.orbits) or 'none'} (valid)")
+    pf.lines.append(
+        f"  orbit(s): {', '.join(type(o).__name__ for o in sc.orbits) or 'none'} (valid)"
+    )
     return pf

@@ -252,7 +252,9 @@ def orbit(t: Table, home: float | None = None, notes: list | None = None, limits
             k = span / (0.8 * room)
             # α_ω with it (where not given): the same period Ω = α_θ/α_ω, a smaller motion
             a_w = o.norm.alpha_omega * (1.0 if t.has("alpha_omega") else k)
-            o.norm = dataclasses.replace(o.norm, alpha_theta=o.norm.alpha_theta * k, alpha_omega=a_w)
+            o.norm = dataclasses.replace(
+                o.norm, alpha_theta=o.norm.alpha_theta * k, alpha_omega=a_w
+            )
             poly = poly / k
             if notes is not None:
                 notes.append(

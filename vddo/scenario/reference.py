@@ -1,9 +1,10 @@
 """The scenario reference (``docs/scenario.md``), generated from the loader itself.
 
 Every key the loader reads is recorded by :class:`~vddo.scenario.table.Table` while the shipped
-examples and the variants in :data:`COVERAGE` are built; each recorded key must have an entry in
-:data:`MEANINGS` (unit and meaning) and every entry must be a recorded key — a test regenerates
-the page and compares it with the file, so a key added to one and not the other fails.
+examples and the variants in :data:`~vddo.scenario.coverage.COVERAGE` are built; each recorded
+key must have an entry in :data:`MEANINGS` (unit and meaning) and every entry must be a
+recorded key — a test regenerates the page and compares it with the file, so a key added to one
+and not the other fails.
 Regenerate: ``python -m vddo.scenario.reference > docs/scenario.md``.
 """
 
@@ -16,129 +17,9 @@ import tomllib
 import numpy as np
 
 from vddo.scenario.build import build
+from vddo.scenario.coverage import COVERAGE
 from vddo.scenario.paths import example_names, examples_dir
 from vddo.scenario.table import Table
-
-# variants of shipped examples that reach the keys no example uses ("key!" replaces a table,
-# None removes it, other tables merge)
-COVERAGE = {
-    "planar3_joint_spiric": [
-        {
-            "nullspace!": {"type": "energy", "potential": "joint", "period": 3.0, "H_d": 1.0},
-            "orbit": None,
-            "law": None,
-        },
-        {
-            "orbit!": {
-                "type": "formula",
-                "formula": "theta_bar**2 + omega_bar**2 - 1",
-                "extent": 2.0,
-                "theta_c": 0.0,
-                "omega_c": 0.0,
-            },
-            "law!": {"type": "vddo_ir", "w_u": 0.01, "gain": "constant", "K_omega": 10.0},
-            "constraint_controller!": {"omega_x": 20.0, "zeta": 1.0},
-            "simulation": {
-                "substeps": 2,
-                "v0": [0.0, 0.0, 0.0],
-                "predict": True,
-                "saturate": True,
-                "noise_std": 0.0,
-                "seed": 0,
-                "incomputable": "hold",
-                "hold": [{"t_start": 1.0, "t_end": 2.0, "joints": ["joint1"], "omega": 100.0}],
-                "external": [{"t_start": 0.5, "t_end": 0.6, "tau": [1.0, 0.0, 0.0]}],
-                "plant": {"inertia_scale": 1.0, "viscous": 0.0, "coulomb": 0.0, "eps": 0.01},
-            },
-            "controller": {
-                "inertia_scale": 1.0,
-                "friction_compensation": {"viscous": 0.0, "coulomb": 0.0, "eps": 0.01},
-            },
-            "robot": {"locked_joints": {}, "ee_frame": "ee", "q_default": [0.0, 0.0, 0.0]},
-        },
-        {"orbit!": {"type": "ellipse", "a": 1.0, "b": 0.8}, "law!": {"type": "vddo"}},
-        {"orbit!": {"type": "superellipse", "n": 4.0}},
-        {
-            "robot!": {
-                "urdf": "../urdf/planar_3dof.urdf",
-                "package_dirs": ["../urdf"],
-                "mimic": False,
-            }
-        },
-        {
-            "nullspace!": {
-                "type": "energy",
-                "potential": "joint",
-                "k_n": 5.0,
-                "d_n": 8.0,
-                "H_d": 1.0,
-                "q_d": [0.0, 0.0, 0.0],
-                "coupling": True,
-            },
-            "orbit": None,
-            "law": None,
-        },
-        {
-            "constraint": [
-                {"type": "joints", "joints": "*", "except": ["joint1"], "targets": [0.0, 0.0]}
-            ],
-            "output": {},
-        },
-    ],
-    "ur10_joint_circle": [
-        {
-            "robot": {"name": "talos_arm", "q_default": None},
-            "constraint": [
-                {
-                    "type": "position",
-                    "frame": "gripper_left_base_link",
-                    "axis": "x",
-                    "target": 0.178,
-                },
-                {
-                    "type": "angle",
-                    "frame": "gripper_left_base_link",
-                    "target": 1.151,
-                    "axis": "y",
-                    "zero": "z",
-                    "frame_axis": "x",
-                },
-                {
-                    "type": "joints",
-                    "joints": [
-                        "arm_left_3_joint",
-                        "arm_left_5_joint",
-                        "arm_left_6_joint",
-                        "arm_left_7_joint",
-                    ],
-                },
-            ],
-            "nullspace!": {
-                "type": "energy",
-                "potential": "task",
-                "k_n": 1.0,
-                "d_n": 1.0,
-                "H_d": 0.1,
-                "task": {"type": "position", "axis": "z", "target": 0.0},
-            },
-            "orbit": None,
-            "law": None,
-        },
-        {
-            "robot": {
-                "name": "talos",
-                "fixed_base": True,
-                "base_pose": [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-                "q_default": None,
-            },
-            "constraint": [{"type": "joints", "joints": "*", "except": ["arm_left_1_joint"]}],
-            "nullspace": {
-                "type": "phase",
-                "coordinate": {"type": "joint", "joint": "arm_left_1_joint"},
-            },
-        },
-    ],
-}
 
 TOP, R, C, S = "", "robot", "constraint[]", "simulation"
 MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
@@ -180,11 +61,13 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
     ),
     (R, "mimic"): (
         "",
-        "build URDF <mimic> joints as Pinocchio mimic joints (followers have no DOF of their own); otherwise independent, with a note",
+        "build URDF <mimic> joints as Pinocchio mimic joints (followers have no DOF of their "
+        "own); otherwise independent, with a note",
     ),
     (R, "package_dirs"): (
         "",
-        "folders holding package:// meshes (also ROS_PACKAGE_PATH and the URDF's ancestors); a missing mesh is a warning and a plain box",
+        "folders holding package:// meshes (also ROS_PACKAGE_PATH and the URDF's ancestors); "
+        "a missing mesh is a warning and a plain box",
     ),
     ("controller", "inertia_scale"): ("", "the controller's model: masses and inertias × this"),
     ("controller", "friction_compensation"): ("", "the controller's friction model, added as −τ_f"),
@@ -196,7 +79,8 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
     (S, "t_final"): ("s", "run length"),
     (S, "q0"): (
         "rad or m",
-        "start configuration: nq values, or nv angles for continuous joints; default q_default projected on the submanifold",
+        "start configuration: nq values, or nv angles for continuous joints; default "
+        "q_default projected on the submanifold",
     ),
     (S, "v0"): ("rad/s or m/s", "start velocity (nv)"),
     (S, "sampled"): ("", "zero-order hold at ΔT (true) or evaluated at every RK4 stage"),
@@ -257,7 +141,8 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
     ("nullspace", "d_n"): ("1/(J·s)", "energy: damping of H − H_d; default Λ_n(q*)/(H_d T)"),
     ("nullspace", "period"): (
         "s",
-        "energy: instead of k_n, the period T of the linearised null-space motion at q* (k_n = Λ_n(2π/T)²/σ²)",
+        "energy: instead of k_n, the period T of the linearised null-space motion at q* "
+        "(k_n = Λ_n(2π/T)²/σ²)",
     ),
     ("nullspace", "H_d"): ("J", "energy: desired energy"),
     ("nullspace", "coupling"): ("", "energy: the power-conserving −Γ_xnᵀẋ (G29)"),
@@ -279,7 +164,8 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
     ("orbit", "C3"): ("", "spiric"),
     ("orbit", "formula"): (
         "",
-        "formula: ξ in theta_bar, omega_bar (tb, wb), + − * / **, sin cos tan exp log sqrt abs sign tanh sinh cosh arctan, pi, e",
+        "formula: ξ in theta_bar, omega_bar (tb, wb), + − * / **, sin cos tan exp log sqrt "
+        "abs sign tanh sinh cosh arctan, pi, e",
     ),
     ("orbit", "extent"): (
         "",

@@ -48,7 +48,7 @@ def on_energy_level(law: EnergyLaw, cmap: ConstraintMap, q0, notes) -> np.ndarra
 
 
 def worst_row(cmap: ConstraintMap, q: np.ndarray) -> str:
-    """" (largest residual: [[constraint]] i (name) = x)" of the constraint rows at q, for
+    """ " (largest residual: [[constraint]] i (name) = x)" of the constraint rows at q, for
     the messages that refuse a start which cannot be projected."""
     robot = cmap.robot
     rs = robot.update(q, np.zeros(robot.nv))
@@ -58,5 +58,8 @@ def worst_row(cmap: ConstraintMap, q: np.ndarray) -> str:
         term.fill(rs, x, np.zeros((term.dim, robot.nv)), np.zeros((term.dim, robot.nv)))
         k = int(np.argmax(np.abs(x)))
         if abs(x[k]) >= best[0]:
-            best = (abs(x[k]), f" (largest residual: [[constraint]] {i} ({term.name}) = {x[k]:.3g} {term.unit})")
+            best = (
+                abs(x[k]),
+                f" (largest residual: [[constraint]] {i} ({term.name}) = {x[k]:.3g} {term.unit})",
+            )
     return best[1]

@@ -236,7 +236,8 @@ def summarize(
         out["energy_error_relative"] = None if e is None or not H_d else e / H_d
         if H_d:
             halves_of["energy_error_relative"] = tuple(
-                None if x is None else x / H_d for x in halves(t, L[logs.H_TILDE], w, window_mean_abs)
+                None if x is None else x / H_d
+                for x in halves(t, L[logs.H_TILDE], w, window_mean_abs)
             )
     ratio, frac = effort(tr.tau, robot.effort_limit)
     out["max_effort_ratio"], out["saturated_fraction"] = ratio, frac
@@ -315,7 +316,8 @@ def summarize(
         lim = f" (its zero-order-hold limit is {limit * 1e3:.3g} ms)" if limit else ""
         reasons.append(
             f"a tick-rate oscillation: v of joint {robot.joint_of_v(osc['joint'])!r} alternates "
-            f"by ±{osc['amplitude']:.3g} m/s or rad/s every tick — the sampled loop is unstable at dt = {dt * 1e3:.3g} ms{lim}: lower "
+            f"by ±{osc['amplitude']:.3g} m/s or rad/s every tick — the sampled loop is unstable "
+            f"at dt = {dt * 1e3:.3g} ms{lim}: lower "
             "[simulation] dt or the gains (substeps cannot help)"
         )
     elif (err is not None and err > TOLERANCE) or (qv is not None and qv > TOLERANCE):

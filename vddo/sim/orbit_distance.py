@@ -56,7 +56,8 @@ def nearest_on_polylines(points: np.ndarray, polylines: list[np.ndarray]):
 
 
 def distance_to_curve(points: np.ndarray, polylines: list[np.ndarray]) -> np.ndarray:
-    """Euclidean distance of each point (P×2) to the polylines (see :func:`nearest_on_polylines`)."""
+    """Euclidean distance of each point (P×2) to the polylines (see
+    :func:`nearest_on_polylines`)."""
     return nearest_on_polylines(points, polylines)[0]
 
 

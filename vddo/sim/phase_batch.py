@@ -15,8 +15,8 @@ from vddo.phase.laws import VDDO, VDDOIR, ZDAVDDO, cancelled_from, normalised_te
 
 
 def _phase_columns_known(laws) -> bool:
-    """Whether the compiled batch (``phase_batch`` in ``vddo/core/phase_batch.hpp``) evaluates every law's orbit (the built-in ones, not
-    subclasses or formulas)."""
+    """Whether the compiled batch (``phase_batch`` in ``vddo/core/phase_batch.hpp``) evaluates
+    every law's orbit (the built-in ones, not subclasses or formulas)."""
     from vddo.phase.orbits import INT_POWER_MAX, Ellipse, SpiricSection, SuperEllipse
 
     def known(o) -> bool:
@@ -28,9 +28,9 @@ def _phase_columns_known(laws) -> bool:
 
 
 def _phase_columns(laws, col_of: dict, B: int, w, wm, div, canc) -> tuple[np.ndarray, np.ndarray]:
-    """Per-column parameters of the compiled ``phase_batch`` (layout in its comment), with the Python-side
-    constants computed exactly as the NumPy branch computes them; w, w_m and the VDDO and
-    cancelled-form masks are the set-up's per-column arrays."""
+    """Per-column parameters of the compiled ``phase_batch`` (layout in its comment), with the
+    Python-side constants computed exactly as the NumPy branch computes them; w, w_m and the
+    VDDO and cancelled-form masks are the set-up's per-column arrays."""
     from vddo.phase.orbits import Ellipse, SuperEllipse
 
     ci, cf = np.zeros((B, 4), np.int64), np.zeros((B, 16))
@@ -203,8 +203,8 @@ def simulate_phase_batch(
     applies = exact and b_hat is None and _core is not None and _phase_columns_known(laws)
     if backend == "compiled" and not applies:
         raise NotSupportedError(
-            "the compiled phase batch needs the compiled core (vddo.core), no friction, no b̂ and built-in "
-            "orbits with a whole super-ellipse exponent; use backend='numpy'"
+            "the compiled phase batch needs the compiled core (vddo.core), no friction, no b̂ "
+            "and built-in orbits with a whole super-ellipse exponent; use backend='numpy'"
         )
     if applies and backend != "numpy":
         ci, cf = _phase_columns(laws, col_of, B, w, wm, div, canc_col)

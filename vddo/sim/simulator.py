@@ -216,7 +216,8 @@ class Simulator:
                         raise DivergenceError(
                             f"non-finite torque {tau} at t = {t:.4f} s, q = {q}, v = {v}", t, q, v
                         )
-                    # saturation is the actuator's: once per tick for a held torque, per stage otherwise
+                    # saturation is the actuator's: once per tick for a held torque, per stage
+                    # otherwise
                     tau_app = plant.saturated(tau)
                     held = Held(tau_app) if ctrl.sampled else actuated
                     q_k, v_k = q, v

@@ -178,9 +178,7 @@ class _Bar:
             self.bar.close()
 
 
-def closed_loop_rates(
-    plant, controller, q: np.ndarray, v: np.ndarray, t: float = 0.0, tick=None
-):
+def closed_loop_rates(plant, controller, q: np.ndarray, v: np.ndarray, t: float = 0.0, tick=None):
     """Eigenvalues [1/s] of ∂f/∂(δq, v) at (q, v), f = (v, q̈), by central differences.
 
     A continuous controller is evaluated at each perturbed state; a sampled one once, its torque

@@ -96,8 +96,15 @@ class Trajectory:
         t, q, v, tau = (f[k] for k in ("t", "q", "v", "tau"))
         for name, a, nd in (("t", t, 1), ("q", q, 2), ("v", v, 2), ("tau", tau, 2)):
             if a.ndim != nd or a.dtype.kind not in "fi":
-                raise ConfigError(f"{name} must be a {nd}-D array of numbers, got {a.dtype} {a.shape}")
-        if not len(t) or len(q) != len(t) or len(v) != len(t) or len(tau) not in (len(t) - 1, len(t)):
+                raise ConfigError(
+                    f"{name} must be a {nd}-D array of numbers, got {a.dtype} {a.shape}"
+                )
+        if (
+            not len(t)
+            or len(q) != len(t)
+            or len(v) != len(t)
+            or len(tau) not in (len(t) - 1, len(t))
+        ):
             raise ConfigError(
                 f"inconsistent lengths: t {len(t)}, q {len(q)}, v {len(v)}, tau {len(tau)}"
             )

@@ -64,9 +64,9 @@ def modal_pairs(A_K: np.ndarray, A_D: np.ndarray):
         return None
     TK, TD = Vi @ A_K @ V, Vi @ A_D @ V
     a, d = np.diag(TK).copy(), np.diag(TD).copy()
-    off = np.linalg.norm(TK - np.diag(a)) / max(nk, 1e-300) + np.linalg.norm(
-        TD - np.diag(d)
-    ) / max(nd, 1e-300)
+    off = np.linalg.norm(TK - np.diag(a)) / max(nk, 1e-300) + np.linalg.norm(TD - np.diag(d)) / max(
+        nd, 1e-300
+    )
     if not off <= _MODAL_TOL * A_K.shape[0]:
         return None
     return a, d

@@ -87,7 +87,8 @@ def _shape(block: str, n: int, m: int) -> tuple[int, ...]:
     }.get(block, (m,))
 
 
-# output blocks of the workspace, in the compiled core's order (TaskKernel in vddo/core/task_kernel.hpp)
+# output blocks of the workspace, in the compiled core's order (TaskKernel in
+# vddo/core/task_kernel.hpp)
 _BLOCKS = (
     "x",
     "xd",
@@ -178,7 +179,13 @@ class TaskState:
                 continue
             kind, fid, ti, tf = spec
             specs.append(
-                (kind, sl.start, -1 if fid is None else fid, (ti + [0] * 4)[:4], (tf + [0.0] * 4)[:4])
+                (
+                    kind,
+                    sl.start,
+                    -1 if fid is None else fid,
+                    (ti + [0] * 4)[:4],
+                    (tf + [0.0] * 4)[:4],
+                )
             )
         rs = self.rs
         self._kernel = _core.TaskKernel(

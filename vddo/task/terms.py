@@ -19,7 +19,8 @@ from vddo.model import Robot, RobotState
 
 AXES = {"x": 0, "y": 1, "z": 2}
 
-# 1 − (a·d)² below which a planar angle counts as undefined (d ∥ a); the compiled core (vddo/core/snapshot.hpp) uses the same
+# 1 − (a·d)² below which a planar angle counts as undefined (d ∥ a); the compiled core
+# (vddo/core/snapshot.hpp) uses the same
 RHO_MIN = 1e-12
 
 
@@ -54,9 +55,10 @@ class ConstraintTerm(ABC):
         """Write x ∈ R^dim, J ∈ R^{dim×n}, J̇ ∈ R^{dim×n} at the state of ``s``."""
 
     def kernel_spec(self) -> tuple[int, int | None, list[int], list[float]] | None:
-        """(kind, frame id or None, ints, floats) for the compiled core (``Snapshot::fill`` in ``vddo/core/snapshot.hpp``),
-        or None: the term's :meth:`fill` then runs in Python. Only the built-in classes
-        themselves answer; a subclass (which may change :meth:`fill`) runs in Python."""
+        """(kind, frame id or None, ints, floats) for the compiled core (``Snapshot::fill`` in
+        ``vddo/core/snapshot.hpp``), or None: the term's :meth:`fill` then runs in Python.
+        Only the built-in classes themselves answer; a subclass (which may change :meth:`fill`)
+        runs in Python."""
         return None
 
 
