@@ -43,7 +43,9 @@ def _close(a, b, path="") -> None:
         for i, (x, y) in enumerate(zip(a, b, strict=True)):
             _close(x, y, f"{path}[{i}]")
     elif isinstance(a, float) and isinstance(b, float):
-        assert math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-300), (path, a, b)
+        # abs_tol: a figure at round-off (a constraint held to 1e-11) differs in its leading
+        # digits between CPUs (seen: 1.08215e-11 against 1.08221e-11 on the Garofalo table)
+        assert math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-12), (path, a, b)
     else:
         assert a == b, (path, a, b)
 

@@ -1,0 +1,19 @@
+# The same checks as .ci/run: `pip install pre-commit && pre-commit install`
+repos:
+  - repo: local
+    hooks:
+      - id: ruff-check
+        name: ruff check
+        entry: ruff check --force-exclude
+        language: system
+        types: [python]
+      - id: ruff-format
+        name: ruff format
+        entry: ruff format --check --force-exclude
+        language: system
+        types: [python]
+      - id: clang-format
+        name: clang-format (vddo/core)
+        entry: clang-format --dry-run -Werror
+        language: system
+        files: ^vddo/core/.*\.(cpp|hpp)$
