@@ -7,6 +7,12 @@ catch one class. Messages name the bad value and, where there is a finite set, t
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # annotations only: the exceptions import nothing of vddo at run time
+    import numpy as np
+
+    from vddo.sim.trajectory import Trajectory
 
 
 class VddoError(Exception):
@@ -16,7 +22,7 @@ class VddoError(Exception):
     value, the valid choices, the state and time), so callers and tests read fields, not the
     message text."""
 
-    def __init__(self, message: str = "", **fields):
+    def __init__(self, message: str = "", **fields: Any) -> None:
         super().__init__(message)
         for k, v in fields.items():
             setattr(self, k, v)
@@ -41,7 +47,9 @@ class OutputError(ConfigError):
     """An output path vddo must not or cannot write (``path`` is the path as the user gave it).
     Nothing has been written when it is raised."""
 
-    def __init__(self, message: str, path: str | None = None):
+    path: str | None
+
+    def __init__(self, message: str, path: str | None = None) -> None:
         super().__init__(message, path=path)
 
 
@@ -54,6 +62,11 @@ class IncomputableError(VddoError):
     """A control law divides by zero at this state (e.g. VDDO where ξ_ω = 0; fields of a phase
     law: ``law``, ``theta``, ``omega``, and ``joint`` for a per-joint controller)."""
 
+    law: str
+    theta: float
+    omega: float
+    joint: str
+
 
 class DivergenceError(VddoError):
     """A non-finite state or torque: a simulation diverged, or a controller was handed a
@@ -64,7 +77,19 @@ class DivergenceError(VddoError):
     :class:`vddo.sim.Trajectory`, set by the simulator) so that it can be written and looked at.
     """
 
-    def __init__(self, message: str, t: float | None = None, q=None, v=None, trajectory=None):
+    t: float | None
+    q: np.ndarray | None
+    v: np.ndarray | None
+    trajectory: Trajectory | None
+
+    def __init__(
+        self,
+        message: str,
+        t: float | None = None,
+        q: np.ndarray | None = None,
+        v: np.ndarray | None = None,
+        trajectory: Trajectory | None = None,
+    ) -> None:
         super().__init__(message, t=t, q=q, v=v, trajectory=trajectory)
 
 

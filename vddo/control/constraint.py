@@ -9,6 +9,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from vddo.control import logs
 from vddo.control.gains import spd
@@ -21,22 +22,22 @@ class ConstraintSpaceLaw(ABC):
     @abstractmethod
     def tau_x(self, ts: TaskState) -> np.ndarray: ...
 
-    def log(self, ts: TaskState) -> dict:
+    def log(self, ts: TaskState) -> dict[str, float | np.ndarray]:
         return {}
 
 
 class ConstraintPD(ConstraintSpaceLaw):
     """G20 with K_x, D_x ≻ 0 (scalars mean multiples of I)."""
 
-    def __init__(self, m: int, K_x, D_x):
+    def __init__(self, m: int, K_x: ArrayLike, D_x: ArrayLike) -> None:
         self.K_x = spd("K_x", K_x, m)
         self.D_x = spd("D_x", D_x, m)
 
-    def tau_x(self, ts):
+    def tau_x(self, ts: TaskState) -> np.ndarray:
         return ts.Gamma_xn * ts.nu + ts.J_pinv_M.T @ ts.g - self.D_x @ ts.xd - self.K_x @ ts.x
 
-    def V_x(self, ts) -> float:
+    def V_x(self, ts: TaskState) -> float:
         return 0.5 * float(ts.xd @ ts.Lambda_x @ ts.xd) + 0.5 * float(ts.x @ self.K_x @ ts.x)
 
-    def log(self, ts):
+    def log(self, ts: TaskState) -> dict[str, float | np.ndarray]:
         return {logs.V_X: self.V_x(ts)}

@@ -7,6 +7,8 @@ For a 1-DOF gravity-free robot this is exactly τ = Î·u + b̂(ω) (M20).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import pinocchio as pin
 
@@ -36,8 +38,8 @@ class JointPhaseController(Controller):
         laws: dict[str, PhaseLaw],
         friction_compensation: Friction | None = None,
         hold_gains: tuple[float, float] = (100.0, 20.0),
-        q_hold=None,
-    ):
+        q_hold: np.ndarray | Sequence[float] | None = None,
+    ) -> None:
         self.robot = robot
         self.rs = RobotState(robot)  # its own snapshot: the robot's shared one is not touched
         self.names = list(laws)
@@ -54,16 +56,16 @@ class JointPhaseController(Controller):
         self._a, self._xi = np.zeros(robot.nv), np.zeros(len(self.laws))
         self.reset()
 
-    def reset(self):
+    def reset(self) -> None:
         self.u_prev = [law.initial_input() if law.has_memory else None for law in self.laws]
         self._u = list(self.u_prev)
 
-    def commit(self):
+    def commit(self) -> None:
         for i, law in enumerate(self.laws):
             if law.has_memory:
                 self.u_prev[i] = self._u[i]
 
-    def compute(self, t, q, v):
+    def compute(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         s = self.rs.update(q, v, with_dJ=False)
         a, xi = self._a, self._xi
         if self.free.size:
@@ -85,7 +87,7 @@ class JointPhaseController(Controller):
             tau -= self.fc.torque(v, self._tf)
         return ensure_finite(tau, q, v, "joint-space phase controller")
 
-    def log(self):
+    def log(self) -> dict[str, float | np.ndarray]:
         return {
             logs.XI: self._xi.copy(),
             logs.U: np.array(self._u, float),

@@ -30,11 +30,11 @@ class NullSpaceLaw(ABC):
     @abstractmethod
     def tau_n(self, ts: TaskState) -> float: ...
 
-    def log(self, ts: TaskState) -> dict:
+    def log(self, ts: TaskState) -> dict[str, float | np.ndarray]:
         """The law's own quantities at its last :meth:`tau_n` (its output and what it used)."""
         return {}
 
-    def measure(self, ts: TaskState) -> dict:
+    def measure(self, ts: TaskState) -> dict[str, float | np.ndarray]:
         """The state quantities the law logs (H, ξ, …), evaluated at ``ts``: the controller
         calls it at the measured state when the law itself was evaluated at a predicted one."""
         return {}
@@ -49,17 +49,17 @@ class NullSpaceLaw(ABC):
 class EnergyLaw(NullSpaceLaw):
     """G24 (+ G29's −Γ_xnᵀẋ when ``coupling``)."""
 
-    def __init__(self, potential: Potential, d_n: float, H_d: float, coupling: bool = True):
+    def __init__(self, potential: Potential, d_n: float, H_d: float, coupling: bool = True) -> None:
         self.potential = potential
         self.d_n = positive("d_n", d_n)
         self.H_d = positive("H_d", H_d)
         self.coupling = coupling
 
-    def energy(self, ts) -> tuple[float, np.ndarray]:
+    def energy(self, ts: TaskState) -> tuple[float, np.ndarray]:
         U, dU = self.potential.value_grad(ts)
         return 0.5 * ts.Lambda_n * ts.nu**2 + U, dU
 
-    def tau_n(self, ts):
+    def tau_n(self, ts: TaskState) -> float:
         H, dU = self.energy(ts)
         self._H = H
         tau = float(ts.Z @ ts.g) - self.d_n * (H - self.H_d) * ts.nu - float(ts.Z @ dU)
@@ -67,10 +67,10 @@ class EnergyLaw(NullSpaceLaw):
             tau -= float(ts.Gamma_xn @ ts.xd)
         return tau
 
-    def log(self, ts):
+    def log(self, ts: TaskState) -> dict[str, float | np.ndarray]:
         return {logs.H: self._H, logs.H_TILDE: self._H - self.H_d}
 
-    def measure(self, ts):
+    def measure(self, ts: TaskState) -> dict[str, float | np.ndarray]:
         H = self.energy(ts)[0]
         return {logs.H: H, logs.H_TILDE: H - self.H_d}
 
@@ -82,9 +82,13 @@ class PhaseNullSpaceLaw(NullSpaceLaw):
     ν̇_des = (u − σ̇ν)/σ, σ = S Zᵀ, σ̇ = Ṡ Zᵀ + S Żᵀ; |σ| < ``sigma_min`` is incomputable.
     """
 
+    u_prev: float | None  # u_{k−1} [rad/s²] of a law with memory (set by reset and commit)
+    _u: float | None
+    _log: dict[str, float | np.ndarray]
+
     def __init__(
         self, robot: Robot, coordinate: ConstraintTerm, law: PhaseLaw, sigma_min: float = 1e-6
-    ):
+    ) -> None:
         if coordinate.dim != 1:
             raise ConfigError("a phase coordinate needs a one-row term")
         self.coord, self.law = coordinate, law
@@ -94,21 +98,21 @@ class PhaseNullSpaceLaw(NullSpaceLaw):
         self._x, self._S, self._Sd = np.zeros(1), np.zeros((1, n)), np.zeros((1, n))
         self.reset()
 
-    def reset(self):
+    def reset(self) -> None:
         self.u_prev = self.law.initial_input() if self.law.has_memory else None
         self._u = None
         nan = float("nan")
         self._log = {logs.S: nan, logs.S_DOT: nan, logs.U: nan, logs.SIGMA: nan, logs.XI: nan}
 
-    def commit(self):
+    def commit(self) -> None:
         if self.law.has_memory and self._u is not None:
             self.u_prev = self._u
 
-    def phase(self, ts) -> tuple[float, float]:
+    def phase(self, ts: TaskState) -> tuple[float, float]:
         self.coord.fill(ts.rs, self._x, self._S, self._Sd)
         return float(self._x[0]), float(self._S[0] @ ts.v)
 
-    def tau_n(self, ts):
+    def tau_n(self, ts: TaskState) -> float:
         theta, omega = self.phase(ts)
         S, Sd = self._S[0], self._Sd[0]
         sigma = float(S @ ts.Z)
@@ -132,10 +136,10 @@ class PhaseNullSpaceLaw(NullSpaceLaw):
             ts.Lambda_n * nud - float(ts.Gamma_xn @ ts.xd) + ts.Gamma_n * ts.nu + float(ts.Z @ ts.g)
         )
 
-    def log(self, ts):
+    def log(self, ts: TaskState) -> dict[str, float | np.ndarray]:
         return self._log
 
-    def measure(self, ts):
+    def measure(self, ts: TaskState) -> dict[str, float | np.ndarray]:
         theta, omega = self.phase(ts)
         return {
             logs.S: theta,

@@ -4,10 +4,11 @@ coordinate (G35), user-defined."""
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from vddo.control.gains import positive
 from vddo.exceptions import ConfigError
@@ -26,12 +27,14 @@ class Potential(ABC):
 class JointPotential(Potential):
     """U = ½k_n|q ⊖ q_d|² (G33)."""
 
-    def __init__(self, robot: Robot, k_n: float, q_d=None):
+    def __init__(
+        self, robot: Robot, k_n: float, q_d: np.ndarray | Sequence[float] | None = None
+    ) -> None:
         self.model = robot.model
         self.k_n = positive("k_n", k_n)
         self.q_d = robot.check_q(pin.neutral(robot.model) if q_d is None else q_d, "q_d")
 
-    def value_grad(self, ts):
+    def value_grad(self, ts: TaskState) -> tuple[float, np.ndarray]:
         dq = pin.difference(self.model, self.q_d, ts.q)
         return 0.5 * self.k_n * float(dq @ dq), self.k_n * dq
 
@@ -39,7 +42,7 @@ class JointPotential(Potential):
 class TaskCoordinatePotential(Potential):
     """U = ½k_n(x_i(q) − x_di)² (G35) of a one-row constraint term (its target is x_di)."""
 
-    def __init__(self, robot: Robot, k_n: float, term: ConstraintTerm):
+    def __init__(self, robot: Robot, k_n: float, term: ConstraintTerm) -> None:
         if term.dim != 1:
             raise ConfigError("a task-coordinate potential needs a one-row term")
         self.k_n = positive("k_n", k_n)
@@ -47,7 +50,7 @@ class TaskCoordinatePotential(Potential):
         n = robot.nv
         self._x, self._J, self._Jd = np.zeros(1), np.zeros((1, n)), np.zeros((1, n))
 
-    def value_grad(self, ts):
+    def value_grad(self, ts: TaskState) -> tuple[float, np.ndarray]:
         self.term.fill(ts.rs, self._x, self._J, self._Jd)
         e = self._x[0]
         return 0.5 * self.k_n * e * e, self.k_n * e * self._J[0]
@@ -56,8 +59,10 @@ class TaskCoordinatePotential(Potential):
 class UserPotential(Potential):
     """U from callables ``U(q) -> float`` and ``dU(q) -> R^n``."""
 
-    def __init__(self, U: Callable, dU: Callable):
+    def __init__(
+        self, U: Callable[[np.ndarray], float], dU: Callable[[np.ndarray], ArrayLike]
+    ) -> None:
         self.U, self.dU = U, dU
 
-    def value_grad(self, ts):
+    def value_grad(self, ts: TaskState) -> tuple[float, np.ndarray]:
         return float(self.U(ts.q)), np.asarray(self.dU(ts.q), float)

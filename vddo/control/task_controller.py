@@ -4,6 +4,9 @@ prediction for sampled use (one RK4 step of the controller's own model)."""
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
 
 from vddo.control import logs
 from vddo.control.base import Controller, ensure_finite
@@ -30,16 +33,21 @@ class TaskController(Controller):
             half the control period puts it mid-interval.
     """
 
+    # the last accepted torque, held over the prediction step: None before the first tick,
+    # when compute does not predict (Any: _predict, called only after it, reads an array)
+    _tau_prev: Any
+    _measured: tuple[np.ndarray, np.ndarray] | None
+
     def __init__(
         self,
         robot: Robot,
         cmap: ConstraintMap,
         constraint: ConstraintSpaceLaw,
         nullspace: NullSpaceLaw,
-        additive: Sequence[Callable] = (),
+        additive: Sequence[Callable[[np.ndarray, np.ndarray], np.ndarray]] = (),
         sampled: bool = True,
         predict_dt: float = 0.0,
-    ):
+    ) -> None:
         self.robot, self.cmap = robot, cmap
         self.ts = TaskState(cmap)
         self.constraint, self.nullspace = constraint, nullspace
@@ -59,21 +67,21 @@ class TaskController(Controller):
         self._ts_measured: TaskState | None = None
         self.reset()
 
-    def reset(self):
+    def reset(self) -> None:
         self.nullspace.reset()
         self._tau_prev = None
         self._measured = None  # (q, v) of the tick when the law ran at a predicted state
 
-    def commit(self):
+    def commit(self) -> None:
         self.nullspace.commit()
 
-    def _predict(self, q, v):
+    def _predict(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One RK4 step of length predict_dt of the controller's own model under the held τ."""
         return rk4_step(
             self._model_plant, 0.0, q, v, self.predict_dt, Held(self._tau_prev), self._integrate
         )
 
-    def compute(self, t, q, v):
+    def compute(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         self._measured = None
         if self.predict_dt > 0 and self._tau_prev is not None:
             self._measured = (q, v)
@@ -87,7 +95,7 @@ class TaskController(Controller):
         self._tau_prev = ensure_finite(tau, q, v, "task-space controller")
         return tau
 
-    def log(self):
+    def log(self) -> dict[str, float | np.ndarray]:
         """x, ẋ, ν, the constraint law's V_x and the null-space law's quantities, all at the
         *measured* state of the tick: with prediction the law ran at the predicted state, so the
         state quantities are evaluated again at the measured one (the law's output u stays)."""
@@ -98,7 +106,11 @@ class TaskController(Controller):
                 self._ts_measured = TaskState(self.cmap)
             ts = self._ts_measured.update(*self._measured)
             law_log = {**law_log, **self.nullspace.measure(ts)}
-        out = {logs.X: ts.x.copy(), logs.X_DOT: ts.xd.copy(), logs.NU: ts.nu}
+        out: dict[str, float | np.ndarray] = {
+            logs.X: ts.x.copy(),
+            logs.X_DOT: ts.xd.copy(),
+            logs.NU: ts.nu,
+        }
         out.update(self.constraint.log(ts))
         out.update(law_log)
         return out

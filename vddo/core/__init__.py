@@ -10,10 +10,11 @@ environment turns the core off (the Python twin then runs everywhere).
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import pinocchio  # first: its libpinocchio_default is the one the core links to
 
-core = None
+core: Any = None
 unavailable: str | None = None
 if os.environ.get("VDDO_CORE", "1") == "0":
     unavailable = "the compiled core is off (VDDO_CORE=0); the Python path runs"

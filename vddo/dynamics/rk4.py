@@ -8,12 +8,22 @@ round-off, tested); the NumPy branches below are the reference and serve every o
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import partial
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
 from vddo.core import core as _core
+
+if TYPE_CHECKING:
+    from vddo.model import Robot
+
+TorqueLaw = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+"""``torque(t, q, v) -> tau``: t [s], q ∈ R^nq, v ∈ R^nv → τ ∈ R^n [N·m]."""
+Integrate = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""``integrate(q, dq) -> q ⊕ dq`` (q ∈ R^nq, dq ∈ R^nv)."""
 
 _VECTOR_JOINTS = {
     "JointModelRX",
@@ -34,9 +44,12 @@ class ModelDynamics:
     ``acceleration(t, q, v, tau)`` is the interface :func:`rk4_step` integrates; ``quiet``
     says that it is aba of the actuator torque alone (a held torque then steps in the core)."""
 
-    quiet = True
+    @property
+    def quiet(self) -> bool:
+        """True: aba of the actuator torque alone (a subclass that adds terms says when)."""
+        return True
 
-    def __init__(self, robot):
+    def __init__(self, robot: Robot) -> None:
         self.robot = robot
         self.model = robot.model
         self.data = self.model.createData()
@@ -46,7 +59,7 @@ class ModelDynamics:
         return pin.aba(self.model, self.data, q, v, tau)
 
 
-def integrator(model: pin.Model):
+def integrator(model: pin.Model) -> Integrate:
     """q ⊕ dq for ``model``: ``np.add`` where all joints are revolute or prismatic (their
     configurations form a vector space, and :func:`rk4_step` then takes its fast path),
     ``pin.integrate`` otherwise (continuous joints, free flyers, spherical joints)."""
@@ -60,14 +73,23 @@ class Held:
 
     __slots__ = ("tau",)
 
-    def __init__(self, tau: np.ndarray):
+    def __init__(self, tau: np.ndarray) -> None:
         self.tau = tau
 
-    def __call__(self, *_):
+    def __call__(self, *_: Any) -> np.ndarray:
         return self.tau
 
 
-def rk4_step(plant: ModelDynamics, t, q, v, h, torque, integrate, tau1=None):
+def rk4_step(
+    plant: ModelDynamics,
+    t: float,
+    q: np.ndarray,
+    v: np.ndarray,
+    h: float,
+    torque: TorqueLaw,
+    integrate: Integrate,
+    tau1: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """One RK4 step of length h [s] on the configuration manifold.
 
     ``torque(t, q, v)`` gives the actuator torque at each stage (a held value for a sampled

@@ -6,16 +6,17 @@ example-robot-data name, optionally with joints locked (``pin.buildReducedModel`
 Jacobians (and J̇) — with the fewest Pinocchio calls, into buffers allocated once.
 
 Conventions are Pinocchio's: ``q`` ∈ R^nq, ``v`` ∈ R^nv, n means nv; positions advance with
-``pin.integrate``.
-"""
+``pin.integrate``."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from numpy.random import Generator
 
 from vddo.exceptions import ConfigError, RobotError, choices
 from vddo.model import postures
@@ -61,9 +62,9 @@ class Robot:
         model: pin.Model,
         name: str,
         ee_frame: str | None = None,
-        q_default: np.ndarray | None = None,
+        q_default: Sequence[float] | np.ndarray | None = None,
         source: RobotSource | None = None,
-    ):
+    ) -> None:
         self.model = model
         self.name = name
         self.source = source
@@ -85,10 +86,10 @@ class Robot:
         spec: str | Path,
         locked_joints: dict[str, float] | None = None,
         fixed_base: bool = False,
-        base_pose=None,
+        base_pose: Sequence[float] | None = None,
         ee_frame: str | None = None,
-        q_default=None,
-        package_dirs=(),
+        q_default: Sequence[float] | np.ndarray | None = None,
+        package_dirs: Sequence[str | Path] = (),
         mimic: bool = False,
     ) -> Robot:
         """Load a robot from a URDF path, a ``robots/`` name or an example-robot-data name.
@@ -111,8 +112,7 @@ class Robot:
 
         Raises:
             RobotError: missing/malformed URDF, unknown name or joint, or a floating base
-                without ``fixed_base`` (the controllers assume every joint is actuated).
-        """
+                without ``fixed_base`` (the controllers assume every joint is actuated)."""
         spec_s = str(spec)
         given_ee, given_q = ee_frame, q_default
         ee_frame, q_default, locked = None, None, dict(locked_joints or {})
@@ -238,7 +238,7 @@ class Robot:
         parents = set(m.parents[1:])
         leaves = [j for j in range(1, m.njoints) if j not in parents]
 
-        def depth(j):
+        def depth(j: int) -> int:
             d = 0
             while j:
                 j, d = m.parents[j], d + 1
@@ -340,7 +340,7 @@ class Robot:
         lim = np.array(self.model.effortLimit, float)
         return np.where(lim > 0, lim, np.inf)
 
-    def check_q(self, q, what: str = "q") -> np.ndarray:
+    def check_q(self, q: Sequence[float] | np.ndarray, what: str = "q") -> np.ndarray:
         q = np.asarray(q, float).reshape(-1)
         if q.shape != (self.nq,):
             raise ConfigError(
@@ -351,7 +351,7 @@ class Robot:
             raise ConfigError(f"{what} is not finite: {q}")
         return q
 
-    def check_v(self, v, what: str = "v") -> np.ndarray:
+    def check_v(self, v: Sequence[float] | np.ndarray, what: str = "v") -> np.ndarray:
         v = np.asarray(v, float).reshape(-1)
         if v.shape != (self.nv,):
             raise ConfigError(
@@ -361,7 +361,7 @@ class Robot:
             raise ConfigError(f"{what} is not finite: {v}")
         return v
 
-    def random_state(self, rng: np.random.Generator, v_scale: float = 1.0):
+    def random_state(self, rng: Generator, v_scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         """A random (q, v): q uniform in [-π, π] per revolute DOF (continuous: on the circle)."""
         dq = rng.uniform(-np.pi, np.pi, self.nv)
         q = pin.integrate(self.model, pin.neutral(self.model), dq)
@@ -426,5 +426,5 @@ class Robot:
         return f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, ee_frame={self.ee_frame!r})"
 
 
-def _joint_at(idx, n, names, i: int) -> str:
+def _joint_at(idx: Sequence[int], n: Sequence[int], names: Sequence[str], i: int) -> str:
     return next((names[j] for j in range(1, len(idx)) if idx[j] <= i < idx[j] + n[j]), str(i))

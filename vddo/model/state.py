@@ -29,7 +29,7 @@ class RobotState:
     algorithm run on it by other code would change them too.
     """
 
-    def __init__(self, robot: Robot):
+    def __init__(self, robot: Robot) -> None:
         self.robot = robot
         m = robot.model
         self.model = m
@@ -109,7 +109,7 @@ class RobotState:
     def frame_rotation(self, frame_id: int) -> np.ndarray:
         return self.data.oMf[frame_id].rotation
 
-    def frame_jacobian(self, frame_id: int, ref=LWA) -> np.ndarray:
+    def frame_jacobian(self, frame_id: int, ref: pin.ReferenceFrame = LWA) -> np.ndarray:
         """Frame Jacobian ∈ R^{6×n} (linear rows first) in ``ref`` (default LOCAL_WORLD_ALIGNED).
         Computed once per update and frame (constraint terms on one frame share it); read-only."""
         key = (frame_id, ref)
@@ -118,7 +118,7 @@ class RobotState:
             J = self._J[key] = pin.getFrameJacobian(self.model, self.data, frame_id, ref)
         return J
 
-    def frame_jacobian_dot(self, frame_id: int, ref=LWA) -> np.ndarray:
+    def frame_jacobian_dot(self, frame_id: int, ref: pin.ReferenceFrame = LWA) -> np.ndarray:
         """dJ/dt ∈ R^{6×n}; J̇v is the classical frame acceleration at zero q̈ (LWA). Cached
         like :meth:`frame_jacobian`."""
         if not self._has_dJ:

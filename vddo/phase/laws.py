@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vddo.exceptions import ConfigError, IncomputableError
-from vddo.phase.orbits import Orbit
+from vddo.phase.orbits import Orbit, Phase
 from vddo.phase.smoother import zda_step
 
 
@@ -33,7 +33,7 @@ class Gain:
     K_omega: float
     kind: str = "omega_squared"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.kind not in ("omega_squared", "constant"):
             raise ConfigError(
                 f"gain kind {self.kind!r} unknown; choices: 'omega_squared', 'constant'"
@@ -41,13 +41,15 @@ class Gain:
         if not (np.isfinite(self.K_omega) and self.K_omega > 0):
             raise ConfigError(f"gain K_omega must be > 0 [1/s], got {self.K_omega!r}")
 
-    def __call__(self, omega, alpha_omega: float):
+    def __call__(self, omega: Phase, alpha_omega: float) -> Phase:
         if self.kind == "constant":
             return self.K_omega + 0.0 * np.asarray(omega)
         return self.K_omega * (alpha_omega * np.asarray(omega)) ** 2
 
 
-def normalised_terms(orbit: Orbit, gain: Gain, theta, omega):
+def normalised_terms(
+    orbit: Orbit, gain: Gain, theta: Phase, omega: Phase
+) -> tuple[Phase, Phase, Phase, Phase, Phase, Phase]:
     """(θ̄, ω̄, ξ, ∂ξ/∂θ̄, a, b) with a = ξ_ω, b = ξ_θ ω + K ξ (M3), sharing the intermediates
     the plain (M4) and cancelled (M14) forms both need."""
     n = orbit.norm
@@ -58,13 +60,15 @@ def normalised_terms(orbit: Orbit, gain: Gain, theta, omega):
     return tb, wb, xi, gt, n.alpha_omega * gw, n.alpha_theta * gt * omega + K * xi
 
 
-def vddo_terms(orbit: Orbit, gain: Gain, theta, omega):
+def vddo_terms(orbit: Orbit, gain: Gain, theta: Phase, omega: Phase) -> tuple[Phase, Phase, Phase]:
     """(ξ, a, b) with a = ξ_ω, b = ξ_θ ω + K ξ (M3)."""
     _, _, xi, _, a, b = normalised_terms(orbit, gain, theta, omega)
     return xi, a, b
 
 
-def cancelled_from(orbit: Orbit, gain: Gain, tb, wb, xi, gt):
+def cancelled_from(
+    orbit: Orbit, gain: Gain, tb: Phase, wb: Phase, xi: Phase, gt: Phase
+) -> tuple[Phase, Phase]:
     """(Â, B̂) from θ̄, ω̄, ξ and ∂ξ/∂θ̄ (see :func:`cancelled_terms`)."""
     n = orbit.norm
     A = 2.0 * n.alpha_omega * orbit.dxi_domega_sq(tb, wb)
@@ -72,7 +76,7 @@ def cancelled_from(orbit: Orbit, gain: Gain, tb, wb, xi, gt):
     return A, B
 
 
-def cancelled_terms(orbit: Orbit, gain: Gain, theta, omega):
+def cancelled_terms(orbit: Orbit, gain: Gain, theta: Phase, omega: Phase) -> tuple[Phase, Phase]:
     """(Â, B̂) with a = ω̄ Â, b = ω̄ B̂ — only for orbits even in ω̄, K = K_ω(α_ω ω)², ω_c = 0."""
     tb, wb, xi, gt, _, _ = normalised_terms(orbit, gain, theta, omega)
     return cancelled_from(orbit, gain, tb, wb, xi, gt)
@@ -102,11 +106,13 @@ class PhaseLaw(ABC):
     name = "law"
     has_memory = False
 
-    def __init__(self, orbit: Orbit, gain: Gain):
+    def __init__(self, orbit: Orbit, gain: Gain) -> None:
         self.orbit, self.gain = orbit, gain
 
     @abstractmethod
-    def u_masked(self, theta, omega, u_prev=None):
+    def u_masked(
+        self, theta: Phase, omega: Phase, u_prev: Phase | None = None
+    ) -> tuple[Phase, np.ndarray | np.bool_]:
         """The batch form on arrays: (u [rad/s²], ok), ok False where the law is incomputable
         (u is then 0). The phase batch keeps these masks; everything else calls :meth:`u`."""
 
@@ -126,7 +132,7 @@ class PhaseLaw(ABC):
             )
         return float(u)
 
-    def initial_input(self):
+    def initial_input(self) -> float:
         return 0.0
 
 
@@ -135,7 +141,7 @@ class VDDO(PhaseLaw):
 
     name = "VDDO"
 
-    def __init__(self, orbit: Orbit, gain: Gain, cancel: bool = True):
+    def __init__(self, orbit: Orbit, gain: Gain, cancel: bool = True) -> None:
         super().__init__(orbit, gain)
         self.cancelled = bool(
             cancel
@@ -144,7 +150,9 @@ class VDDO(PhaseLaw):
             and orbit.norm.omega_c == 0.0
         )
 
-    def u_masked(self, theta, omega, u_prev=None):
+    def u_masked(
+        self, theta: Phase, omega: Phase, u_prev: Phase | None = None
+    ) -> tuple[Phase, np.ndarray | np.bool_]:
         if self.cancelled:
             a, b = cancelled_terms(self.orbit, self.gain, theta, omega)
         else:
@@ -161,13 +169,15 @@ class VDDOIR(PhaseLaw):
 
     name = "VDDO-IR"
 
-    def __init__(self, orbit: Orbit, gain: Gain, w_u: float = 0.01):
+    def __init__(self, orbit: Orbit, gain: Gain, w_u: float = 0.01) -> None:
         super().__init__(orbit, gain)
         if not (np.isfinite(w_u) and w_u > 0):
             raise ConfigError(f"VDDO-IR weight w_u must be > 0, got {w_u!r}")
         self.w_u = float(w_u)
 
-    def u_masked(self, theta, omega, u_prev=None):
+    def u_masked(
+        self, theta: Phase, omega: Phase, u_prev: Phase | None = None
+    ) -> tuple[Phase, np.ndarray | np.bool_]:
         _, a, b = vddo_terms(self.orbit, self.gain, theta, omega)
         u = -a * b / (self.w_u + a * a)
         return u, np.isfinite(u)
@@ -180,7 +190,9 @@ class ZDAVDDO(PhaseLaw):
     name = "ZDA-VDDO"
     has_memory = True
 
-    def __init__(self, orbit: Orbit, gain: Gain, w_F: float = 0.01, u0: float | None = None):
+    def __init__(
+        self, orbit: Orbit, gain: Gain, w_F: float = 0.01, u0: float | None = None
+    ) -> None:
         super().__init__(orbit, gain)
         u0 = orbit_acceleration(orbit) if u0 is None else u0
         if not (np.isfinite(w_F) and w_F > 0):
@@ -189,10 +201,12 @@ class ZDAVDDO(PhaseLaw):
             raise ConfigError(f"ZDA-VDDO initial input u0 must be finite, got {u0!r}")
         self.w_F, self.u0 = float(w_F), float(u0)
 
-    def initial_input(self):
+    def initial_input(self) -> float:
         return self.u0
 
-    def u_masked(self, theta, omega, u_prev=None):
+    def u_masked(
+        self, theta: Phase, omega: Phase, u_prev: Phase | None = None
+    ) -> tuple[Phase, np.ndarray | np.bool_]:
         _, a, b = vddo_terms(self.orbit, self.gain, theta, omega)
         u = zda_step(self.u0 if u_prev is None else u_prev, a, -b, self.w_F)
         return u, np.isfinite(u)

@@ -18,6 +18,9 @@ import numpy as np
 from vddo.exceptions import ConfigError
 from vddo.phase.formula import derivative, evaluate, parse_formula, simplify
 
+Phase = float | np.ndarray
+"""A phase coordinate (θ, ω, θ̄ or ω̄, or ξ and its partials): one float or an array (a batch)."""
+
 
 @dataclass(frozen=True)
 class Normalisation:
@@ -28,29 +31,29 @@ class Normalisation:
     theta_c: float = 0.0
     omega_c: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("alpha_theta", "alpha_omega"):
             val = getattr(self, name)
             if not (np.isfinite(val) and val > 0):
                 raise ConfigError(f"{name} must be a positive number, got {val!r}")
 
-    def theta_bar(self, theta):
+    def theta_bar(self, theta: Phase) -> np.ndarray:
         return self.alpha_theta * (np.asarray(theta) - self.theta_c)
 
-    def omega_bar(self, omega):
+    def omega_bar(self, omega: Phase) -> np.ndarray:
         return self.alpha_omega * (np.asarray(omega) - self.omega_c)
 
-    def theta(self, theta_bar):
+    def theta(self, theta_bar: Phase) -> np.ndarray:
         return np.asarray(theta_bar) / self.alpha_theta + self.theta_c
 
-    def omega(self, omega_bar):
+    def omega(self, omega_bar: Phase) -> np.ndarray:
         return np.asarray(omega_bar) / self.alpha_omega + self.omega_c
 
 
 INT_POWER_MAX = 64
 
 
-def power(x, e: float):
+def power(x: Phase, e: float) -> np.ndarray:
     """x^e; for a whole e in [0, INT_POWER_MAX] by binary powering (left-to-right products
     fixed below, so the core's ``int_power`` (``vddo/core/phase_law.hpp``, used by
     ``phase_batch``) reproduces it bit for bit; NumPy's own ``**`` differs from libm's pow
@@ -73,28 +76,28 @@ class Orbit(ABC):
     even_in_omega: bool = False
     name: str = "orbit"
 
-    def __init__(self, norm: Normalisation | None = None):
+    def __init__(self, norm: Normalisation | None = None) -> None:
         self.norm = norm or Normalisation()
 
     # -- in normalised coordinates
     @abstractmethod
-    def xi_bar(self, tb, wb):
+    def xi_bar(self, tb: Phase, wb: Phase) -> Phase:
         """ξ(θ̄, ω̄) (dimensionless)."""
 
     @abstractmethod
-    def grad_bar(self, tb, wb):
+    def grad_bar(self, tb: Phase, wb: Phase) -> tuple[Phase, Phase]:
         """(∂ξ/∂θ̄, ∂ξ/∂ω̄)."""
 
-    def dxi_domega_sq(self, tb, wb):
+    def dxi_domega_sq(self, tb: Phase, wb: Phase) -> Phase:
         """∂ξ/∂(ω̄²) for orbits even in ω̄ (so ∂ξ/∂ω̄ = 2ω̄ · this)."""
         raise NotImplementedError(f"{self.name} is not even in ω̄")
 
     # -- in physical coordinates
-    def xi(self, theta, omega):
+    def xi(self, theta: Phase, omega: Phase) -> Phase:
         n = self.norm
         return self.xi_bar(n.theta_bar(theta), n.omega_bar(omega))
 
-    def partials(self, theta, omega):
+    def partials(self, theta: Phase, omega: Phase) -> tuple[Phase, Phase, Phase]:
         """(ξ, ξ_θ [1/rad], ξ_ω [s/rad]) at physical (θ, ω)."""
         n = self.norm
         tb, wb = n.theta_bar(theta), n.omega_bar(omega)
@@ -115,26 +118,26 @@ class Ellipse(Orbit):
     even_in_omega = True
     name = "circle"
 
-    def __init__(self, a: float = 1.0, b: float = 1.0, norm: Normalisation | None = None):
+    def __init__(self, a: float = 1.0, b: float = 1.0, norm: Normalisation | None = None) -> None:
         super().__init__(norm)
         if not (a > 0 and b > 0):
             raise ConfigError(f"ellipse semi-axes must be > 0, got a={a!r}, b={b!r}")
         self.a, self.b = float(a), float(b)
 
-    def xi_bar(self, tb, wb):
+    def xi_bar(self, tb: Phase, wb: Phase) -> Phase:
         return (tb / self.a) ** 2 + (wb / self.b) ** 2 - 1.0
 
-    def grad_bar(self, tb, wb):
+    def grad_bar(self, tb: Phase, wb: Phase) -> tuple[Phase, Phase]:
         return 2.0 * tb / self.a**2, 2.0 * wb / self.b**2
 
-    def dxi_domega_sq(self, tb, wb):
+    def dxi_domega_sq(self, tb: Phase, wb: Phase) -> Phase:
         return np.full_like(np.asarray(wb, float), 1.0 / self.b**2)
 
-    def curve_bar(self, samples: int = 400):
+    def curve_bar(self, samples: int = 400) -> list[np.ndarray]:
         s = np.linspace(0, 2 * np.pi, samples)
         return [np.c_[self.a * np.cos(s), self.b * np.sin(s)]]
 
-    def extent_bar(self):
+    def extent_bar(self) -> float:
         return max(self.a, self.b)
 
 
@@ -144,27 +147,27 @@ class SuperEllipse(Orbit):
     even_in_omega = True
     name = "superellipse"
 
-    def __init__(self, n: float = 4.0, norm: Normalisation | None = None):
+    def __init__(self, n: float = 4.0, norm: Normalisation | None = None) -> None:
         super().__init__(norm)
         if not n > 1:
             raise ConfigError(f"super-ellipse exponent n must be > 1, got {n!r}")
         self.n = float(n)
 
-    def xi_bar(self, tb, wb):
+    def xi_bar(self, tb: Phase, wb: Phase) -> Phase:
         return power(np.abs(tb), self.n) + power(np.abs(wb), self.n) - 1.0
 
-    def grad_bar(self, tb, wb):
+    def grad_bar(self, tb: Phase, wb: Phase) -> tuple[Phase, Phase]:
         n = self.n
         return (
             n * power(np.abs(tb), n - 1) * np.sign(tb),
             n * power(np.abs(wb), n - 1) * np.sign(wb),
         )
 
-    def dxi_domega_sq(self, tb, wb):
+    def dxi_domega_sq(self, tb: Phase, wb: Phase) -> Phase:
         # |ω̄|ⁿ = (ω̄²)^{n/2}
         return 0.5 * self.n * power(np.abs(wb), self.n - 2.0)
 
-    def curve_bar(self, samples: int = 400):
+    def curve_bar(self, samples: int = 400) -> list[np.ndarray]:
         s = np.linspace(0, 2 * np.pi, samples)
         c, si = np.cos(s), np.sin(s)
         e = 2.0 / self.n
@@ -177,22 +180,28 @@ class SpiricSection(Orbit):
     even_in_omega = True
     name = "spiric"
 
-    def __init__(self, C1=1.21, C2=1.0, C3=1.0, norm: Normalisation | None = None):
+    def __init__(
+        self,
+        C1: float = 1.21,
+        C2: float = 1.0,
+        C3: float = 1.0,
+        norm: Normalisation | None = None,
+    ) -> None:
         super().__init__(norm)
         self.C1, self.C2, self.C3 = float(C1), float(C2), float(C3)
 
-    def xi_bar(self, tb, wb):
+    def xi_bar(self, tb: Phase, wb: Phase) -> Phase:
         r2 = tb * tb + wb * wb
         return r2 * r2 - 2 * self.C1 * tb * tb - 2 * self.C2 * wb * wb + self.C3
 
-    def grad_bar(self, tb, wb):
+    def grad_bar(self, tb: Phase, wb: Phase) -> tuple[Phase, Phase]:
         r2 = tb * tb + wb * wb
         return 4 * tb * (r2 - self.C1), 4 * wb * (r2 - self.C2)
 
-    def dxi_domega_sq(self, tb, wb):
+    def dxi_domega_sq(self, tb: Phase, wb: Phase) -> Phase:
         return 2.0 * (tb * tb + wb * wb - self.C2)
 
-    def extent_bar(self):
+    def extent_bar(self) -> float:
         return float(np.sqrt(2 * max(self.C1, self.C2))) * 1.05
 
 
@@ -205,7 +214,9 @@ class FormulaOrbit(Orbit):
 
     name = "formula"
 
-    def __init__(self, formula: str, norm: Normalisation | None = None, extent: float = 2.0):
+    def __init__(
+        self, formula: str, norm: Normalisation | None = None, extent: float = 2.0
+    ) -> None:
         super().__init__(norm)
         self.formula = formula
         self.expr = parse_formula(formula)
@@ -213,13 +224,13 @@ class FormulaOrbit(Orbit):
         self.d_w = simplify(derivative(self.expr, "wb"))
         self._extent = extent
 
-    def xi_bar(self, tb, wb):
+    def xi_bar(self, tb: Phase, wb: Phase) -> Phase:
         return evaluate(self.expr, tb, wb)
 
-    def grad_bar(self, tb, wb):
+    def grad_bar(self, tb: Phase, wb: Phase) -> tuple[Phase, Phase]:
         return evaluate(self.d_t, tb, wb), evaluate(self.d_w, tb, wb)
 
-    def extent_bar(self):
+    def extent_bar(self) -> float:
         return self._extent
 
 

@@ -32,7 +32,7 @@ class Plant(ModelDynamics):
         saturate: bool = True,
         external: Sequence[ExternalTorque] = (),
         holds: Sequence[Hold] = (),
-    ):
+    ) -> None:
         super().__init__(robot)
         n = self.model.nv
         self.friction = (friction or Friction()).bind(n)
@@ -67,8 +67,10 @@ class Plant(ModelDynamics):
         return self._quiet
 
     def reset(self) -> None:
-        self._anchor: dict[int, tuple] = {}
-        self._ext_now, self._holds_now = None, []
+        # a hold's anchor: (selected joints, q at the grab, K [N·m/rad], D [N·m·s/rad])
+        self._anchor: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._ext_now: np.ndarray | None = None
+        self._holds_now: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         # nothing but the actuator torque acts: the RK4 stages call pin.aba directly
         self._quiet = not self.friction.active
 

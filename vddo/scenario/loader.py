@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import re
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from vddo.exceptions import ScenarioError, VddoError
 from vddo.scenario.build import build
@@ -30,7 +32,7 @@ from vddo.scenario.scenario import Scenario
 from vddo.scenario.table import MAX_DEPTH
 
 
-def load(spec: str | Path | None = None, overrides: dict | None = None) -> Scenario:
+def load(spec: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Scenario:
     """Read and validate a scenario file (path, example name or None for the default)."""
     path = resolve_path(None if spec is None else str(spec))
     try:
@@ -40,7 +42,7 @@ def load(spec: str | Path | None = None, overrides: dict | None = None) -> Scena
     return loads(text, str(path), overrides)
 
 
-def loads(text: str, file: str = "<scenario>", overrides: dict | None = None) -> Scenario:
+def loads(text: str, file: str = "<scenario>", overrides: dict[str, Any] | None = None) -> Scenario:
     """Validate a scenario given as TOML text; ``file`` names it in errors and anchors its
     relative paths (a ``urdf`` path is relative to the file's folder)."""
     try:
@@ -74,7 +76,7 @@ def loads(text: str, file: str = "<scenario>", overrides: dict | None = None) ->
     return sc
 
 
-def _where(text: str, bad) -> str:
+def _where(text: str, bad: Callable[[str], bool]) -> str:
     """``"[table.key] (line n) "`` of the first line where ``bad(line)``, or ``""``: where
     the TOML reader failed without saying (a RecursionError, a ValueError). A heuristic (a
     multi-line array is named by the line it goes deep on), good enough for a message."""
@@ -90,7 +92,7 @@ def _where(text: str, bad) -> str:
     return ""
 
 
-def _deeper_than(limit: int):
+def _deeper_than(limit: int) -> Callable[[str], bool]:
     depth = 0
 
     def bad(line: str) -> bool:  # brackets open across lines: the depth carries over
@@ -104,7 +106,7 @@ def _deeper_than(limit: int):
     return bad
 
 
-def _merge(a, b):
+def _merge(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
     out = dict(a)
     for k, v in b.items():
         out[k] = _merge(a[k], v) if isinstance(v, dict) and isinstance(a.get(k), dict) else v

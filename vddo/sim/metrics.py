@@ -17,7 +17,9 @@ left. :func:`summarize` gathers everything into one strict-JSON-ready dict with 
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,6 +30,13 @@ from vddo.sim.orbit_distance import (
     distance_to_orbit,
 )
 from vddo.sim.stability import TOLERANCE, consistency
+
+if TYPE_CHECKING:
+    from vddo.exceptions import DivergenceError
+    from vddo.model import Robot
+    from vddo.phase.orbits import Orbit
+    from vddo.sim.trajectory import Trajectory
+    from vddo.task.state import ConstraintMap
 
 VERDICTS = ("converged", "not_converged", "unresolved", "diverged", "incomputable")
 
@@ -71,7 +80,7 @@ def final_window(t: np.ndarray, window: float) -> np.ndarray:
     return t >= t[-1] - window - 0.5 * dt
 
 
-def orbit_rmse_batch(t, xi, mask, window: float = 2.0) -> float:
+def orbit_rmse_batch(t: np.ndarray, xi: np.ndarray, mask: np.ndarray, window: float = 2.0) -> float:
     """Letter's M10: per trial mean of ξ² over the last ``window`` seconds, averaged over the
     trials selected by ``mask`` (columns of ``xi`` ∈ R^{(K+1)×B}), square root. NaN if none."""
     mask = np.asarray(mask, bool)
@@ -82,7 +91,7 @@ def orbit_rmse_batch(t, xi, mask, window: float = 2.0) -> float:
     return float(np.sqrt(per_trial.mean()))
 
 
-def _window(t, x, window):
+def _window(t: np.ndarray, x: np.ndarray, window: float) -> np.ndarray:
     """The finite rows of x (K or K×m) in the final window (rows with any NaN dropped)."""
     if len(t) == 0:
         return np.empty((0,))
@@ -92,25 +101,27 @@ def _window(t, x, window):
     return xw[np.isfinite(rows).all(axis=1)]
 
 
-def orbit_rmse(t, xi, window: float = 2.0) -> float | None:
+def orbit_rmse(t: np.ndarray, xi: np.ndarray, window: float = 2.0) -> float | None:
     """M10 for one trajectory: sqrt(mean ξ² over the last ``window`` seconds); None if no
     computable tick lies in the window."""
     w = _window(t, xi, window)
     return float(np.sqrt(np.mean(w**2))) if w.size else None
 
 
-def window_max_abs(t, x, window: float) -> float | None:
+def window_max_abs(t: np.ndarray, x: np.ndarray, window: float) -> float | None:
     """max |x| over the last ``window`` seconds (x is K or K×m); None if no computable tick."""
     w = _window(t, x, window)
     return float(np.max(np.abs(w))) if w.size else None
 
 
-def window_mean_abs(t, x, window: float) -> float | None:
+def window_mean_abs(t: np.ndarray, x: np.ndarray, window: float) -> float | None:
     w = _window(t, x, window)
     return float(np.mean(np.abs(w))) if w.size else None
 
 
-def orbit_distance_windows(t, s, s_dot, orbit, window: float = 2.0):
+def orbit_distance_windows(
+    t: np.ndarray, s: np.ndarray, s_dot: np.ndarray, orbit: Orbit, window: float = 2.0
+) -> tuple[float | None, float | None, float | None]:
     """RMS distance over the final window, and over its first and second halves (for the
     settling test); the curve is contoured once (None where no computable tick is left)."""
     t = np.asarray(t)
@@ -128,10 +139,15 @@ def orbit_distance_windows(t, s, s_dot, orbit, window: float = 2.0):
     for m in (np.ones_like(late), ~late, late):
         dm = d[m & ok]
         out.append(float(np.sqrt(np.mean(dm**2))) if dm.size else None)
-    return tuple(out)
+    return out[0], out[1], out[2]
 
 
-def halves(t, x, window: float, stat) -> tuple:
+def halves(
+    t: np.ndarray,
+    x: np.ndarray,
+    window: float,
+    stat: Callable[[np.ndarray, np.ndarray, float], float | None],
+) -> tuple[float | None, float | None]:
     """``stat`` (window_max_abs or window_mean_abs) over the first and the second half of the
     final window."""
     t = np.asarray(t)
@@ -152,7 +168,7 @@ def effort(tau: np.ndarray, limit: np.ndarray) -> tuple[float | None, float | No
     return float(r.max()), float(np.mean((r > 1.0 + 1e-12).any(axis=1)))
 
 
-def joint_limit_excursions(robot, q: np.ndarray) -> dict[str, float]:
+def joint_limit_excursions(robot: Robot, q: np.ndarray) -> dict[str, float]:
     """Per 1-DOF joint with finite position limits: max over the run of how far q went beyond
     [lower, upper] [m or rad] (0 when it stayed within)."""
     m = robot.model
@@ -170,15 +186,15 @@ def joint_limit_excursions(robot, q: np.ndarray) -> dict[str, float]:
 
 
 def summarize(
-    tr,
-    robot,
-    cmap=None,
-    orbits=(),
+    tr: Trajectory,
+    robot: Robot,
+    cmap: ConstraintMap | None = None,
+    orbits: Sequence[Orbit] = (),
     H_d: float | None = None,
     criteria: Criteria | None = None,
-    divergence=None,
-    holds=(),
-) -> dict:
+    divergence: DivergenceError | None = None,
+    holds: Sequence[tuple[float, float]] = (),
+) -> dict[str, Any]:
     """The summary of a run with its verdict (see the module docstring).
 
     Args:
@@ -205,7 +221,7 @@ def summarize(
         Sd = L[logs.S_DOT].reshape(K, -1)
         dd = [orbit_distance_windows(t, S[:, i], Sd[:, i], o, w) for i, o in enumerate(orbits)]
         d = [x[0] for x in dd]
-        out["orbit_distance_rms"] = None if any(x is None for x in d) or not d else max(d)
+        out["orbit_distance_rms"] = _max_or_none(d)
         halves_of["orbit_distance_rms"] = (
             _max_or_none([x[1] for x in dd]),
             _max_or_none([x[2] for x in dd]),
@@ -222,7 +238,7 @@ def summarize(
             for r in range(sl.start, sl.stop):
                 rows.append(window_max_abs(t, xw[:, r], w) if K else None)
                 units.append(term.unit)
-        out["constraint_error_final"] = None if any(r is None for r in rows) else max(rows)
+        out["constraint_error_final"] = _max_or_none(rows)
         halves_of["constraint_error_final"] = halves(t, xw, w, window_max_abs)
         out["constraint_errors"] = [
             {"row": nm, "unit": u, "final": e}
@@ -360,14 +376,14 @@ def summarize(
                 )
             if tr.stopped_incomputable_at is not None:
                 reasons.append(f"the run stopped at an incomputable tick, t = {tr.t[-1]:.4g} s")
-            if ratio_free is not None and ratio_free > c.effort_tol:
+            if ratio_free is not None and frac_free is not None and ratio_free > c.effort_tol:
                 reasons.append(
                     f"commanded torque reached {ratio_free:.3g}× the effort limit "
                     f"({100 * frac_free:.2g} % of ticks saturated"
                     f"{' outside the holds' if holds else ''})"
                 )
             if out["joint_limit_excursion_max"] > c.joint_limit_tol:
-                j = max(exc, key=exc.get)
+                j = max(exc, key=exc.__getitem__)
                 reasons.append(f"joint {j!r} went {exc[j]:.3g} beyond its position limits")
             verdict = "not_converged" if reasons else "converged"
     out["verdict"] = verdict
@@ -376,15 +392,16 @@ def summarize(
     return out
 
 
-def _max_or_none(xs):
-    return None if not xs or any(x is None for x in xs) else max(xs)
+def _max_or_none(xs: Sequence[float | None]) -> float | None:
+    vals = [x for x in xs if x is not None]
+    return max(vals) if vals and len(vals) == len(xs) else None
 
 
-def _g(x) -> str:
+def _g(x: float | None) -> str:
     return "n/a" if x is None else f"{x:.3g}"
 
 
-def _row_names(cmap) -> list[str]:
+def _row_names(cmap: ConstraintMap) -> list[str]:
     names = []
     for term in cmap.terms:
         names += [term.name] if term.dim == 1 else [f"{term.name}[{i}]" for i in range(term.dim)]

@@ -54,7 +54,7 @@ class Simulator:
         seed: int = 0,
         incomputable: str = "hold",
         loop: str = "auto",
-    ):
+    ) -> None:
         if loop not in ("auto", "python"):
             raise ConfigError(f"loop must be 'auto' or 'python', got {loop!r}")
         self.loop = loop
@@ -161,10 +161,10 @@ class Simulator:
         meta["loop"] = "python"
         dv = np.zeros(n)  # this tick's velocity-measurement noise, held across its RK4 stages
 
-        def control(ts, qs, vs):
+        def control(ts: float, qs: np.ndarray, vs: np.ndarray) -> np.ndarray:
             return ctrl.compute(ts, qs, vs + dv if noise else vs)
 
-        def actuated(ts, qs, vs):
+        def actuated(ts: float, qs: np.ndarray, vs: np.ndarray) -> np.ndarray:
             return plant.saturated(control(ts, qs, vs))
 
         k = 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -27,7 +28,7 @@ class Trajectory:
     v: np.ndarray
     tau: np.ndarray
     logs: dict[str, np.ndarray] = field(default_factory=dict)
-    meta: dict = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
     incomputable_ticks: int = 0
     stopped_incomputable_at: float | None = None
     wall_seconds: float = 0.0
@@ -47,7 +48,8 @@ class Trajectory:
             stopped_incomputable_at=self.stopped_incomputable_at,
             wall_seconds=self.wall_seconds,
         )
-        arrays = {f"log__{k}": v for k, v in self.logs.items()}
+        # Any: numpy's stub would read ** of arrays as its allow_pickle keyword
+        arrays: dict[str, Any] = {f"log__{k}": v for k, v in self.logs.items()}
         np.savez_compressed(
             tmp,
             t=self.t,
@@ -80,7 +82,7 @@ class Trajectory:
             ) from None
         return tr
 
-    def check_against(self, nq: int, nv: int, path="the trajectory") -> None:
+    def check_against(self, nq: int, nv: int, path: str | Path = "the trajectory") -> None:
         """Raise :class:`ConfigError` unless q has nq columns and v nv (the robot's sizes)."""
         if self.q.shape[1] != nq or self.v.shape[1] != nv:
             raise ConfigError(
@@ -89,7 +91,7 @@ class Trajectory:
             )
 
     @staticmethod
-    def _check_arrays(f) -> None:
+    def _check_arrays(f: Any) -> None:
         missing = [k for k in ("t", "q", "v", "tau", "meta") if k not in f.files]
         if missing:
             raise ConfigError(f"missing array(s) {', '.join(missing)}")

@@ -41,7 +41,9 @@ class ConstraintMap:
         cond_max: largest condition number of J accepted before :class:`SingularityError`.
     """
 
-    def __init__(self, robot: Robot, terms: Sequence[ConstraintTerm], cond_max: float = 1e6):
+    def __init__(
+        self, robot: Robot, terms: Sequence[ConstraintTerm], cond_max: float = 1e6
+    ) -> None:
         self.robot = robot
         self.terms = list(terms)
         self.m = sum(t.dim for t in self.terms)
@@ -130,9 +132,24 @@ class TaskState:
     QUANTITIES = (*_BLOCKS, "Minv", "Gamma_x", "Lambda_n", "nu", "Gamma_n")
     """Names of everything an update computes (arrays, then the three floats)."""
 
+    # declared for the type checker: the read-only views _publish sets, and the floats
+    x: np.ndarray
+    xd: np.ndarray
+    J: np.ndarray
+    Jd: np.ndarray
+    Z: np.ndarray
+    Zd: np.ndarray
+    Lambda_x: np.ndarray
+    J_pinv_M: np.ndarray
+    N: np.ndarray
+    Gamma_xn: np.ndarray
+    Lambda_n: float
+    nu: float
+    Gamma_n: float
+
     def __init__(
         self, cmap: ConstraintMap, robot_state: RobotState | None = None, backend: str = "auto"
-    ):
+    ) -> None:
         self.cmap = cmap
         self.robot = cmap.robot
         self.rs = robot_state or RobotState(self.robot)

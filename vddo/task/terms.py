@@ -13,6 +13,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from vddo.exceptions import ConfigError, RobotError, SingularityError
 from vddo.model import Robot, RobotState
@@ -24,14 +25,14 @@ AXES = {"x": 0, "y": 1, "z": 2}
 RHO_MIN = 1e-12
 
 
-def axis_vector(axis) -> np.ndarray:
+def axis_vector(axis: str | int) -> np.ndarray:
     """Unit world axis from 'x', 'y', 'z', '-x', '-y', '-z' (or 0, 1, 2)."""
     if isinstance(axis, str) and axis.startswith("-"):
         return -np.eye(3)[axis_index(axis[1:])]
     return np.eye(3)[axis_index(axis)]
 
 
-def axis_index(axis) -> int:
+def axis_index(axis: str | int) -> int:
     if isinstance(axis, str) and axis in AXES:
         return AXES[axis]
     if axis in (0, 1, 2) and not isinstance(axis, bool):
@@ -66,7 +67,7 @@ class JointOffset(ConstraintTerm):
     """x = q_i ⊖ q_d [rad] of a 1-DOF joint (revolute, prismatic or continuous; for a
     continuous joint the difference is wrapped to (−π, π])."""
 
-    def __init__(self, robot: Robot, joint: str, target: float = 0.0):
+    def __init__(self, robot: Robot, joint: str, target: float = 0.0) -> None:
         j = robot.joint_id(joint)
         if robot.model.nvs[j] != 1:
             raise RobotError(f"joint offset needs a 1-DOF joint; {joint!r} has nv > 1")
@@ -80,12 +81,12 @@ class JointOffset(ConstraintTerm):
         self.name = f"joint {joint} - {target:g}"
         self._c, self._s = np.cos(self.target), np.sin(self.target)
 
-    def kernel_spec(self):
+    def kernel_spec(self) -> tuple[int, int | None, list[int], list[float]] | None:
         if type(self) is not JointOffset:
             return None
         return 1, None, [self.iq, self.iv, int(self.continuous)], [self.target, self._c, self._s]
 
-    def fill(self, s, x, J, Jd):
+    def fill(self, s: RobotState, x: np.ndarray, J: np.ndarray, Jd: np.ndarray) -> None:
         q = s.q
         if self.continuous:
             c, sn = q[self.iq], q[self.iq + 1]
@@ -102,18 +103,18 @@ class FramePosition(ConstraintTerm):
 
     unit = "m"
 
-    def __init__(self, robot: Robot, frame: str, axis, target: float = 0.0):
+    def __init__(self, robot: Robot, frame: str, axis: str | int, target: float = 0.0) -> None:
         self.fid = robot.frame_id(frame)
         self.k = axis_index(axis)
         self.target = float(target)
         self.name = f"{frame}.{'xyz'[self.k]} - {target:g}"
 
-    def kernel_spec(self):
+    def kernel_spec(self) -> tuple[int, int | None, list[int], list[float]] | None:
         if type(self) is not FramePosition:
             return None
         return 2, self.fid, [self.k], [self.target]
 
-    def fill(self, s, x, J, Jd):
+    def fill(self, s: RobotState, x: np.ndarray, J: np.ndarray, Jd: np.ndarray) -> None:
         x[0] = s.frame_position(self.fid)[self.k] - self.target
         J[0] = s.frame_jacobian(self.fid)[self.k]
         Jd[0] = s.frame_jacobian_dot(self.fid)[self.k]
@@ -136,8 +137,14 @@ class FramePlanarAngle(ConstraintTerm):
     unit = "rad"
 
     def __init__(
-        self, robot: Robot, frame: str, target: float = 0.0, axis="y", zero="z", frame_axis="z"
-    ):
+        self,
+        robot: Robot,
+        frame: str,
+        target: float = 0.0,
+        axis: str | int = "y",
+        zero: str | int = "z",
+        frame_axis: str | int = "z",
+    ) -> None:
         self.fid = robot.frame_id(frame)
         ia, r, b = axis_index(axis), axis_vector(zero), axis_vector(frame_axis)
         ir = int(np.abs(r).argmax())
@@ -153,13 +160,13 @@ class FramePlanarAngle(ConstraintTerm):
         self.target = float(target)
         self.name = f"{robot.frame_names[self.fid]}.angle - {target:g}"
 
-    def kernel_spec(self):
+    def kernel_spec(self) -> tuple[int, int | None, list[int], list[float]] | None:
         if type(self) is not FramePlanarAngle:
             return None
         ints = [self._ia, self._ir, self._j, self._ib]
         return 3, self.fid, ints, [self.target, self._sr, self._ssin, self._sb]
 
-    def fill(self, s, x, J, Jd):
+    def fill(self, s: RobotState, x: np.ndarray, J: np.ndarray, Jd: np.ndarray) -> None:
         # 3-vector algebra in Python floats: numpy's per-call cost dwarfs 3-element arithmetic
         d0, d1, d2 = (self._sb * s.frame_rotation(self.fid)[:, self._ib]).tolist()
         d = (d0, d1, d2)
@@ -199,24 +206,24 @@ class UserTerm(ConstraintTerm):
     def __init__(
         self,
         dim: int,
-        x: Callable,
-        J: Callable,
-        Jdot: Callable | None = None,
-        Jdot_v: Callable | None = None,
+        x: Callable[[np.ndarray], ArrayLike],
+        J: Callable[[np.ndarray], ArrayLike],
+        Jdot: Callable[[np.ndarray, np.ndarray], ArrayLike] | None = None,
+        Jdot_v: Callable[[np.ndarray, np.ndarray], ArrayLike] | None = None,
         name: str = "user",
-    ):
+    ) -> None:
         if (Jdot is None) == (Jdot_v is None):
             raise ConfigError("UserTerm needs exactly one of Jdot or Jdot_v")
         self.dim, self.x_fn, self.J_fn = int(dim), x, J
         self.Jdot_fn, self.Jdot_v_fn, self.name = Jdot, Jdot_v, name
 
-    def fill(self, s, x, J, Jd):
+    def fill(self, s: RobotState, x: np.ndarray, J: np.ndarray, Jd: np.ndarray) -> None:
         x[:] = np.asarray(self.x_fn(s.q), float).reshape(self.dim)
         J[:] = np.asarray(self.J_fn(s.q), float).reshape(J.shape)
         if self.Jdot_fn is not None:
             Jd[:] = np.asarray(self.Jdot_fn(s.q, s.v), float).reshape(Jd.shape)
         else:
-            jv = np.asarray(self.Jdot_v_fn(s.q, s.v), float).reshape(self.dim)
+            jv = np.asarray(self.Jdot_v_fn(s.q, s.v), float).reshape(self.dim)  # type: ignore[misc]
             vv = float(s.v @ s.v)
             Jd[:] = np.outer(jv, s.v) / vv if vv > 0 else 0.0
 
@@ -231,10 +238,10 @@ def check_user_term(
     worst = 0.0
     st = robot.model.createData()
 
-    def rows(q, v):
+    def rows(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         s = _Scratch(robot, q, v, st)
         x, J, Jd = np.zeros(m), np.zeros((m, n)), np.zeros((m, n))
-        term.fill(s, x, J, Jd)
+        term.fill(s, x, J, Jd)  # type: ignore[arg-type]  # a RobotState-like scratch
         return x, J, Jd
 
     for _ in range(samples):
@@ -267,20 +274,24 @@ def check_user_term(
 class _Scratch:
     """A minimal RobotState-like view at (q, v) (finite-difference checks only)."""
 
-    def __init__(self, robot, q, v, data):
+    def __init__(self, robot: Robot, q: np.ndarray, v: np.ndarray, data: pin.Data) -> None:
         m = robot.model
         self.model, self.data, self.q, self.v = m, data, q, v
         pin.computeJointJacobiansTimeVariation(m, data, q, v)
         pin.updateFramePlacements(m, data)
 
-    def frame_position(self, f):
+    def frame_position(self, f: int) -> np.ndarray:
         return self.data.oMf[f].translation
 
-    def frame_rotation(self, f):
+    def frame_rotation(self, f: int) -> np.ndarray:
         return self.data.oMf[f].rotation
 
-    def frame_jacobian(self, f, ref=pin.LOCAL_WORLD_ALIGNED):
+    def frame_jacobian(
+        self, f: int, ref: pin.ReferenceFrame = pin.LOCAL_WORLD_ALIGNED
+    ) -> np.ndarray:
         return pin.getFrameJacobian(self.model, self.data, f, ref)
 
-    def frame_jacobian_dot(self, f, ref=pin.LOCAL_WORLD_ALIGNED):
+    def frame_jacobian_dot(
+        self, f: int, ref: pin.ReferenceFrame = pin.LOCAL_WORLD_ALIGNED
+    ) -> np.ndarray:
         return pin.getFrameJacobianTimeVariation(self.model, self.data, f, ref)
