@@ -24,7 +24,12 @@ H_d = {H_d}
 t_final = 8.0
 """
 
-ROBOTS = ["a1", "go1", "hyq", "allegro_right_hand", "icub", "so100", "ur3", "solo12", "borinot"]
+# kinova: gains shaped at the home posture, 1 rad from the orbit's start (Λ_x 18× apart there);
+# tiago: the default orbit speed needed 1.04× an arm joint's effort limit
+ROBOTS = [
+    *("a1", "go1", "hyq", "allegro_right_hand", "icub", "so100", "ur3", "solo12", "borinot"),
+    *("kinova", "tiago"),
+]
 
 
 @pytest.mark.parametrize("name", ROBOTS)

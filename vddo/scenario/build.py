@@ -26,6 +26,7 @@ from vddo.outputs import check_name
 from vddo.plant.interaction import ExternalTorque, Hold
 from vddo.plant.plant import Plant
 from vddo.scenario import readers, starts
+from vddo.scenario.orbit_effort import orbit_speed
 from vddo.scenario.scenario import Scenario
 from vddo.scenario.table import Table, check_document, default_of, nonnegative, positive
 from vddo.sim.simulator import Simulator
@@ -73,6 +74,7 @@ class _Sim:
     v0_given: bool = True
     gains: dict | None = None
     notes: list = field(default_factory=list)
+    effort: object = None
 
 
 def build(raw: dict, file: str) -> Scenario:
@@ -139,6 +141,7 @@ def build(raw: dict, file: str) -> Scenario:
         robot_source=robot_spec,
         gains=s.gains or {"mode": "per-joint computed torque"},
         notes=s.notes,
+        orbit_effort=s.effort,
     )
 
 
@@ -281,10 +284,6 @@ def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coo
         q_star = project(cmap, s.q0)
     except VddoError as e:
         st.fail("q0", str(e))
-    constraint, gains = _constraint_gains(
-        top.table("constraint_controller", default={}), cmap, q_star, s
-    )
-    s.gains = gains
     nt = top.table("nullspace")
     kind = nt.get("type", str, choices=("energy", "phase"))
     if kind == "energy":
@@ -305,7 +304,8 @@ def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coo
         home = starts.value(coord, robot, q_home) if q_home is not None else None
         joint = isinstance(coord, JointOffset) and not coord.continuous
         lim = readers.q_limits(robot, coord.iq) if joint else None
-        orbit = readers.orbit(top.table("orbit"), home, s.notes, lim)
+        ot = top.table("orbit")
+        orbit = readers.orbit(ot, home, s.notes, lim)
         if not s.q0_given and not s.v0_given:  # no start given: on the orbit, at rest
             try:
                 s.q0 = project(cmap, s.q0, extra=(coord, starts.orbit_start(orbit)))
@@ -317,10 +317,16 @@ def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coo
                 )
             except VddoError:  # unreachable there: the home posture (the pre-run check says)
                 pass
+        s.effort = orbit_speed(cmap, coord, orbit, s.q0, ot.has("alpha_omega"), s.notes)
         law_n = PhaseNullSpaceLaw(robot, coord, readers.law(top.table("law"), orbit))
         orbits.append(orbit)
         coords.append(coord.name)
     nt.done()
+    # the gains where the run starts (the phase law's default start moved it onto the orbit):
+    # Λ_x there, not at the home posture (1 rad away on the Kinova, Λ_x 18× apart)
+    constraint, s.gains = _constraint_gains(
+        top.table("constraint_controller", default={}), cmap, q_star, s
+    )
     controller = TaskController(
         robot,
         cmap,

@@ -180,6 +180,21 @@ def _check_submanifold(sc: Scenario, pf: Preflight):
     return q_star, load
 
 
+def _check_orbit_effort(sc: Scenario, pf: Preflight) -> None:
+    e = sc.orbit_effort
+    if e is None:
+        return
+    joint = sc.robot.joint_of_v(e.joint)
+    pf.lines.append(f"  the motion along the orbit needs {e.ratio:.1%} of joint {joint}'s limit")
+    if e.ratio > 1.0:
+        a_w = sc.orbits[0].norm.alpha_omega
+        slower = f"raise [orbit] alpha_omega to {a_w / e.scale:.3g} (slower)" if e.scale else ""
+        pf.warnings.append(
+            f"the motion along the orbit needs {e.ratio:.3g}× the effort limit of joint {joint} "
+            f"(at θ = {e.theta:.3g}, ω = {e.omega:.3g}): {slower or 'make the orbit smaller'}"
+        )
+
+
 def _check_energy(sc: Scenario, pf: Preflight, t_final: float) -> None:
     law = getattr(sc.controller, "nullspace", None)
     if not (hasattr(law, "d_n") and hasattr(law, "H_d") and sc.cmap is not None):
@@ -239,6 +254,7 @@ def preflight(sc: Scenario, t_final: float | None = None, progress=None) -> Pref
     if q_star is None:
         return pf
     _check_orbit_range(sc, pf)
+    _check_orbit_effort(sc, pf)
     _check_energy(sc, pf, t_final)
     g = pin.computeGeneralizedGravity(robot.model, robot.model.createData(), q_star)
     r = np.abs(g) / robot.effort_limit

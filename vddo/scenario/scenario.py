@@ -3,8 +3,10 @@ summary needs."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -17,6 +19,9 @@ from vddo.sim.metrics import Criteria, summarize
 from vddo.sim.simulator import Simulator
 from vddo.sim.trajectory import Trajectory
 from vddo.task.state import ConstraintMap
+
+if TYPE_CHECKING:
+    from vddo.sim.stability import Analysis
 
 
 @dataclass
@@ -35,20 +40,23 @@ class Scenario:
     orbits: list[Orbit] = field(default_factory=list)
     orbit_coordinates: list[str] = field(default_factory=list)
     description: str = ""
-    raw: dict = field(default_factory=dict)
+    raw: dict[str, Any] = field(default_factory=dict)
     text: str = ""
     robot_source: str = ""
-    overrides: dict = field(default_factory=dict)
-    gains: dict = field(default_factory=dict)
-    notes: list = field(default_factory=list)
+    overrides: dict[str, Any] = field(default_factory=dict)
+    gains: dict[str, Any] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    orbit_effort: Any = None
+    """The peak effort of the ideal motion along the orbit (:class:`~vddo.scenario.orbit_effort.
+    OrbitEffort`), where the build computed it."""
 
     def run(
         self,
         progress: bool = False,
         t_final: float | None = None,
-        observer=None,
+        observer: Callable[[float, np.ndarray], None] | None = None,
         observe_every: int = 1,
-        analysis=None,
+        analysis: Analysis | None = None,
     ) -> Trajectory:
         """Simulate the scenario (``t_final`` overrides its length).
 
@@ -88,7 +96,12 @@ class Scenario:
         law = getattr(self.controller, "nullspace", None)
         return law.H_d if isinstance(law, EnergyLaw) else None
 
-    def summarize(self, tr: Trajectory, divergence=None, criteria: Criteria | None = None) -> dict:
+    def summarize(
+        self,
+        tr: Trajectory,
+        divergence: DivergenceError | None = None,
+        criteria: Criteria | None = None,
+    ) -> dict[str, Any]:
         """The run's summary and verdict (:func:`vddo.sim.metrics.summarize`)."""
         out = summarize(
             tr,
