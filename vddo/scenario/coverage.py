@@ -120,4 +120,14 @@ COVERAGE = {
             },
         },
     ],
+    "ur5_vertical_orientation": [
+        {
+            "constraint": [
+                {"type": "position", "axis": "x", "target": 0.6},
+                {"type": "position", "axis": "y", "target": 0.11},
+                {"type": "axis", "frame_axis": "z", "direction": [0.0, 0.0, -1.0]},
+                {"type": "angle", "axis": "z", "zero": "-y", "frame_axis": "x"},
+            ]
+        }
+    ],
 }

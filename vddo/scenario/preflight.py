@@ -34,6 +34,7 @@ from vddo.scenario.scenario import Scenario
 from vddo.scenario.starts import worst_row
 from vddo.task.projection import project
 from vddo.task.state import TaskState
+from vddo.task.orientation import FrameAxis
 from vddo.task.terms import JointOffset
 
 SETTLE_LEVEL = 0.01
@@ -149,6 +150,14 @@ def _check_submanifold(sc: Scenario, pf: Preflight):
         return None, None
     s = TaskState(sc.cmap).update(q_star, np.zeros(robot.nv))
     pf.lines.append(f"  constraints: m = {sc.cmap.m}, cond(J) at q* = {np.linalg.cond(s.J):.3g}")
+    rs = robot.update(q_star, np.zeros(robot.nv))
+    for i, term in enumerate(sc.cmap.terms):
+        if isinstance(term, FrameAxis) and term.aligned(rs) < 0:  # x = 0 at d = −u too
+            pf.blocking.append(
+                f"[[constraint]] {i} ({term.name}): the start projects with the frame axis "
+                "against the direction (x = 0 there too): give [simulation] q0 or "
+                "[robot] q_default with the axis within 90° of it"
+            )
     if not (hasattr(sc.controller.nullspace, "coord") and sc.orbits):
         return q_star, None
     rng = _orbit_range(sc.orbits[0])

@@ -31,6 +31,7 @@ from vddo.phase.orbits import (
     SuperEllipse,
     closed_orbit_problem,
 )
+from vddo.scenario.rotations import ROTATIONS, rotation_term
 from vddo.scenario.table import Table, brief, default_of, nonnegative, positive
 from vddo.task.terms import ConstraintTerm, FramePlanarAngle, FramePosition, JointOffset
 
@@ -203,7 +204,9 @@ def default_frame(robot: Robot, notes: list | None = None) -> str:
 def term(
     t: Table, robot: Robot, target_key: bool = True, notes: list | None = None
 ) -> ConstraintTerm:
-    kind = t.get("type", str, choices=("joint", "joints", "position", "angle"))
+    kind = t.get("type", str, choices=("joint", "joints", "position", "angle", *ROTATIONS))
+    if kind in ROTATIONS:
+        return rotation_term(t, robot, kind, default_frame(robot, notes), target_key)
     target = t.get("target", float, default=0.0) if target_key else 0.0
     if kind == "joint":
         term = JointOffset(robot, t.get("joint", str, choices=robot.joint_names), target)

@@ -110,8 +110,12 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
     ("joint_orbit[]", "joint"): ("", "the joint whose (q_i, v_i) plane carries the orbit"),
     ("joint_orbit[]", "orbit"): ("", "as [orbit]"),
     ("joint_orbit[]", "law"): ("", "as [law]"),
-    (C, "type"): ("", "joint | joints | position | angle"),
-    (C, "target"): ("m or rad", "the row is value − target"),
+    (C, "type"): ("", "joint | joints | position | angle | orientation | axis"),
+    (C, "target"): (
+        "m or rad",
+        "the row is value − target; orientation: a unit quaternion [x, y, z, w] of the frame "
+        "in the world (3 rows log₃(R_targetᵀR)), default its orientation at q_default",
+    ),
     (C, "joint"): ("", "joint: q_i − target (continuous joints wrapped to (−π, π])"),
     (C, "joints"): ("", 'joints: a list, or "*" for every 1-DOF joint but except'),
     (C, "except"): ("", 'joints: names left out of "*"'),
@@ -119,7 +123,12 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
     (C, "frame"): ("", "position/angle: the frame; default ee_frame, else the longest chain's tip"),
     (C, "axis"): ("", "position: the world axis x|y|z; angle: the rotation axis (default y)"),
     (C, "zero"): ("", "angle: the world axis the angle is measured from (default z; may be −x…)"),
-    (C, "frame_axis"): ("", "angle: the frame axis whose planar angle is taken (default z)"),
+    (C, "frame_axis"): (
+        "",
+        "angle: the frame axis whose planar angle is taken; axis: the frame axis kept along "
+        "direction (default z)",
+    ),
+    (C, "direction"): ("", "axis: the world direction of frame_axis (2 rows), default [0, 0, −1]"),
     ("constraint_controller", "K_x"): (
         "N/m or N·m/rad",
         "number, diagonal entries or matrix (rows), positive definite",

@@ -1,5 +1,6 @@
 """Task layer: constraint primitives, the constraint map x(q) and the null-space snapshot."""
 
+from vddo.task.orientation import FrameAxis, FrameOrientation
 from vddo.task.state import ConstraintMap, TaskState
 from vddo.task.terms import (
     ConstraintTerm,
@@ -13,6 +14,8 @@ from vddo.task.terms import (
 __all__ = [
     "ConstraintMap",
     "ConstraintTerm",
+    "FrameAxis",
+    "FrameOrientation",
     "FramePlanarAngle",
     "FramePosition",
     "JointOffset",
