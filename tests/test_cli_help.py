@@ -7,7 +7,7 @@ import re
 import pytest
 
 import vddo
-from vddo.cli.main import build_parser, main
+from vddo.cli.commands import build_parser, main
 
 
 def test_version_is_the_packages(capsys):

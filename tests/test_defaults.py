@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from vddo import scenario
-from vddo.cli.main import main
+from vddo.cli.commands import main
 
 from conftest import PLANAR_ENERGY
 

@@ -23,7 +23,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from vddo import scenario
-from vddo.cli.main import main
+from vddo.cli.commands import main
 from vddo.model import urdf_dir
 
 URDF = (urdf_dir() / "planar_3dof.urdf").read_text()

@@ -30,7 +30,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from vddo import scenario
-from vddo.cli.main import main
+from vddo.cli.commands import main
 from vddo.sim.metrics import VERDICTS
 
 BASES = [

@@ -82,3 +82,21 @@ def test_a_given_speed_is_kept_and_warned():
     assert sc.orbit_effort.ratio > 1.0
     warned = [w for w in preflight(sc).warnings if "motion along the orbit" in w]
     assert warned and "alpha_omega" in warned[0], warned
+
+
+def test_unbounded_turning_points_are_not_estimated():
+    """A super-ellipse n > 2 has flat θ-extremes (ω̇ ∝ 1/ω̄^{n−2} there): no estimate, no
+    warning (it read 9e13× the limit); the circle, an ellipse, n ≤ 2 and the spiric are bounded."""
+    from vddo.phase.orbits import Ellipse, SpiricSection, SuperEllipse
+    from vddo.scenario.orbit_effort import bounded_flow
+
+    assert [bounded_flow(SuperEllipse(n)) for n in (1.5, 2.0, 3.0, 4.0)] == [
+        True,
+        True,
+        False,
+        False,
+    ]
+    assert bounded_flow(Ellipse(1.0, 2.0)) and bounded_flow(SpiricSection())
+    sc = scenario.load("planar3_cartesian_superellipse")
+    assert sc.orbit_effort is None
+    assert not any("motion along the orbit" in w for w in preflight(sc).warnings)

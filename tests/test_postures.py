@@ -13,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from vddo.cli.main import main
+from vddo.cli.commands import main
 from vddo.exceptions import RobotError
 from vddo.model import Robot
 from vddo.model.postures import MARGIN

@@ -7,7 +7,7 @@ from importlib.resources import files
 import pytest
 
 from vddo import scenario
-from vddo.cli.main import main
+from vddo.cli.commands import main
 from vddo.scenario.preflight import preflight
 
 from conftest import PLANAR_ENERGY

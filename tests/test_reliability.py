@@ -14,7 +14,7 @@ import pinocchio as pin
 import pytest
 
 from vddo import scenario
-from vddo.cli.main import main
+from vddo.cli.commands import main
 from vddo.model import urdf_dir
 
 GOOD = (scenario.examples_dir() / "planar3_joint_spiric.toml").read_text()

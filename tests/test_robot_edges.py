@@ -15,7 +15,7 @@ import pytest
 
 from vddo import scenario
 from vddo.cli.bench import chain_urdf
-from vddo.cli.main import main
+from vddo.cli.commands import main
 from vddo.control.gains import OMEGA_X_DT
 from vddo.model import Robot, erd_names
 from vddo.sim import stability

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from vddo import scenario
-from vddo.cli.main import main
+from vddo.cli.commands import main
 from vddo.dynamics.friction import Friction
 from vddo.exceptions import ConfigError, ScenarioError
 from vddo.scenario.table import INT64, Table, brief, check_document

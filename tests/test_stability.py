@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from vddo import scenario
-from vddo.cli.main import main
+from vddo.cli.commands import main
 from vddo.control.base import Controller
 from vddo.dynamics.rk4 import integrator, rk4_step
 from vddo.model import Robot

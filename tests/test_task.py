@@ -283,7 +283,7 @@ def test_bench_reports_budgets(tmp_path, capsys):
     """`vddo bench` prints each budgeted figure with its budget and verdict and writes them to
     the JSON (the budgets themselves are checked by `vddo bench --check`, not here: timings
     are not unit-test assertions)."""
-    from vddo.cli.main import main
+    from vddo.cli.commands import main
 
     out = tmp_path / "b.json"
     assert main(["bench", "--quick", "--only", "task", "--json", str(out)]) == 0
@@ -371,7 +371,7 @@ def test_a_20_dof_chain_needs_no_svd(monkeypatch, rng):
 
 def test_bench_check_fails_on_a_missed_budget(monkeypatch, capsys):
     from vddo.cli import bench
-    from vddo.cli.main import main
+    from vddo.cli.commands import main
 
     monkeypatch.setitem(bench.BUDGETS, "task_update_over_computeAllTerms", ("max", 1e-3))
     # the other figure of the group cannot miss (timings are not unit-test assertions)

@@ -9,7 +9,7 @@ import pytest
 
 import vddo
 from vddo import scenario
-from vddo.cli.main import main
+from vddo.cli.commands import main
 from vddo.phase.orbits import FormulaOrbit, closed_orbit_problem, vertical_tangent_problem
 
 

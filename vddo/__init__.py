@@ -48,6 +48,7 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and readers
         ZDAVDDO,
         Ellipse,
         FormulaOrbit,
+        FourierOrbit,
         Gain,
         Normalisation,
         Orbit,
@@ -97,6 +98,7 @@ _LAZY = {
             "ZDAVDDO",
             "Ellipse",
             "FormulaOrbit",
+            "FourierOrbit",
             "Gain",
             "Normalisation",
             "Orbit",
@@ -115,6 +117,8 @@ _LAZY = {
         (
             "ConstraintMap",
             "ConstraintTerm",
+            "FrameAxis",
+            "FrameOrientation",
             "FramePlanarAngle",
             "FramePosition",
             "JointOffset",
@@ -145,20 +149,21 @@ _SUBPACKAGES = frozenset(
 )
 
 
-def __getattr__(name: str) -> Any:
-    """A public name (imported from its module on first use and kept) or a subpackage."""
-    module = _LAZY.get(name)
-    if module is not None:
-        value = getattr(importlib.import_module(module), _RENAMED.get(name, name))
-        globals()[name] = value
-        return value
-    if name in _SUBPACKAGES:
-        return importlib.import_module(f"vddo.{name}")
-    raise AttributeError(f"module 'vddo' has no attribute {name!r}")
+if not TYPE_CHECKING:  # hidden from type checkers, which then flag a name vddo lacks
 
+    def __getattr__(name: str) -> Any:
+        """A public name (imported from its module on first use and kept) or a subpackage."""
+        module = _LAZY.get(name)
+        if module is not None:
+            value = getattr(importlib.import_module(module), _RENAMED.get(name, name))
+            globals()[name] = value
+            return value
+        if name in _SUBPACKAGES:
+            return importlib.import_module(f"vddo.{name}")
+        raise AttributeError(f"module 'vddo' has no attribute {name!r}")
 
-def __dir__() -> list[str]:
-    return sorted({*globals(), *__all__})
+    def __dir__() -> list[str]:
+        return sorted({*globals(), *__all__})
 
 
 __version__ = "0.1.0"
@@ -178,6 +183,7 @@ __all__ = [
     "EnergyLaw",
     "ExternalTorque",
     "FormulaOrbit",
+    "FourierOrbit",
     "FrameAxis",
     "FrameOrientation",
     "FramePlanarAngle",

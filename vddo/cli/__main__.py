@@ -1,5 +1,5 @@
 import sys
 
-from vddo.cli.main import main
+from vddo.cli import main
 
 sys.exit(main())

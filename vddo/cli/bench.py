@@ -30,7 +30,7 @@ def _ratio(fn, ref, reps: int, rounds: int = 7) -> tuple[float, float]:
     return t_fn, t_ref
 
 
-GROUPS = ("rk4", "task", "zda", "monitor", "loop")
+GROUPS = ("rk4", "task", "zda", "monitor", "loop", "studies")
 
 # the issues' speed budgets: (figure, "max" or "min", bound)
 BUDGETS = {
@@ -41,6 +41,9 @@ BUDGETS = {
     "loop_tick_over_pinocchio_floor_planar": ("max", 1.0),
     "loop_tick_over_pinocchio_floor_panda": ("max", 1.0),
     "threads2_over_threads1_throughput": ("min", 1.7),
+    "summarize_over_run_default": ("max", 0.2),
+    "e2e_bare_over_import_pinocchio": ("max", 2.5),
+    "e2e_default_over_import_pinocchio": ("max", 5.0),
 }
 
 
@@ -67,10 +70,17 @@ def run_bench(quick: bool = False, only: tuple[str, ...] = GROUPS) -> dict:
         ("zda", _zda_figures),
         ("monitor", _monitor_figures),
         ("loop", _loop_figures),
+        ("studies", _studies_figures),
     ):
         if group in only:
             fn(figs, reps, quick)
     return figs
+
+
+def _studies_figures(figs: dict, reps: int, quick: bool) -> None:
+    from vddo.cli.bench_studies import studies_figures
+
+    studies_figures(figs, reps, quick)
 
 
 def _rk4_figures(figs: dict, reps: int, quick: bool) -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 
 def cmd_list(a) -> int:
     from vddo import scenario
@@ -53,3 +55,17 @@ def _describe(Robot, captured_fd2, name: str) -> str:
         return f"nq = {r.nq:3d}, nv = {r.nv:3d} with fixed_base = true (its base floats)"
     except VddoError as e:
         return "cannot be loaded: " + " ".join(str(e).split())[:90]
+
+
+class VersionAction(argparse.Action):
+    """``--version``: argparse's version action, with the version looked up only when asked
+    (importlib.metadata costs 30–40 ms of every command's start otherwise)."""
+
+    def __init__(
+        self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None
+    ):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"vddo {version_text()}")
+        parser.exit()

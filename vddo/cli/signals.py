@@ -38,3 +38,12 @@ def quiet_stdout() -> None:
     with contextlib.suppress(OSError, ValueError):
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
+
+
+def stopped(msg: str) -> None:
+    """The one line of a run stopped by a signal, ``vddo: <msg>``, on a fresh line of stderr (a
+    progress bar may hold the current one)."""
+    with contextlib.suppress(OSError, ValueError):
+        sys.stdout.flush()
+    with contextlib.suppress(OSError, ValueError):
+        print(f"vddo: {msg}", file=sys.stderr)

@@ -1,6 +1,7 @@
 """The phase-space layer: orbits ξ(θ̄, ω̄) = 0, the formula language, the ZDA smoother and the
 VDDO-family laws (VDDO, VDDO-IR, ZDA-VDDO)."""
 
+from vddo.phase.fourier import FitReport, FourierOrbit, data_normalisation, fit_fourier
 from vddo.phase.laws import LAWS, VDDO, VDDOIR, ZDAVDDO, Gain, PhaseLaw
 from vddo.phase.orbits import (
     ORBITS,
@@ -20,7 +21,9 @@ __all__ = [
     "VDDOIR",
     "ZDAVDDO",
     "Ellipse",
+    "FitReport",
     "FormulaOrbit",
+    "FourierOrbit",
     "Gain",
     "Normalisation",
     "Orbit",
@@ -28,4 +31,6 @@ __all__ = [
     "SpiricSection",
     "SuperEllipse",
     "closed_orbit_problem",
+    "data_normalisation",
+    "fit_fourier",
 ]

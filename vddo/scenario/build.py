@@ -25,7 +25,7 @@ from vddo.model import Robot
 from vddo.outputs import check_name
 from vddo.plant.interaction import ExternalTorque, Hold
 from vddo.plant.plant import Plant
-from vddo.scenario import readers, starts
+from vddo.scenario import engine, readers, starts
 from vddo.scenario.orbit_effort import orbit_speed
 from vddo.scenario.scenario import Scenario
 from vddo.scenario.table import Table, check_document, default_of, nonnegative, positive
@@ -75,6 +75,7 @@ class _Sim:
     gains: dict | None = None
     notes: list = field(default_factory=list)
     effort: object = None
+    engine: object = None
 
 
 def build(raw: dict, file: str) -> Scenario:
@@ -112,10 +113,8 @@ def build(raw: dict, file: str) -> Scenario:
         top.table("output").done()
     top.done()
     plant_robot = robot.scaled(s.plant_scale) if s.plant_scale != 1.0 else robot
-    plant = Plant(
-        plant_robot, s.plant_friction, saturate=s.saturate, external=s.external, holds=s.holds
-    )
-    sim = Simulator(
+    plant, Sim = engine.plant(s.engine, plant_robot, s)  # [simulation] engine's plant
+    sim = Sim(
         plant,
         controller,
         dt=s.dt,
@@ -194,6 +193,7 @@ def _simulation(st: Table, robot: Robot) -> _Sim:
     plant_friction = readers.friction(pt, robot.nv, allow=("inertia_scale",))
     holds = [_hold(h, robot) for h in st.tables("hold")]
     external = [_external(e, robot) for e in st.tables("external")]
+    eng = engine.read(st, robot, notes := [])
     st.done()
     s = _Sim(
         dt,
@@ -212,7 +212,8 @@ def _simulation(st: Table, robot: Robot) -> _Sim:
         holds,
         external,
     )
-    s.q0_given = q0_given
+    s.q0_given, s.engine = q0_given, eng
+    s.notes += notes
     s.v0_given = st.has("v0")
     return s
 

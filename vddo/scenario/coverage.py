@@ -41,6 +41,15 @@ COVERAGE = {
         {"orbit!": {"type": "ellipse", "a": 1.0, "b": 0.8}, "law!": {"type": "vddo"}},
         {"orbit!": {"type": "superellipse", "n": 4.0}},
         {
+            "orbit!": {
+                "type": "fourier",
+                "cosine": [1.0, 0.0, 0.1],
+                "sine": [0.0, 0.0],
+                "alpha_theta": 2.0,
+                "alpha_omega": 0.5,
+            }
+        },
+        {
             "robot!": {
                 "urdf": "../urdf/planar_3dof.urdf",
                 "package_dirs": ["../urdf"],
@@ -66,6 +75,17 @@ COVERAGE = {
             ],
             "output": {},
         },
+    ],
+    "planar3_data_orbit": [
+        {
+            "orbit": {
+                "order": 6,
+                "alpha_theta": 1.9,
+                "alpha_omega": 0.48,
+                "theta_c": -0.16,
+                "omega_c": 0.0,
+            }
+        }
     ],
     "ur10_joint_circle": [
         {
@@ -119,6 +139,22 @@ COVERAGE = {
                 "coordinate": {"type": "joint", "joint": "arm_left_1_joint"},
             },
         },
+    ],
+    "planar3_table_near": [
+        {
+            "simulation": {
+                "mujoco": {"armature": 0.0, "damping": [0.1, 0.1, 0.1], "frictionloss": 0.0},
+                "obstacle": [
+                    {"type": "plane", "position": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]},
+                    {
+                        "type": "box",
+                        "size": [0.1, 0.1, 0.1],
+                        "position": [0.0, 0.5, 0.0],
+                        "quaternion": [0.0, 0.0, 0.0, 1.0],
+                    },
+                ],
+            }
+        }
     ],
     "ur5_vertical_orientation": [
         {

@@ -60,6 +60,35 @@ def _curve(orbit, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return th[ok], om[ok], omd[ok]
 
 
+def _dgw(orbit, tb: float, wb: float, h: float) -> float:
+    """|∂ξ_ω̄/∂ω̄| at (θ̄, ω̄) by a central difference of step h."""
+    up, dn = (float(np.asarray(orbit.grad_bar(tb, wb + e)[1], float)) for e in (h, -h))
+    return abs(up - dn) / (2 * h)
+
+
+def bounded_flow(orbit, samples: int = 800) -> bool:
+    """Whether the orbit's own flow has a bounded ω̇. At a θ-extreme of the curve on ω̄₀ (the
+    image of ω = 0; ξ_ω̄ = 0 there) ω̇ = lim −ω ξ_θ/ξ_ω is finite iff ∂ξ_ω̄/∂ω̄ ≠ 0: not on a
+    super-ellipse's flat extremes (n > 2: ξ_ω̄ ∝ ω̄^{n−1}), which no motion follows exactly and
+    the law smooths. Singular points of the curve (∇ξ = 0, a spiric's pinch) are left out."""
+    wb0 = float(orbit.norm.omega_bar(0.0))
+    h = 1e-2 * orbit.extent_bar()
+    with np.errstate(all="ignore"):
+        for c in orbit.curve_bar(samples):
+            gt, gw = (np.asarray(g, float) + 0 * c[:, 0] for g in orbit.grad_bar(c[:, 0], c[:, 1]))
+            big = float(np.nanmax(np.hypot(gt, gw)))
+            for k in np.nonzero(np.sign(c[:-1, 1] - wb0) * np.sign(c[1:, 1] - wb0) < 0)[0]:
+                f = (wb0 - c[k, 1]) / (c[k + 1, 1] - c[k, 1])
+                tb = float(c[k, 0] + f * (c[k + 1, 0] - c[k, 0]))
+                g_t = float(np.asarray(orbit.grad_bar(tb, wb0)[0], float))
+                if abs(g_t) < 0.05 * big:  # a singular point of the curve
+                    continue
+                d = [_dgw(orbit, tb, wb0, e) for e in (h, 0.1 * h)]
+                if not d[1] >= 0.5 * d[0]:  # ∂ξ_ω̄/∂ω̄ → 0 at the extreme (it is ∝ |ω̄|^{n−2})
+                    return False
+    return True
+
+
 def _postures(cmap, coord, q_start, grid: np.ndarray) -> np.ndarray | None:
     """q(θ) at each grid value by continuation from ``q_start`` (None if one is unreachable)."""
     Q = np.zeros((len(grid), cmap.robot.nq))
@@ -82,12 +111,13 @@ def orbit_effort(
 ) -> OrbitEffort | None:
     """The peak effort along ``orbit`` of the phase coordinate ``coord`` on the submanifold of
     ``cmap`` (posture branch through ``q_start``, nq), and its speed factor (module docstring);
-    None where the coordinate cannot reach the orbit's range or no joint has an effort limit."""
+    None where the coordinate cannot reach the orbit's range, no joint has an effort limit or
+    the orbit's own acceleration is unbounded (:func:`bounded_flow`)."""
     robot = cmap.robot
     model, data = robot.model, robot.model.createData()
     lim = np.asarray(robot.effort_limit, float)
     th, om, omd = _curve(orbit, 240)
-    if th.size == 0:
+    if th.size == 0 or not bounded_flow(orbit):
         return None
     lo, hi = float(th.min()), float(th.max())
     h = (hi - lo) / (points - 1) or 1e-3

@@ -32,9 +32,9 @@ from vddo.exceptions import VddoError
 from vddo.scenario.readers import q_limits
 from vddo.scenario.scenario import Scenario
 from vddo.scenario.starts import worst_row
+from vddo.task.orientation import FrameAxis
 from vddo.task.projection import project
 from vddo.task.state import TaskState
-from vddo.task.orientation import FrameAxis
 from vddo.task.terms import JointOffset
 
 SETTLE_LEVEL = 0.01
@@ -300,4 +300,7 @@ def preflight(sc: Scenario, t_final: float | None = None, progress=None) -> Pref
     pf.lines.append(
         f"  orbit(s): {', '.join(type(o).__name__ for o in sc.orbits) or 'none'} (valid)"
     )
+    for o in sc.orbits:  # an orbit fitted to data: how well (FourierOrbit.fit)
+        if getattr(o, "fit", None) is not None:
+            pf.lines.append(f"  orbit fit: {o.fit.describe()}")
     return pf

@@ -11,6 +11,7 @@ import numpy as np
 from vddo.dynamics.friction import Friction
 from vddo.exceptions import RobotError, ScenarioError, VddoError
 from vddo.model import Robot
+from vddo.phase.fourier import MAX_ORDER, FourierOrbit, data_normalisation, fit_fourier
 from vddo.phase.laws import (
     LAWS,
     VDDO,
@@ -31,12 +32,14 @@ from vddo.phase.orbits import (
     SuperEllipse,
     closed_orbit_problem,
 )
+from vddo.phase.samples import read_samples
 from vddo.scenario.rotations import ROTATIONS, rotation_term
 from vddo.scenario.table import Table, brief, default_of, nonnegative, positive
 from vddo.task.terms import ConstraintTerm, FramePlanarAngle, FramePosition, JointOffset
 
 AXES = ("x", "y", "z")
 SIGNED_AXES = ("x", "y", "z", "-x", "-y", "-z")
+ORBIT_KINDS = (*ORBITS, "fourier", "data")
 
 
 def robot(rt: Table, file: str) -> tuple[Robot, str]:
@@ -241,7 +244,9 @@ def orbit(t: Table, home: float | None = None, notes: list | None = None, limits
     amount that keeps the orbit's range inside the coordinate's ``limits`` (lower, upper) with a
     2 % margin; where the default size (``alpha_theta`` not given) does not fit at all, the
     orbit is scaled to span 80 % of that room. A given size that does not fit is the user's (the
-    pre-run analysis warns)."""
+    pre-run analysis warns). A ``data`` orbit takes its centre and size from its samples."""
+    if t.data.get("type") == "data":
+        return _data_orbit(t, notes)
     o = _orbit(t, default_of(Normalisation, "theta_c"))
     if home is None or t.has("theta_c"):
         return o
@@ -276,7 +281,7 @@ def orbit(t: Table, home: float | None = None, notes: list | None = None, limits
 
 
 def _orbit(t: Table, centre: float) -> Orbit:
-    kind = t.get("type", str, choices=tuple(ORBITS))
+    kind = t.get("type", str, choices=ORBIT_KINDS)
     N = Normalisation
     norm = N(
         t.get("alpha_theta", float, default=default_of(N, "alpha_theta"), check=positive),
@@ -306,6 +311,13 @@ def _orbit(t: Table, centre: float) -> Orbit:
             t.get("C3", float, default=default_of(S, "C3")),
             norm=norm,
         )
+    elif kind == "fourier":
+        try:
+            o = FourierOrbit(
+                t.get("cosine", "vector"), t.get("sine", "vector", default=None), norm=norm
+            )
+        except VddoError as e:
+            t.fail("cosine", str(e))
     else:
         try:
             o = FormulaOrbit(
@@ -323,6 +335,41 @@ def _orbit(t: Table, centre: float) -> Orbit:
     problem = closed_orbit_problem(o)
     if problem:
         t.fail("", f"{problem} (a {kind} orbit must be a bounded closed curve around its centre)")
+    return o
+
+
+def _data_orbit(t: Table, notes: list | None) -> Orbit:
+    """[orbit] type = "data": a :class:`FourierOrbit` fitted to the samples in ``file``
+    (:func:`~vddo.phase.samples.read_samples`; relative to the scenario file), of ``order`` or
+    the cross-validated one, normalised by the data (:func:`data_normalisation`) where the
+    keys are not given; the fit is reported as a note."""
+    t.get("type", str, choices=ORBIT_KINDS)
+    spec = t.get("file", str, desc="a CSV or .npz path (relative to the scenario file)")
+    path = Path(spec) if Path(spec).is_absolute() else Path(t.file).parent / spec
+    order = t.get(
+        "order", (int, str), default="auto", desc=f'"auto" or an integer in [0, {MAX_ORDER}]'
+    )
+    if order != "auto" and (isinstance(order, bool | str) or not 0 <= order <= MAX_ORDER):
+        t.fail("order", f'must be "auto" or an integer in [0, {MAX_ORDER}], got {brief(order)}')
+    try:
+        theta, omega, what = read_samples(path)
+        d = data_normalisation(theta, omega)
+    except VddoError as e:
+        t.fail("file", " ".join(str(e).split()))
+    N = Normalisation
+    norm = N(
+        t.get("alpha_theta", float, default=d.alpha_theta, check=positive),
+        t.get("alpha_omega", float, default=d.alpha_omega, check=positive),
+        t.get("theta_c", float, default=d.theta_c),
+        t.get("omega_c", float, default=d.omega_c),
+    )
+    t.done()
+    try:
+        o = fit_fourier(theta, omega, None if order == "auto" else order, norm)
+    except VddoError as e:
+        t.fail("file", f"{spec}: {' '.join(str(e).split())}")
+    if notes is not None and o.fit is not None:
+        notes.append(f"[orbit] fitted to {spec!r} ({what}): {o.fit.describe()}")
     return o
 
 

@@ -96,6 +96,22 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
     (S, "plant"): ("", "the plant's model: inertia scale and friction"),
     (S, "hold"): ("", "a person grabs joints during [t_start, t_end)"),
     (S, "external"): ("", "a constant joint torque during [t_start, t_end)"),
+    (S, "engine"): (
+        "",
+        "the plant's physics: Pinocchio's aba, or MuJoCo's forward dynamics of the same URDF "
+        "(with contact; M and c + g checked against Pinocchio's before the run), both "
+        "integrated by vddo's RK4; mujoco runs on the Python loop",
+    ),
+    (S, "mujoco"): ("", "engine = mujoco: MuJoCo's own joint modelling (a model mismatch)"),
+    (S, "obstacle"): ("", "engine = mujoco: a static box or plane the robot collides with"),
+    ("simulation.mujoco", "armature"): ("kg·m²", "rotor inertia added to M's diagonal (nv)"),
+    ("simulation.mujoco", "damping"): ("N·m·s/rad", "MuJoCo joint damping (nv)"),
+    ("simulation.mujoco", "frictionloss"): ("N·m", "MuJoCo dry joint friction (nv)"),
+    ("simulation.obstacle[]", "type"): ("", "box | plane"),
+    ("simulation.obstacle[]", "position"): ("m", "box centre, or a point of the plane"),
+    ("simulation.obstacle[]", "size"): ("m", "box: full extents x, y, z"),
+    ("simulation.obstacle[]", "quaternion"): ("", "box: orientation x, y, z, w"),
+    ("simulation.obstacle[]", "normal"): ("", "plane: its outward normal (solid behind it)"),
     ("simulation.plant", "inertia_scale"): ("", "the plant's masses and inertias × this"),
     ("simulation.plant", "viscous"): ("N·m·s/rad", "plant friction b_v"),
     ("simulation.plant", "coulomb"): ("N·m", "plant friction b_c"),
@@ -156,7 +172,11 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
     ("nullspace", "H_d"): ("J", "energy: desired energy"),
     ("nullspace", "coupling"): ("", "energy: the power-conserving −Γ_xnᵀẋ (G29)"),
     ("nullspace", "coordinate"): ("", "phase: the phase coordinate, a one-row term (no target)"),
-    ("orbit", "type"): ("", "circle | ellipse | superellipse | spiric | formula"),
+    ("orbit", "type"): (
+        "",
+        "circle | ellipse | superellipse | spiric | formula | fourier | data (README: Orbits "
+        "from a demonstration)",
+    ),
     ("orbit", "alpha_theta"): ("1/rad", "θ̄ = α_θ(θ − θ_c)"),
     ("orbit", "alpha_omega"): ("s/rad", "ω̄ = α_ω(ω − ω_c)"),
     ("orbit", "theta_c"): (
@@ -175,6 +195,22 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
         "",
         "formula: ξ in theta_bar, omega_bar (tb, wb), + − * / **, sin cos tan exp log sqrt "
         "abs sign tanh sinh cosh arctan, pi, e",
+    ),
+    ("orbit", "cosine"): (
+        "",
+        "fourier: [c₀, a₁ … a_N] of g(φ) = 1/r(φ)² = c₀ + Σ a_k cos kφ + b_k sin kφ, "
+        "ξ = ρ̄²g(φ) − 1 (ρ̄, φ polar in θ̄, ω̄); written by vddo orbit fit",
+    ),
+    ("orbit", "sine"): ("", "fourier: [b₁ … b_N] (default zeros: a curve even in ω̄)"),
+    ("orbit", "file"): (
+        "",
+        "data: a CSV (header row) or .npz of theta, omega or of t, q (ω = dq/dt), or a "
+        "trajectory.npz of vddo run (its last 3 periods); relative to the scenario file",
+    ),
+    ("orbit", "order"): (
+        "",
+        "data: the harmonics N of the fitted g(φ), or auto (5-fold cross-validation); the fit "
+        "is a note at load and in vddo check",
     ),
     ("orbit", "extent"): (
         "",
@@ -208,6 +244,9 @@ COMPUTED = {  # defaults that depend on the robot, the orbit, dt or the context
     ),
     ("nullspace", "q_d"): "q*",
     ("law", "K_omega"): "20 α_θ/α_ω",
+    ("orbit", "alpha_theta"): "1; data: 2/(θ_max − θ_min) of the samples",
+    ("orbit", "alpha_omega"): "0.2; data: 2/(ω_max − ω_min) of the samples",
+    ("orbit", "theta_c"): "home (see meaning); data: the samples' mean θ",
     ("law", "u0"): "α_θ/α_ω²",
     ("constraint_controller", "omega_x"): "0.08/ΔT",
     ("nullspace", "d_n"): "Λ_n/(H_d T)",

@@ -291,6 +291,8 @@ def summarize(
     out["sim_seconds"] = float(tr.t[-1])
     out["loop"] = tr.meta.get("loop")  # "compiled" or "python" (vddo.sim.compiled)
     out["wall_seconds"] = float(tr.wall_seconds)
+    out["engine"] = tr.meta.get("engine", "pinocchio")
+    touch = _contacts(out, tr, w)  # a MuJoCo plant's contact logs (vddo.plant.mujoco_plant)
 
     travel = joint_travel(tr, robot.model)
     out["max_joint_travel"] = travel
@@ -385,11 +387,31 @@ def summarize(
             if out["joint_limit_excursion_max"] > c.joint_limit_tol:
                 j = max(exc, key=exc.__getitem__)
                 reasons.append(f"joint {j!r} went {exc[j]:.3g} beyond its position limits")
+            if touch is not None and touch[1]:  # said here, once
+                reasons.append(f"{touch[0]}, within the last {span:.3g} s: an obstacle blocks it")
+                touch = None
             verdict = "not_converged" if reasons else "converged"
+    if touch is not None and verdict != "converged":
+        reasons.append(touch[0])
     out["verdict"] = verdict
     out["converged"] = verdict == "converged"
     out["criteria"] = asdict(c)
     return out
+
+
+def _contacts(out: dict, tr: Trajectory, w: float) -> tuple[str, bool] | None:
+    """contact_ticks, max_contact_force [N] (and the model check) into ``out``; (what the
+    contacts were, whether one lies in the final window), or None without contact logs."""
+    out.update({k: tr.meta[k] for k in ("model_mismatch",) if k in tr.meta})
+    if "contact_count" not in tr.logs:
+        return None
+    on = np.nan_to_num(tr.logs["contact_count"]) > 0
+    out["contact_ticks"] = n = int(on.sum())
+    out["max_contact_force"] = f = float(np.nanmax(tr.logs["contact_force"], initial=0.0))
+    if not n:
+        return None
+    late = bool(on[final_window(tr.t_ticks, w)].any())
+    return f"the robot touched an obstacle on {n} ticks (contact force up to {f:.3g} N)", late
 
 
 def _max_or_none(xs: Sequence[float | None]) -> float | None:

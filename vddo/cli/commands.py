@@ -25,7 +25,8 @@ from vddo.cli.common import (
     positive_option,
     write_files,
 )
-from vddo.cli.listing import cmd_list, version_text
+from vddo.cli.listing import VersionAction, cmd_list
+from vddo.cli.orbit import add_orbit_parser
 from vddo.cli.signals import Terminated, install_signals, quiet_stdout
 from vddo.cli.study import cmd_analyze, cmd_check, cmd_inspect, cmd_sweep, letter_sweep
 from vddo.cli.view import cmd_view
@@ -235,7 +236,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="vddo", description="Clock-free orbital control of URDF robots."
     )
     p.add_argument("--debug", action="store_true", help="show tracebacks")
-    p.add_argument("--version", action="version", version=f"vddo {version_text()}")
+    p.add_argument("--version", action=VersionAction, help="show the version and exit")
     sub = p.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="run a scenario (default: the embedded planar 3-DOF demo)")
     r.add_argument("scenario", nargs="?", help="TOML file or example name")
@@ -334,11 +335,12 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument(
         "--only",
         nargs="+",
-        choices=["rk4", "task", "zda", "monitor", "loop"],
+        choices=["rk4", "task", "zda", "monitor", "loop", "studies"],
         help="figure groups (default all)",
     )
     b.add_argument("--check", action="store_true", help="exit 1 if a budget is missed")
     b.set_defaults(fn=cmd_bench)
+    add_orbit_parser(sub)
     return p
 
 
