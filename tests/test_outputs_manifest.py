@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from vddo import scenario
-from vddo.cli.common import write_files
 from vddo.cli.commands import main
+from vddo.cli.common import write_files
 from vddo.outputs import MARKER, RunDir, foreign_files, read_manifest
 
 GOOD = (scenario.examples_dir() / "planar3_joint_spiric.toml").read_text()

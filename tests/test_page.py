@@ -317,3 +317,54 @@ def test_a_file_that_is_no_mesh_is_a_box_found_before_the_run(tmp_path):
     again = Robot.load(urdf)
     assert len(again.check_meshes()) == 2
     assert b"REAL" in _payloads(_page(again, tmp_path))
+
+
+def _commands(html: str) -> list:
+    import umsgpack
+
+    b64 = re.findall(r'fetch\("data:application/octet-binary;base64,([^"]+)"\)', html)
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in b64]
+
+
+def _filled(x, table):
+    """The page's blob references replaced by their payloads, as its script does in the viewer."""
+    if isinstance(x, str) and x.startswith("\x00vddo-blob:"):
+        return table[int(x[len("\x00vddo-blob:") :])]
+    if isinstance(x, dict):
+        return {k: _filled(v, table) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_filled(v, table) for v in x]
+    return x
+
+
+def test_each_mesh_is_embedded_once_and_the_page_is_the_servers_otherwise(
+    tmp_path, fixed_uuids, stock_server
+):
+    """TALOS: 52 visuals drawing 41 mesh files. The page carries each file once (a table the
+    viewer reads before each command); filled back in, its commands are the stock server's."""
+    from vddo.viz.meshcat_viz import draw_recording, record_html
+
+    sc = scenario.load("talos_fixed_joint_circle")
+    tr = sc.run(t_final=0.02)
+    fixed_uuids()
+    ours = record_html(sc.robot, tr, tmp_path / "rec.html", cmap=sc.cmap).read_text()
+    fixed_uuids()
+    vis = _stock_visualizer(stock_server)
+    draw_recording(vis, sc.robot, tr, cmap=sc.cmap)
+    ref = vis.static_html()
+    vis.window.zmq_socket.close()
+    import json
+
+    import umsgpack
+
+    m = re.search(r"const blobs = \[([^\]]*)\];\s*const kinds = (\[[^\]]*\]);", ours)
+    raw = [base64.b64decode(b) for b in re.findall(r'"([^"]*)"', m.group(1))]
+    kinds = json.loads(m.group(2))
+    table = [
+        r.decode("utf-8") if k == "s" else r if k == "b" else umsgpack.Ext(k, r)
+        for r, k in zip(raw, kinds, strict=True)
+    ]
+    assert _filled(_commands(ours), table) == _commands(ref)
+    files = {o.meshPath for o in sc.robot.visual_model().geometryObjects if o.meshPath}
+    assert len(table) == len(set(table)) >= len(files) - 2  # (a primitive has no file)
+    assert len(ours) < 0.8 * len(ref), (len(ours), len(ref))

@@ -62,6 +62,11 @@ def figures(res: dict, sc: Scenario, out: Path) -> list[Path]:
     paths = []
     tr, sec = res["_trajectory"], res["_section"]
     t = tr.t_ticks
+    stable = res.get("stable")
+    head = f"{sc.name}: " + (
+        "stable orbit" if stable else "unstable orbit" if stable is not None else "no verdict"
+    )
+    coord = sc.orbit_coordinates[0] if sc.orbit_coordinates else "θ"
     if res.get("multipliers"):
         z = np.array([complex(*m) for m in res["multipliers"]])
         fig, ax = plt.subplots(figsize=(4.6, 4.6))
@@ -77,6 +82,7 @@ def figures(res: dict, sc: Scenario, out: Path) -> list[Path]:
         )
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="lower left", framealpha=0.7)  # the multipliers sit near 0, 1
+        fig.suptitle(head, fontsize=10)
         fig.tight_layout()
         paths.append(save_figure(fig, out / "floquet_multipliers.png"))
     fig, ax = plt.subplots(figsize=(5, 4.4))
@@ -85,31 +91,39 @@ def figures(res: dict, sc: Scenario, out: Path) -> list[Path]:
             tr.logs[logs.S].reshape(len(t), -1)[:, 0],
             tr.logs[logs.S_DOT].reshape(len(t), -1)[:, 0],
         )
-        ax.set_xlabel("θ")
-        ax.set_ylabel("ω")
+        ax.set_xlabel(f"θ = {coord} [rad or m]")
+        ax.set_ylabel("ω = θ̇ [rad/s or m/s]")
     else:
         j = int(sec.name[2:-1]) if sec.name.startswith("q[") else 0
         y, yd = tr.q[: len(t), j], tr.v[: len(t), j]
-        ax.set_xlabel(sec.name)
-        ax.set_ylabel(f"v[{j}]")
+        ax.set_xlabel(f"{sec.name} [rad or m]")
+        ax.set_ylabel(f"v[{j}] [rad/s or m/s]")
     keep = t >= t[-1] / 2
     ax.plot(y, yd, color="0.7", lw=0.6, label="transient")
     ax.plot(y[keep], yd[keep], color="tab:red", lw=1.0, label="converged orbit")
-    ax.axvline(sec.level, color="tab:blue", lw=1.0, ls="--", label="section")
+    ax.axvline(sec.level, color="tab:blue", lw=1.0, ls="--", label=f"section {sec.name}")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    ax.set_title("the orbit and its Poincaré section", fontsize=9)
+    fig.suptitle(head, fontsize=10)
     fig.tight_layout()
     paths.append(save_figure(fig, out / "orbit_section.png"))
     fig, ax = plt.subplots(figsize=(7, 3.2))
-    for key, label in ((logs.XI, "|ξ|"), (logs.H_TILDE, "|H − H_d| [J]"), (logs.X, "max |x|")):
+    for key, label in (
+        (logs.XI, "orbit error |ξ| [1]"),
+        (logs.H_TILDE, "|H − H_d| [J]"),
+        (logs.X, "largest constraint error max |x_i| [m or rad]"),
+    ):
         if key in tr.logs:
             e = np.abs(tr.logs[key].reshape(len(t), -1)).max(axis=1)
             ax.semilogy(t, np.maximum(e, 1e-300), lw=0.8, label=label)
     if res.get("convergence_time") is not None:
         ax.axvline(res["convergence_time"], color="k", ls=":", lw=1, label="converged")
     ax.set_xlabel("t [s]")
+    ax.set_ylabel("error")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    ax.set_title(f"{head}: the errors' decay", fontsize=9)
     fig.tight_layout()
     paths.append(save_figure(fig, out / "error_decay.png"))
     return paths

@@ -58,10 +58,20 @@ def _final_error(rows) -> tuple[np.ndarray, str]:
     return err, "orbit distance"
 
 
-def figures(rows: list[dict], keys: list[str], out: Path) -> list[Path]:
+def heading(rows: list[dict], name: str = "") -> str:
+    """ "<scenario>: N points — a converged, b diverged, …" (what was swept and how it went)."""
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[r["verdict"]] = counts.get(r["verdict"], 0) + 1
+    told = ", ".join(f"{n} {v}" for v, n in sorted(counts.items(), key=lambda kv: -kv[1]))
+    return f"{name + ': ' if name else ''}{len(rows)} points — {told}"
+
+
+def figures(rows: list[dict], keys: list[str], out: Path, name: str = "") -> list[Path]:
     """One or two varied keys: the verdict map and the final error map (the basin of
     attraction when the keys are initial states); three or more: parallel coordinates of the
-    keys and the final error, one line per point coloured by its verdict."""
+    keys and the final error, one line per point coloured by its verdict. Titled with the
+    scenario's ``name`` and the verdicts' counts (:func:`heading`)."""
     if not rows or not keys:
         return []
     import matplotlib
@@ -72,7 +82,10 @@ def figures(rows: list[dict], keys: list[str], out: Path) -> list[Path]:
     from vddo.viz.figures import save_figure
 
     if len(keys) > 2:
-        return [save_figure(_parallel(plt, rows, keys), out / "sweep_parallel.png")]
+        fig = _parallel(plt, rows, keys)
+        fig.suptitle(heading(rows, name), fontsize=10)
+        fig.tight_layout()
+        return [save_figure(fig, out / "sweep_parallel.png")]
     x, xl = _axis(rows, keys[0])
     y, yl = _axis(rows, keys[1]) if len(keys) == 2 else (np.zeros(len(rows)), None)
     err, what = _final_error(rows)
@@ -85,7 +98,7 @@ def figures(rows: list[dict], keys: list[str], out: Path) -> list[Path]:
         if any(r["verdict"] == v for r in rows):
             axes[0].plot([], [], "s", color=c, label=v)
     axes[0].legend(fontsize=8, loc="upper right")
-    axes[0].set_title("verdict", fontsize=9)
+    axes[0].set_title("verdict of each point", fontsize=9)
     sc = axes[1].scatter(
         x,
         y,
@@ -94,8 +107,10 @@ def figures(rows: list[dict], keys: list[str], out: Path) -> list[Path]:
         marker="s",
         cmap="viridis",
     )
-    fig.colorbar(sc, ax=axes[1], label="log10 final error")
-    axes[1].set_title(f"final error ({what})", fontsize=9)
+    # the orbit distance is measured in the normalised phase plane (θ̄, ω̄)
+    unit = "[1, normalised]" if what == "orbit distance" else "[m or rad]"
+    fig.colorbar(sc, ax=axes[1], label=f"log10 final {what} {unit}")
+    axes[1].set_title(f"final {what} of each point", fontsize=9)
     for ax in axes:
         ax.set_xlabel(keys[0])
         ax.set_ylabel(keys[1] if len(keys) == 2 else f"log10 final {what}")
@@ -105,6 +120,7 @@ def figures(rows: list[dict], keys: list[str], out: Path) -> list[Path]:
             ax.set_yticks(range(len(yl)), [_short(t) for t in yl], fontsize=7)
         ax.grid(alpha=0.3)
         ax.margins(0.08)
+    fig.suptitle(heading(rows, name), fontsize=10)
     fig.tight_layout()
     return [save_figure(fig, out / "sweep_map.png")]
 

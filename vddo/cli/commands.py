@@ -50,7 +50,7 @@ def write_run(
             from vddo.viz.figures import run_figures
 
             holds = [(h.t_start, h.t_end) for h in sc.simulator.plant.holds]
-            run_figures(tr, rd.tmp, sc.orbits, sc.orbit_coordinates, holds)
+            run_figures(tr, rd.tmp, sc.orbits, sc.orbit_coordinates, holds, sc, summary)
         if record and len(tr.q) > 1:
             from vddo.viz.meshcat_viz import record_html
 

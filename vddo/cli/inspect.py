@@ -49,6 +49,11 @@ def inspect_robot(robot: Robot, q=None, sc: Scenario | None = None) -> str:
     ]
     ee = robot.tip_frames()
     lines.append(f"frames ({len(m.frames)}): likely end effectors first: {', '.join(ee[:8])}")
+    from vddo.viz.overlays import traced_frame
+
+    traced = traced_frame(robot)
+    why = "its ee_frame" if robot.ee_frame else "the longest chain's tip: no [robot] ee_frame"
+    lines.append(f"traced in the recording: {traced} ({why})")
     lines += [f"note: {n}" for n in robot.notes]  # what loading chose or could not read
     if m.nv == 0:  # a Robot built by hand can have no DOF; Robot.load refuses one
         lines.append("no degree of freedom: nothing to control")

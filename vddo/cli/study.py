@@ -123,7 +123,7 @@ def cmd_sweep(a) -> int:
         + ", ".join(f"{n} {v}" for v, n in sorted(counts.items()))
         + (" (why: the error column of results.csv)" if counts.get("error") else "")
     )
-    paths = sweep_figures(rows, [p for p, _ in varies], out)
+    paths = sweep_figures(rows, [p for p, _ in varies], out, sc.name)
     record(out, paths)
     for p in paths:
         print(p)

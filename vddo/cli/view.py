@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -39,8 +40,14 @@ def cmd_view(a) -> int:
 
     holds = [(h.t_start, h.t_end) for h in sc.simulator.plant.holds]
 
+    beside = Path(a.run).with_name("summary.json")  # the run's verdict, for the titles
+    try:
+        summary = json.loads(beside.read_text(encoding="utf-8")) if beside.is_file() else None
+    except (OSError, ValueError):
+        summary = None
+
     def make(folder):
-        paths = run_figures(tr, folder, sc.orbits, sc.orbit_coordinates, holds)
+        paths = run_figures(tr, folder, sc.orbits, sc.orbit_coordinates, holds, sc, summary)
         if not a.no_record:
             paths.append(
                 record_html(sc.robot, tr, folder / "recording.html", cmap=sc.cmap, light=a.light)

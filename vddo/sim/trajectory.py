@@ -50,7 +50,8 @@ class Trajectory:
         )
         # Any: numpy's stub would read ** of arrays as its allow_pickle keyword
         arrays: dict[str, Any] = {f"log__{k}": v for k, v in self.logs.items()}
-        np.savez_compressed(
+        # uncompressed: 3 ms instead of 190 ms for the default run's 2.0 MB (1.77 MB compressed)
+        np.savez(
             tmp,
             t=self.t,
             q=self.q,

@@ -1,8 +1,10 @@
 """meshcat: a run streamed live, or recorded to a self-contained HTML page.
 
 The page is meshcat's static HTML (scene + animation) with the robot's visual geometry sent once
-and one transform per link per frame; overlays: the end-effector trace and the constraint set
-where it is geometric (a line or a point).
+(:mod:`vddo.viz.scene`) and one pose per visual per frame; overlays (:mod:`vddo.viz.overlays`):
+the traced frame's trace and growing trail, the desired orbit's image (the last period's path)
+and the constraint set where it is geometric (a line or a point); the camera framing the volume
+the robot sweeps (:mod:`vddo.viz.framing`).
 """
 
 from __future__ import annotations
@@ -21,114 +23,91 @@ from vddo.exceptions import ConfigError
 from vddo.model import Robot
 from vddo.sim.trajectory import Trajectory
 from vddo.task.state import ConstraintMap
-from vddo.task.terms import FramePosition
+from vddo.viz.framing import frame_view
+from vddo.viz.overlays import (
+    TRACE,
+    draw_constraint,
+    draw_orbit_image,
+    draw_trace,
+    draw_trail,
+    frame_path,
+    geometric_set,
+    last_period,
+    traced_frame,
+    tube,
+)
+from vddo.viz.scene import Tracks, poses, swept_points, viewer
 
 
-def _viewer(robot: Robot, vis, light: bool = False):
-    from pinocchio.visualize import MeshcatVisualizer
-
-    geom = robot.visual_model(light)
-    viz = MeshcatVisualizer(robot.model, geom, geom)
-    viz.initViewer(viewer=vis, open=False)
-    viz.loadViewerModel(rootNodeName=robot.name)
-    return viz, geom
-
-
-def _transforms(robot, viz, geom, q):
-    pin.forwardKinematics(robot.model, viz.data, q)
-    pin.updateGeometryPlacements(robot.model, viz.data, geom, viz.visual_data)
-    from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
-
-    for i, obj in enumerate(geom.geometryObjects):
-        T = applyScalingOnHomegeneousTransform(viz.visual_data.oMg[i].homogeneous, obj.meshScale)
-        yield viz.getViewerNodeName(obj, pin.GeometryType.VISUAL), T
-
-
-def geometric_set(cmap: ConstraintMap | None, frame: str | None):
-    """("line", p, d) or ("point", p) if the constraint fixes world coordinates of ``frame``."""
-    if cmap is None or frame is None:
-        return None
-    fid = cmap.robot.frame_id(frame)
-    fixed = {t.k: t.target for t in cmap.terms if isinstance(t, FramePosition) and t.fid == fid}
-    if len(fixed) == 3:
-        return ("point", np.array([fixed[0], fixed[1], fixed[2]]))
-    if len(fixed) == 2:
-        free = ({0, 1, 2} - set(fixed)).pop()
-        p = np.zeros(3)
-        for k, val in fixed.items():
-            p[k] = val
-        d = np.eye(3)[free]
-        return ("line", p, d)
-    return None
-
-
-def _camera(vis, points: np.ndarray | None):
-    """Aim at the box spanned by the robot base and the end-effector trace, from −y and a little
-    above (planar arms move in the x–z plane), far enough to see all of it."""
-    pts = np.zeros((1, 3)) if points is None else np.vstack([np.zeros((1, 3)), points])
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    centre = 0.5 * (lo + hi)
-    radius = max(0.5, 0.5 * float(np.linalg.norm(hi - lo)))
-    vis["/Cameras/default"].set_transform(pin.SE3(np.eye(3), centre).homogeneous)
-    # the camera object lives in a y-up frame: (x, y, z) here is (x, −z, y) in the world
-    vis["/Cameras/default/rotated/<object>"].set_property(
-        "position", [0.3 * radius, 0.5 * radius, 2.8 * radius]
-    )
-
-
-def _overlays(vis, trace: np.ndarray | None, gset):
-    import meshcat.geometry as g
-
-    if trace is not None and len(trace) > 1:
-        vis["overlay/ee_trace"].set_object(
-            g.Line(
-                g.PointsGeometry(trace.T.astype(np.float32)),
-                g.LineBasicMaterial(color=0x1F77B4, linewidth=2),
-            )
-        )
-    if gset is not None:
-        if gset[0] == "line":
-            p, d = gset[1], gset[2]
-            pts = np.stack([p - 2.0 * d, p + 2.0 * d]).T
-            pts[d.argmax()] = np.clip(pts[d.argmax()], -0.1, 2.5) if d[2] else pts[d.argmax()]
-            vis["overlay/constraint"].set_object(
-                g.Line(
-                    g.PointsGeometry(pts.astype(np.float32)),
-                    g.LineBasicMaterial(color=0x2CA02C, linewidth=3),
-                )
-            )
-        else:
-            vis["overlay/constraint"].set_object(
-                g.Sphere(0.02), g.MeshLambertMaterial(color=0x2CA02C)
-            )
-            vis["overlay/constraint"].set_transform(pin.SE3(np.eye(3), gset[1]).homogeneous)
-
-
-def frame_points(robot: Robot, q: np.ndarray) -> np.ndarray:
-    """World positions of all frames at q (the robot's extent, for framing the camera)."""
+def _base(robot, q) -> np.ndarray:
+    """Where the robot stands [m]: its first joint's origin at ``q``."""
     d = robot.model.createData()
-    pin.framesForwardKinematics(robot.model, d, q)
-    return np.array([f.translation for f in d.oMf])
+    pin.forwardKinematics(robot.model, d, q)
+    return d.oMi[1].translation.copy() if robot.model.njoints > 1 else np.zeros(3)
 
 
-def ee_trace(robot: Robot, tr: Trajectory, stride: int) -> np.ndarray | None:
-    if robot.ee_frame is None:
+SHIFTED = ("/meshcat", "/Grid", "/Axes", "/Lights")
+"""The nodes moved by −centre so that the view's centre is at the viewer's origin."""
+
+
+def _aim(vis, view) -> None:
+    """Point meshcat's camera at the view's centre, from ``view.distance`` along
+    ``view.direction``. meshcat's orbit controls always look at (and turn about) the viewer's
+    origin, and this meshcat has no command to move their target: so the scene (the robot and
+    its overlays under ``/meshcat``, the grid, the axes and the lights) is shifted by −centre
+    instead, the camera rig left at the origin."""
+    shift = pin.SE3(np.eye(3), -np.asarray(view.centre, float)).homogeneous
+    for path in SHIFTED:
+        vis[path].set_transform(shift)
+    # the camera object lives in a y-up frame: (x, y, z) there is (x, −z, y) in the world
+    x, y, z = view.distance * view.direction
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [x, z, -y])
+
+
+def _radius(points: np.ndarray) -> float:
+    """The tubes' radius [m]: 0.35 % of the swept box's diagonal (a few pixels when framed)."""
+    return 0.0035 * max(float(np.linalg.norm(np.ptp(points, axis=0))), 1e-3)
+
+
+def orbit_image(robot, tr: Trajectory, frame: str | None, samples: int = 4000):
+    """The traced frame's path over the run's last period [m] (P×3), or None where the run has
+    no period (:func:`vddo.viz.overlays.last_period`)."""
+    if frame is None or len(tr.q) < 8:
         return None
-    m, d = robot.model, robot.model.createData()
-    fid = robot.frame_id(robot.ee_frame)
-    pts = []
-    for q in tr.q[::stride]:
-        pin.framesForwardKinematics(m, d, q)
-        pts.append(d.oMf[fid].translation.copy())
-    return np.array(pts)
+    s = max(1, len(tr.q) // samples)
+    k = last_period(tr.q[::s], tr.v[::s])
+    if k is None:
+        return None
+    return frame_path(robot, tr.q[::s][k[0] : k[1] + 1], frame)
 
 
-def _setup(robot: Robot, vis, light: bool, q0: np.ndarray, trace, cmap):
-    """The robot, its overlays and the camera in ``vis`` (shared by recordings and live views)."""
-    viz, geom = _viewer(robot, vis, light)
-    _overlays(vis, trace, geometric_set(cmap, robot.ee_frame))
-    _camera(vis, np.vstack([p for p in (trace, frame_points(robot, q0)) if p is not None]))
-    return viz, geom
+def frames_of(tr: Trajectory, fps: float, max_frames: int = 900) -> tuple[np.ndarray, float]:
+    """(sample indices, frame rate [1/s]) of the animation of ``tr``: ``fps`` frames per second
+    of simulated time, fewer where the run would need more than ``max_frames``."""
+    dt = float(tr.meta.get("dt") or (tr.t[1] - tr.t[0] if len(tr.t) > 1 else 1.0))
+    stride = max(1, int(round(1.0 / (fps * dt))), -(-len(tr.q) // max_frames))
+    return np.arange(0, len(tr.q), stride), 1.0 / (stride * dt)
+
+
+def _scene(robot, vis, light, qs, cmap, trace, orbit=None):
+    """The robot, the overlays that do not move and the camera in ``vis``; returns (viz,
+    geometry, tube radius)."""
+    viz, geom = viewer(robot, vis, light)
+    frame = traced_frame(robot)
+    sel = qs[:: max(1, len(qs) // 60)]
+    swept = swept_points(robot, viz, geom, sel)
+    pts = np.vstack([p for p in (swept, trace, orbit) if p is not None and len(p)])
+    r = _radius(pts)
+    draw_trace(vis, trace)
+    draw_orbit_image(vis, orbit, r)
+    draw_constraint(vis, geometric_set(cmap, frame), (pts.min(axis=0), pts.max(axis=0)), r)
+    _aim(vis, frame_view(swept, trace, _base(robot, qs[0])))
+    return viz, geom, r
+
+
+def _still(vis, robot, viz, geom, q) -> None:
+    for name, T in poses(robot, viz, geom, q):
+        vis[name].set_transform(T)
 
 
 def draw_recording(
@@ -141,26 +120,25 @@ def draw_recording(
     light: bool = False,
 ) -> None:
     """Draw the robot, its overlays, the camera and the animation replaying ``tr`` into the
-    meshcat visualizer ``vis`` (an in-process recorder for :func:`record_html`, or any server).
-    Runs longer than ``max_frames`` frames play at a lower frame rate, so the animation always
-    shows the whole run."""
-    from meshcat.animation import Animation
-
-    dt = float(tr.meta.get("dt") or (tr.t[1] - tr.t[0] if len(tr.t) > 1 else 1.0))
-    stride = max(1, int(round(1.0 / (fps * dt))), -(-len(tr.q) // max_frames))
-    fps = 1.0 / (stride * dt)  # real time
-    idx = np.arange(0, len(tr.q), stride)
-    trace = ee_trace(robot, tr, stride)
-    viz, geom = _setup(robot, vis, light, tr.q[0], trace, cmap)
-    anim = Animation(default_framerate=fps)
-    for f, k in enumerate(idx):
-        with anim.at_frame(vis, f) as frame:
-            for name, T in _transforms(robot, viz, geom, tr.q[k]):
-                frame[name].set_transform(T)
-    vis.set_animation(anim, play=True, repetitions=0)
-    # show the first pose before the animation starts
-    for name, T in _transforms(robot, viz, geom, tr.q[0]):
-        vis[name].set_transform(T)
+    meshcat visualizer ``vis`` (an in-process recorder for :func:`record_html`, or any server):
+    the traced frame's trace and growing trail, the last period's orbit image and the constraint
+    set (:mod:`vddo.viz.overlays`), the camera framing the swept volume
+    (:mod:`vddo.viz.framing`). Runs longer than ``max_frames`` frames play at a lower frame rate,
+    so the animation always shows the whole run."""
+    idx, fps = frames_of(tr, fps, max_frames)
+    frame = traced_frame(robot)
+    trace = frame_path(robot, tr.q[idx], frame) if frame else None
+    viz, geom, r = _scene(robot, vis, light, tr.q[idx], cmap, trace, orbit_image(robot, tr, frame))
+    tracks = Tracks(fps)
+    draw_trail(vis, trace, np.arange(len(idx)), r, tracks)
+    Ts = {}
+    for k in idx:
+        for name, T in poses(robot, viz, geom, tr.q[k]):
+            Ts.setdefault(name, []).append(T)
+    for name, Tn in Ts.items():
+        tracks.pose(vis[name].path.lower(), range(len(idx)), np.array(Tn))
+    vis.set_animation(tracks, play=True, repetitions=0)
+    _still(vis, robot, viz, geom, tr.q[0])  # the first pose before the animation starts
 
 
 def record_html(
@@ -174,8 +152,8 @@ def record_html(
 ) -> Path:
     """Write a self-contained HTML page replaying ``tr`` (atomically): meshcat's static page,
     built in this process (:mod:`vddo.viz.static_page`: no server is started and no socket is
-    opened). See :func:`draw_recording`; ``light`` uses collision meshes where the robot has
-    them (a small page)."""
+    opened), each mesh file embedded once. See :func:`draw_recording`; ``light`` uses collision
+    meshes where the robot has them (a small page)."""
     from vddo.viz.static_page import recorder
 
     vis = recorder()
@@ -212,9 +190,16 @@ class LiveViewer:
     observer, called every :attr:`every` ticks; frames are paced at ``speed`` × real time (the
     run waits for the clock when it is ahead, and never otherwise).
 
-    Without ``zmq_url`` a server is started on 127.0.0.1 (:func:`start_server`) and stopped by
-    :meth:`close`.
+    As in the recorded page, the traced frame leaves a trail (a piece every
+    :attr:`PIECE_FRAMES` frames, the last :attr:`MAX_PIECES` kept) and the camera frames the
+    robot: at the start as it stands, then again each time the tip's reach grows the framed box
+    by a quarter; :meth:`show_trace` adds the trace and the orbit image of the finished run and
+    frames all of it. Without ``zmq_url`` a server is started on 127.0.0.1
+    (:func:`start_server`) and stopped by :meth:`close`.
     """
+
+    PIECE_FRAMES = 10
+    MAX_PIECES = 600
 
     def __init__(
         self,
@@ -239,7 +224,16 @@ class LiveViewer:
         with contextlib.redirect_stdout(io.StringIO()):
             self.vis = meshcat.Visualizer(zmq_url=zmq_url)
         self.url = self.vis.url()
-        self.viz, self.geom = _setup(robot, self.vis, light, q0, None, cmap)
+        self.cmap, self.light = cmap, light
+        q0 = np.asarray(q0, float)[None, :]
+        self.viz, self.geom, self.radius = _scene(robot, self.vis, light, q0, cmap, None)
+        self.frame = traced_frame(robot)
+        self._fid = robot.frame_id(self.frame) if self.frame else None
+        self._swept = swept_points(robot, self.viz, self.geom, q0)
+        self._base = _base(robot, q0[0])
+        self._framed = float(np.linalg.norm(np.ptp(self._swept, axis=0)))
+        self._tip: list[np.ndarray] = []
+        self._pieces = 0
         self.frames, self._t0 = 0, None
 
     def observe(self, t: float, q: np.ndarray) -> None:
@@ -249,13 +243,41 @@ class LiveViewer:
         wait = self._t0 + t / self.speed - now
         if wait > 0:
             time.sleep(wait)
-        for name, T in _transforms(self.robot, self.viz, self.geom, q):
+        for name, T in poses(self.robot, self.viz, self.geom, q):
             self.vis[name].set_transform(T)
         self.frames += 1
+        if self._fid is not None:
+            pin.updateFramePlacement(self.robot.model, self.viz.data, self._fid)
+            self._tip.append(self.viz.data.oMf[self._fid].translation.copy())
+            if len(self._tip) % self.PIECE_FRAMES == 0:
+                self._grow()
+
+    def _grow(self) -> None:
+        """One more piece of the trail; the camera again if the reach has grown."""
+        import meshcat.geometry as g
+
+        piece = np.array(self._tip[-self.PIECE_FRAMES - 1 :])
+        v, f = tube(piece, self.radius)
+        node = self.vis[f"overlay/trail/{self._pieces % self.MAX_PIECES:03d}"]
+        node.set_object(g.TriangularMeshGeometry(v, f), g.MeshBasicMaterial(color=TRACE))
+        self._pieces += 1
+        tip = np.array(self._tip)
+        pts = np.vstack([self._swept, tip])
+        if float(np.linalg.norm(np.ptp(pts, axis=0))) > 1.25 * self._framed:
+            self._framed = float(np.linalg.norm(np.ptp(pts, axis=0)))
+            _aim(self.vis, frame_view(self._swept, tip, self._base))
 
     def show_trace(self, tr: Trajectory) -> None:
-        """Draw the end-effector trace of the finished run."""
-        _overlays(self.vis, ee_trace(self.robot, tr, self.every), None)
+        """Draw the finished run's trace and orbit image, and frame the volume it swept."""
+        if self.frame is None:
+            return
+        qs = tr.q[frames_of(tr, self.fps)[0]]  # as the recorded page samples the run
+        trace = frame_path(self.robot, qs, self.frame)
+        orbit = orbit_image(self.robot, tr, self.frame)
+        swept = swept_points(self.robot, self.viz, self.geom, qs[:: max(1, len(qs) // 60)])
+        draw_trace(self.vis, trace)
+        draw_orbit_image(self.vis, orbit, self.radius)
+        _aim(self.vis, frame_view(swept, trace, self._base))
 
     @property
     def seconds(self) -> float:

@@ -5,13 +5,18 @@ interface (port 7000 and up) for as long as the page is built, whose scene tree 
 replays. :class:`RecordingWindow` stands in for meshcat's ``ViewerWindow``: it keeps the same
 scene tree (``meshcat.servers.tree``) fed with the same msgpack bytes the server would receive,
 with the server's rules, and writes the page the server's ``get_scene`` writes, byte for byte
-(tests/test_page.py compares the two).
+(tests/test_page.py compares the two) — but for one thing: each mesh file (and texture) is
+embedded once (:class:`Blobs`), where the server's page carries it once per geometry that uses
+it (TALOS' 52 visuals draw 40 files; iCub's…).
 """
 
 from __future__ import annotations
 
 import base64
+import hashlib
 from pathlib import Path
+
+import umsgpack
 
 VIEWER_JS = "main.min.js"
 
@@ -59,6 +64,94 @@ fetch("data:application/octet-binary;base64,{}")
     .then(res => res.arrayBuffer())
     .then(buffer => viewer.handle_command_bytearray(new Uint8Array(buffer)));
     """.format(base64.b64encode(data).decode("utf-8"))
+
+
+BLOB_MIN = 1024
+"""Strings, byte strings and packed numpy arrays this long or longer in a ``set_object`` command
+(mesh files, their textures, meshes sent as vertex arrays) are embedded once in the page and
+referred to by index."""
+_MARK = "\x00vddo-blob:"
+_TYPED = range(17, 26)  # the extension codes meshcat's viewer reads as typed arrays
+
+# the page's viewer fills the references back in before handling each command; a byte string
+# gets a fresh copy each time (meshcat's STL loader reads its whole .buffer)
+_FILL = """
+(function () {{
+  const blobs = [{blobs}];
+  const kinds = [{kinds}];
+  const typed = {{17: Int8Array, 18: Uint8Array, 19: Int16Array, 20: Uint16Array,
+    21: Int32Array, 22: Uint32Array, 23: Float32Array, 24: Float64Array, 25: Uint8ClampedArray}};
+  const cache = {{}};
+  function blob(i) {{
+    if (!(i in cache)) {{
+      const bin = atob(blobs[i]);
+      const u = new Uint8Array(bin.length);
+      for (let k = 0; k < bin.length; k++) u[k] = bin.charCodeAt(k);
+      cache[i] = kinds[i] === "s" ? new TextDecoder().decode(u) : u;
+    }}
+    if (kinds[i] === "s") return cache[i];
+    const u = cache[i].slice();  // a fresh buffer of its own
+    return kinds[i] === "b" ? u : new typed[kinds[i]](u.buffer);
+  }}
+  function fill(x) {{
+    if (typeof x === "string") {{
+      return x.startsWith("\\u0000vddo-blob:") ? blob(+x.slice(11)) : x;
+    }}
+    if (x && typeof x === "object" && !ArrayBuffer.isView(x)) {{
+      for (const k in x) x[k] = fill(x[k]);
+    }}
+    return x;
+  }}
+  const handle = viewer.handle_command.bind(viewer);
+  viewer.handle_command = (cmd) => handle(fill(cmd));
+}})();
+"""
+
+
+class Blobs:
+    """The large strings and byte strings of a page's ``set_object`` commands, each kept once:
+    :meth:`take` swaps them for references (``"\\0vddo-blob:<i>"``), :meth:`script` is the
+    table and the hook that puts them back in the viewer. A page without any is unchanged."""
+
+    def __init__(self) -> None:
+        self.index: dict[bytes, int] = {}
+        # (kind: "s" text, "b" bytes or a msgpack extension code (a numpy array), payload)
+        self.items: list[tuple[str | int, bytes]] = []
+
+    def _ref(self, x):
+        if isinstance(x, str) and len(x) >= BLOB_MIN:
+            kind, raw = "s", x.encode("utf-8")
+        elif isinstance(x, bytes) and len(x) >= BLOB_MIN:
+            kind, raw = "b", x
+        elif isinstance(x, umsgpack.Ext) and x.type in _TYPED and len(x.data) >= BLOB_MIN:
+            kind, raw = x.type, x.data
+        elif isinstance(x, dict):
+            return {k: self._ref(v) for k, v in x.items()}
+        elif isinstance(x, list):
+            return [self._ref(v) for v in x]
+        else:
+            return x
+        key = hashlib.sha256(str(kind).encode() + b":" + raw).digest()
+        if key not in self.index:
+            self.index[key] = len(self.items)
+            self.items.append((kind, raw))
+        return f"{_MARK}{self.index[key]}"
+
+    def take(self, data: bytes) -> bytes:
+        """The packed command ``data`` with its large values referred to (``data`` itself, byte
+        for byte, where it has none)."""
+        if len(data) < BLOB_MIN:
+            return data
+        cmd = umsgpack.unpackb(data)
+        out = self._ref(cmd)
+        return data if out == cmd else umsgpack.packb(out)
+
+    def script(self) -> str:
+        if not self.items:
+            return ""
+        table = ",".join(f'"{base64.b64encode(raw).decode()}"' for _, raw in self.items)
+        kinds = ",".join(f'"{k}"' if isinstance(k, str) else str(k) for k, _ in self.items)
+        return _FILL.format(blobs=table, kinds=kinds)
 
 
 class RecordingWindow:
@@ -113,16 +206,16 @@ class RecordingWindow:
         """The static page: the viewer's bundle and every node's commands in tree order."""
         from meshcat.servers.tree import walk
 
-        parts = []
+        parts, blobs = [], Blobs()
         for node in walk(self.tree):
             if node.object is not None:
-                parts.append(_command(node.object))
+                parts.append(_command(blobs.take(node.object)))
             parts += [_command(p) for p in node.properties]
             if node.transform is not None:
                 parts.append(_command(node.transform))
             if node.animation is not None:
                 parts.append(_command(node.animation))
-        return _PAGE.format(mainminjs=viewer_js(), commands="".join(parts))
+        return _PAGE.format(mainminjs=viewer_js(), commands=blobs.script() + "".join(parts))
 
     def get_image(self):
         raise ValueError("a recorded page has no browser to capture an image from")

@@ -1,0 +1,84 @@
+"""Figures that explain themselves: the title names the scenario and the verdict, every curve is
+named in a legend (the orbit's coordinate, each constraint row with its unit, each joint with its
+torque unit), the desired orbit is labelled with its kind; and the sweep's figure is titled with
+the scenario and the verdicts' counts."""
+
+import matplotlib.pyplot as plt
+import pytest
+
+from vddo import scenario
+from vddo.viz.figures import run_figure_objects, run_figures
+
+
+def _legend_texts(fig) -> list[str]:
+    return [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().texts]
+
+
+@pytest.fixture(scope="module")
+def spiric():
+    sc = scenario.load("planar3_joint_spiric")
+    tr = sc.run(t_final=3.0)
+    return sc, tr, sc.summarize(tr)
+
+
+def test_time_series_names_every_curve_with_its_unit(spiric):
+    sc, tr, summ = spiric
+    figs = dict(run_figure_objects(tr, sc.orbits, sc.orbit_coordinates, (), sc, summ))
+    try:
+        ts = figs["time_series"]
+        head = ts._suptitle.get_text()
+        assert head.startswith("planar3_joint_spiric: ") and summ["verdict"] in head
+        texts = _legend_texts(ts)
+        for term in sc.cmap.terms:  # each constraint row, with its unit
+            assert f"{term.name} [{term.unit}]" in texts, (term.name, texts)
+        for j in sc.robot.joint_names:  # each joint's torque, in N·m (all revolute here)
+            assert f"{j} [N·m]" in texts, (j, texts)
+        assert sc.orbit_coordinates[0] in texts  # ξ of the orbit's coordinate
+        lines = [
+            ln for ax in ts.axes for ln in ax.get_lines() if not ln.get_label().startswith("_")
+        ]
+        assert len(lines) == len(texts)  # no curve without a name, no name without a curve
+        pp = figs["phase_portrait"]
+        labels = _legend_texts(pp)
+        assert f"desired orbit ({sc.orbits[0].name})" in labels and "closed loop" in labels
+        assert summ["verdict"] in pp._suptitle.get_text()
+    finally:
+        for f in figs.values():
+            plt.close(f)
+
+
+def test_repeated_row_names_are_told_apart():
+    """ur5_line_energy's three tool angles share one name; the legend says about which axis."""
+    sc = scenario.load("ur5_line_energy")
+    tr = sc.run(t_final=0.05)
+    figs = dict(run_figure_objects(tr, (), (), (), sc, sc.summarize(tr)))
+    try:
+        texts = _legend_texts(figs["time_series"])
+        angles = [t for t in texts if ".angle" in t]
+        assert len(angles) == 3 and len(set(angles)) == 3, angles
+        assert all(t.endswith("[rad]") for t in angles)
+        assert "energy" in figs["time_series"]._suptitle.get_text()
+    finally:
+        for f in figs.values():
+            plt.close(f)
+
+
+def test_written_figures_are_pngs_and_the_sweep_is_titled(spiric, tmp_path):
+    from PIL import Image
+
+    from vddo.analysis.sweep_figures import figures, heading
+
+    sc, tr, summ = spiric
+    paths = run_figures(tr, tmp_path, sc.orbits, sc.orbit_coordinates, (), sc, summ)
+    assert [p.name for p in paths] == ["phase_portrait.png", "time_series.png"]
+    for p in paths:
+        w, h = Image.open(p).size
+        assert w > 400 and h > 300
+    rows = [
+        {"a": 0.0, "b": 1.0, "verdict": "converged", "orbit_distance_rms": 1e-3},
+        {"a": 1.0, "b": 1.0, "verdict": "diverged", "orbit_distance_rms": 1.0},
+        {"a": 1.0, "b": 2.0, "verdict": "converged", "orbit_distance_rms": 2e-3},
+    ]
+    assert heading(rows, "demo") == "demo: 3 points — 2 converged, 1 diverged"
+    (png,) = figures(rows, ["a", "b"], tmp_path, "demo")
+    assert png.name == "sweep_map.png" and png.stat().st_size > 10_000
