@@ -184,9 +184,9 @@ def test_a_divergence_equal():
 
 def test_the_controller_alone_equals_compute():
     sc = scenario.load("panda_line_circle")
-    args, _ = compiled.plan(sc.simulator)
+    p, _ = compiled.plan(sc.simulator)
     loop = core.ClosedLoop(
-        **args, dt=0.001, substeps=1, check_every=64, stop=False, vector_space=True
+        p.controller, p.plant, dt=0.001, substeps=1, check_every=64, stop=False, vector_space=True
     )
     ctrl = sc.simulator.controller
     ctrl.reset()
@@ -309,7 +309,7 @@ _LOG_WRITERS = {
 
 @pytest.mark.parametrize("kind", sorted(_LOG_WRITERS))
 def test_the_cores_log_names_are_the_schemas(kind):
-    """The names the C++ loop fills (loop.hpp, exported as _core.LOG_NAMES) are exactly what
+    """The names the C++ loop fills (controller.hpp, exported as _core.LOG_NAMES) are exactly what
     the schema declares for those writers, and compiled.py reads them from the core."""
     from vddo.control.logs import SCHEMA
 
@@ -333,3 +333,135 @@ def test_a_compiled_run_logs_the_cores_names(name, kind):
     tr = scenario.load(name).run(t_final=0.02)
     assert tr.meta["loop"] == "compiled", tr.meta
     assert set(tr.logs) == set(core.LOG_NAMES[kind])
+
+
+# issue 22: a continuous joint-space energy scenario, with the plant's friction and its
+# compensation as an additive torque (the built-in Compensation of [controller])
+_CONTINUOUS = """
+name = "planar3_joint_energy_continuous"
+[robot]
+name = "planar_3dof"
+[[constraint]]
+type = "joint"
+joint = "joint2"
+target = 0.0
+[[constraint]]
+type = "joint"
+joint = "joint3"
+target = 0.0
+[constraint_controller]
+K_x = 16.0
+D_x = 4.0
+[nullspace]
+type = "energy"
+potential = "joint"
+k_n = 5.0
+d_n = 8.0
+H_d = 1.0
+[controller]
+friction_compensation = { viscous = 0.04, coulomb = 0.02 }
+[simulation]
+dt = 0.002
+t_final = 1.0
+sampled = false
+q0 = [0.4, 0.6, -0.5]
+plant = { viscous = 0.05, coulomb = 0.025 }
+"""
+
+
+def _q_equal(ta, tb, tol=1e-9):
+    assert ta.meta["loop"] == "compiled" and tb.meta["loop"] == "python", (ta.meta, tb.meta)
+    err = float(np.abs(ta.q - tb.q).max())
+    assert err <= tol, err
+    _same(ta, tb)
+
+
+@pytest.mark.parametrize("case", ["joint", "cartesian_joint_potential", "cartesian_task_potential"])
+def test_continuous_garofalo_cases_equal(case):
+    """Garofalo et al.'s own setting (the controller at every RK4 stage): `vddo reproduce
+    garofalo`'s continuous runs, 1 s of each case, compiled against the Python loop."""
+    from vddo.model import Robot
+    from vddo.reproduce import garofalo
+
+    robot = Robot.load("planar_3dof")
+
+    def make(loop):
+        c = garofalo.controller(robot, case, sampled=False)
+        return Simulator(Plant(robot, saturate=False), c, dt=0.002, loop=loop)
+
+    make.start = (garofalo.Q0[case], None)
+    ta, tb = _both(make, 1.0)
+    assert not ta.meta["sampled"]
+    _q_equal(ta, tb)
+
+
+@pytest.mark.parametrize("sampled", [False, True], ids=["continuous", "sampled"])
+def test_scenario_with_friction_compensation_equal(sampled):
+    """A scenario's [controller] friction compensation (an additive torque) on a plant with
+    friction, continuous and sampled (with the energy law's default prediction), with
+    velocity noise held across a tick's stages."""
+    text = _CONTINUOUS if not sampled else _CONTINUOUS.replace("sampled = false", "")
+    sc = scenario.loads(text)
+    ctrl = sc.simulator.controller
+    assert ctrl.additive and ctrl.sampled == sampled
+    assert compiled.plan(sc.simulator)[0] is not None, compiled.plan(sc.simulator)[1]
+    sc.simulator.noise_std, sc.simulator.seed = 0.01, 5
+    ta = sc.run(t_final=0.5)
+    sc.simulator.loop = "python"
+    tb = sc.run(t_final=0.5)
+    _q_equal(ta, tb)
+    # the compensation acts: without it the compiled run differs by more than round-off
+    ctrl.additive = []
+    sc.simulator.loop = "auto"
+    tc = sc.run(t_final=0.5)
+    assert np.abs(tc.q - ta.q).max() > 1e-6
+
+
+def test_continuous_phase_law_with_holds_equal():
+    """A continuous VDDO-IR null-space law (memory-free) with a hold and an external torque:
+    the stages see the tick's schedule."""
+    from vddo.phase.laws import VDDOIR
+    from vddo.plant.interaction import ExternalTorque, Hold
+
+    sc = scenario.load("planar3_joint_spiric")
+    c = sc.simulator.controller
+    law = VDDOIR(c.nullspace.law.orbit, Gain(100.0), w_u=0.01)
+
+    def make(loop):
+        ns = PhaseNullSpaceLaw(c.robot, c.nullspace.coord, law)
+        ctrl = TaskController(c.robot, c.cmap, c.constraint, ns, sampled=False)
+        plant = Plant(
+            sc.simulator.plant.robot,
+            friction=Friction(viscous=0.05),
+            holds=[Hold(0.2, 0.4, joints=["joint1"])],
+            external=[ExternalTorque(0.1, 0.3, [0.3, -0.1, 0.1])],
+        )
+        return Simulator(plant, ctrl, 0.001, loop=loop)
+
+    make.start = (sc.q0, sc.v0)
+    _q_equal(*_both(make, 0.6))
+
+
+def test_a_python_part_keeps_the_run_in_python_and_is_named():
+    """A subclass of a built-in term (defined in Python) or a plain callable among the
+    additive torques: plan names it, the run takes the Python loop."""
+    from vddo.task.state import ConstraintMap
+    from vddo.task.terms import JointOffset
+
+    class MyOffset(JointOffset):
+        pass
+
+    sc = scenario.load("planar3_joint_spiric")
+    c, r = sc.simulator.controller, sc.robot
+    cmap = ConstraintMap(r, [MyOffset(r, "joint2"), JointOffset(r, "joint3")])
+    ctrl = TaskController(r, cmap, c.constraint, c.nullspace)
+    sim = Simulator(sc.simulator.plant, ctrl, 0.001)
+    why = compiled.plan(sim)[1]
+    assert "MyOffset" in why and "TaskController" in why, why
+    assert sim.run(sc.q0, None, 0.01).meta["loop"] == "python"
+
+    def push(q, v):
+        return np.zeros(3)
+
+    ctrl = TaskController(r, c.cmap, c.constraint, c.nullspace, additive=[push])
+    assert "push" in compiled.plan(Simulator(sc.simulator.plant, ctrl, 0.001))[1]

@@ -319,16 +319,17 @@ def test_core_checks_its_inputs_and_reports_bad_mass_matrix(robots):
     cm = ConstraintMap(r, [FramePosition(r, "ee", "x", 0.85), JointOffset(r, "joint3")])
     ts = TaskState(cm, backend="compiled")
     m, d = r.model, ts.rs.data
-    spec = [(2, 0, r.frame_id("ee"), [0, 0, 0, 0], [0.85, 0, 0, 0])]
+    pos = core.TermKind.position
+    spec = [core.TermSpec(kind=pos, frame=r.frame_id("ee"), target=0.85)]
     offs = [0] * 10
     with pytest.raises(ValueError, match="workspace too small"):
         core.TaskKernel(m, d, spec, 1e6, np.zeros(3), offs)
     with pytest.raises(ValueError, match="one offset per output block"):
         core.TaskKernel(m, d, spec, 1e6, ts._ws, offs[:-1])
     with pytest.raises(ValueError, match="bad term spec"):
-        core.TaskKernel(m, d, [(2, 5, 1, [0] * 4, [0.0] * 4)], 1e6, ts._ws, offs)
+        core.TaskKernel(m, d, [core.TermSpec(kind=pos, row=5, frame=1)], 1e6, ts._ws, offs)
     with pytest.raises(ValueError, match="bad frame id"):
-        core.TaskKernel(m, d, [(2, 0, 999, [0] * 4, [0.0] * 4)], 1e6, ts._ws, offs)
+        core.TaskKernel(m, d, [core.TermSpec(kind=pos, frame=999)], 1e6, ts._ws, offs)
     with pytest.raises(TypeError, match=r"pinocchio\.Model"):
         core.TaskKernel(d, d, spec, 1e6, ts._ws, offs)
     with pytest.raises(ValueError, match="sizes"):

@@ -37,6 +37,12 @@ class Controller(ABC):
     def commit(self) -> None:  # noqa: B027
         """Called once per control tick after the tick's torque is accepted (memory update)."""
 
+    def core_spec(self):
+        """The controller as the compiled loop takes it (a ``_core`` controller spec), or None:
+        the Python loop runs it. Each built-in class answers for itself only (a subclass
+        defined in Python gets None), and only where every part it holds answers too."""
+        return None
+
 
 def ensure_finite(tau: np.ndarray, q: np.ndarray, v: np.ndarray, law: str) -> np.ndarray:
     """``tau`` if finite; otherwise the error a non-finite torque calls for: DivergenceError when

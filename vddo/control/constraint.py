@@ -12,6 +12,7 @@ import numpy as np
 
 from vddo.control import logs
 from vddo.control.gains import spd
+from vddo.core import core as _core
 from vddo.task.state import TaskState
 
 
@@ -23,6 +24,10 @@ class ConstraintSpaceLaw(ABC):
 
     def log(self, ts: TaskState) -> dict:
         return {}
+
+    def core_spec(self):
+        """The law as the compiled core takes it, or None (defined in Python)."""
+        return None
 
 
 class ConstraintPD(ConstraintSpaceLaw):
@@ -40,3 +45,8 @@ class ConstraintPD(ConstraintSpaceLaw):
 
     def log(self, ts):
         return {logs.V_X: self.V_x(ts)}
+
+    def core_spec(self):
+        if type(self) is not ConstraintPD or _core is None:
+            return None
+        return _core.ConstraintPDSpec(K_x=self.K_x, D_x=self.D_x)

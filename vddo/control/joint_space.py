@@ -12,6 +12,7 @@ import pinocchio as pin
 
 from vddo.control import logs
 from vddo.control.base import Controller, ensure_finite, ensure_finite_state
+from vddo.core import core as _core
 from vddo.dynamics.friction import Friction
 from vddo.exceptions import ConfigError, IncomputableError
 from vddo.model import Robot, RobotState
@@ -53,6 +54,27 @@ class JointPhaseController(Controller):
         self._tf = np.zeros(robot.nv)
         self._a, self._xi = np.zeros(robot.nv), np.zeros(len(self.laws))
         self.reset()
+
+    def core_spec(self):
+        """``_core.JointControllerSpec`` where the class, every law and the friction model are
+        built in, else None."""
+        laws = [law.core_spec() for law in self.laws]
+        fc = self.fc.core_spec() if self.fc is not None else None
+        if type(self) is not JointPhaseController or not laws or any(x is None for x in laws):
+            return None
+        if self.fc is not None and fc is None:
+            return None
+        return _core.JointControllerSpec(
+            model=self.robot.model,
+            laws=laws,
+            iq=[int(i) for i in self.iq],
+            iv=[int(i) for i in self.iv],
+            free=[int(i) for i in self.free],
+            kp=float(self.kp),
+            kd=float(self.kd),
+            q_hold=np.asarray(self.q_hold, float),
+            compensation=fc,
+        )
 
     def reset(self):
         self.u_prev = [law.initial_input() if law.has_memory else None for law in self.laws]

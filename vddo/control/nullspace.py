@@ -15,6 +15,7 @@ import numpy as np
 from vddo.control import logs
 from vddo.control.gains import positive
 from vddo.control.potentials import Potential
+from vddo.core import core as _core
 from vddo.exceptions import ConfigError, IncomputableError
 from vddo.model import Robot
 from vddo.phase.laws import PhaseLaw
@@ -45,6 +46,10 @@ class NullSpaceLaw(ABC):
     def commit(self) -> None:  # noqa: B027
         pass
 
+    def core_spec(self):
+        """The law as the compiled core takes it, or None (defined in Python)."""
+        return None
+
 
 class EnergyLaw(NullSpaceLaw):
     """G24 (+ G29's −Γ_xnᵀẋ when ``coupling``)."""
@@ -73,6 +78,14 @@ class EnergyLaw(NullSpaceLaw):
     def measure(self, ts):
         H = self.energy(ts)[0]
         return {logs.H: H, logs.H_TILDE: H - self.H_d}
+
+    def core_spec(self):
+        pot = self.potential.core_spec()
+        if type(self) is not EnergyLaw or pot is None:
+            return None
+        return _core.EnergyLawSpec(
+            potential=pot, d_n=self.d_n, H_d=self.H_d, coupling=bool(self.coupling)
+        )
 
 
 class PhaseNullSpaceLaw(NullSpaceLaw):
@@ -143,3 +156,9 @@ class PhaseNullSpaceLaw(NullSpaceLaw):
             logs.SIGMA: float(self._S[0] @ ts.Z),
             logs.XI: float(self.law.orbit.xi(theta, omega)),
         }
+
+    def core_spec(self):
+        coord, law = self.coord.core_spec(), self.law.core_spec()
+        if type(self) is not PhaseNullSpaceLaw or coord is None or law is None:
+            return None
+        return _core.PhaseNullSpaceSpec(coordinate=coord, law=law, sigma_min=self.sigma_min)

@@ -10,6 +10,7 @@ import numpy as np
 import pinocchio as pin
 
 from vddo.control.gains import positive
+from vddo.core import core as _core
 from vddo.exceptions import ConfigError
 from vddo.model import Robot
 from vddo.task.state import TaskState
@@ -21,6 +22,10 @@ class Potential(ABC):
 
     @abstractmethod
     def value_grad(self, ts: TaskState) -> tuple[float, np.ndarray]: ...
+
+    def core_spec(self):
+        """The potential as the compiled core takes it (``_core.PotentialSpec``), or None."""
+        return None
 
 
 class JointPotential(Potential):
@@ -34,6 +39,11 @@ class JointPotential(Potential):
     def value_grad(self, ts):
         dq = pin.difference(self.model, self.q_d, ts.q)
         return 0.5 * self.k_n * float(dq @ dq), self.k_n * dq
+
+    def core_spec(self):
+        if type(self) is not JointPotential or _core is None:
+            return None
+        return _core.PotentialSpec(kind=_core.PotentialKind.joint, k_n=self.k_n, q_d=self.q_d)
 
 
 class TaskCoordinatePotential(Potential):
@@ -51,6 +61,12 @@ class TaskCoordinatePotential(Potential):
         self.term.fill(ts.rs, self._x, self._J, self._Jd)
         e = self._x[0]
         return 0.5 * self.k_n * e * e, self.k_n * e * self._J[0]
+
+    def core_spec(self):
+        term = self.term.core_spec()
+        if type(self) is not TaskCoordinatePotential or term is None:
+            return None
+        return _core.PotentialSpec(kind=_core.PotentialKind.task, k_n=self.k_n, term=term)
 
 
 class UserPotential(Potential):

@@ -9,6 +9,7 @@ from vddo.control import logs
 from vddo.control.base import Controller, ensure_finite
 from vddo.control.constraint import ConstraintSpaceLaw
 from vddo.control.nullspace import NullSpaceLaw
+from vddo.core import core as _core
 from vddo.dynamics.rk4 import Held, ModelDynamics, integrator, rk4_step
 from vddo.exceptions import ConfigError
 from vddo.model import Robot
@@ -66,6 +67,26 @@ class TaskController(Controller):
 
     def commit(self):
         self.nullspace.commit()
+
+    def core_spec(self):
+        """``_core.TaskControllerSpec`` where the class, its constraint map, both laws and every
+        additive torque are built in (each answers its own core_spec), else None."""
+        parts = [self.cmap, self.constraint, self.nullspace, *self.additive]
+        specs = [getattr(p, "core_spec", lambda: None)() for p in parts]
+        if type(self) is not TaskController or any(s is None for s in specs):
+            return None
+        terms, constraint, law, *additive = specs
+        return _core.TaskControllerSpec(
+            model=self.robot.model,
+            terms=terms,
+            cond_max=self.cmap.cond_max,
+            constraint=constraint,
+            phase=law if isinstance(law, _core.PhaseNullSpaceSpec) else None,
+            energy=law if isinstance(law, _core.EnergyLawSpec) else None,
+            additive=additive,
+            sampled=bool(self.sampled),
+            predict_dt=self.predict_dt,
+        )
 
     def _predict(self, q, v):
         """One RK4 step of length predict_dt of the controller's own model under the held τ."""

@@ -1,11 +1,13 @@
 // vddo's compiled core, on Pinocchio's and Eigen's own C++ API, bound with pybind11: the Python
-// module vddo.core._core. Its four parts, each the twin of a Python reference:
+// module vddo.core._core. The typed seam (specs.hpp, bound in spec_bindings.hpp: what each
+// built-in Python class's core_spec() answers) and four parts, each the twin of a Python
+// reference:
 //
 // TaskKernel (task_kernel.hpp): one control tick's task snapshot (vddo.task.state) on the very
 // pinocchio.Model / pinocchio.Data of a Python RobotState, written into the TaskState's workspace.
 // Rk4 (rk4.hpp): one RK4 step of the free forward dynamics (vddo.dynamics.rk4.rk4_step under a
 // held torque).
-// ClosedLoop (loop.hpp): Simulator.run for the built-in controllers and plant.
+// ClosedLoop (loop.hpp): Simulator.run for the built-in controllers (controller.hpp) and plant.
 // phase_batch (phase_batch.hpp): the exact-step branch of vddo.sim.simulate_phase_batch.
 //
 // Layout (docs/architecture.md): one header per concept mirroring the Python layers, two
@@ -17,6 +19,7 @@
 #include "phase_batch.hpp"
 #include "plant_dynamics.hpp"
 #include "rk4.hpp"
+#include "spec_bindings.hpp"
 #include "task_kernel.hpp"
 
 using namespace vddo_core;
@@ -24,16 +27,21 @@ using namespace vddo_core;
 PYBIND11_MODULE(_core, mod) {
   mod.doc() = "vddo's compiled core on Pinocchio's C++ API (see vddo/core/bindings.cpp)";
   mod.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+  bind_specs(mod);
   // the names of the log arrays ClosedLoop.run fills, per controller (tested against the schema)
-  auto names = [](const char *const *a, size_t n) {
-    py::tuple t(n);
-    for (size_t i = 0; i < n; ++i) t[i] = py::str(a[i]);
+  auto names = [](std::vector<const char *> a) {
+    py::tuple t(a.size());
+    for (size_t i = 0; i < a.size(); ++i) t[i] = py::str(a[i]);
     return t;
   };
+  const std::vector<const char *> state(std::begin(TASK_STATE_LOGS), std::end(TASK_STATE_LOGS));
+  auto task = state, energy = state;
+  task.insert(task.end(), std::begin(PHASE_LOGS), std::end(PHASE_LOGS));
+  energy.insert(energy.end(), std::begin(ENERGY_LOGS), std::end(ENERGY_LOGS));
   py::dict log_names;
-  log_names["task"] = names(TASK_LOGS, std::size(TASK_LOGS));
-  log_names["energy"] = names(ENERGY_LOGS, std::size(ENERGY_LOGS));
-  log_names["joint"] = names(JOINT_LOGS, std::size(JOINT_LOGS));
+  log_names["task"] = names(task);
+  log_names["energy"] = names(energy);
+  log_names["joint"] = names({std::begin(JOINT_LOGS), std::end(JOINT_LOGS)});
   mod.attr("LOG_NAMES") = log_names;
   py::class_<TaskKernel>(mod, "TaskKernel")
       .def(py::init<py::object, py::object, py::list, double,
@@ -41,27 +49,30 @@ PYBIND11_MODULE(_core, mod) {
            py::arg("model"), py::arg("data"), py::arg("terms"), py::arg("cond_max"),
            py::arg("workspace"), py::arg("offsets"))
       .def("robot_update", &TaskKernel::robot_update, py::arg("q"), py::arg("v"))
-      .def("update", &TaskKernel::update, py::arg("q"), py::arg("v"), py::arg("robot") = true,
-           "(status, Lambda_n, nu, Gamma_n) after writing the workspace; see the source");
-  py::class_<ClosedLoop>(mod, "ClosedLoop")
       .def(
-          py::init<py::object, py::object, py::list, double, py::tuple, Eigen::Ref<const MatrixXd>,
-                   Eigen::Ref<const MatrixXd>, py::dict, double, double, Eigen::Ref<const VectorXd>,
-                   bool, Eigen::Ref<const VectorXd>, Eigen::Ref<const VectorXd>, double, bool,
-                   double, int, int, bool, bool, bool, py::object, py::object, py::object>(),
-          py::arg("ctrl_model"), py::arg("plant_model"), py::arg("terms"), py::arg("cond_max"),
-          py::arg("coordinate"), py::arg("K_x"), py::arg("D_x"), py::arg("law"),
-          py::arg("sigma_min"), py::arg("predict_dt"), py::arg("limit"), py::arg("clip"),
-          py::arg("viscous"), py::arg("coulomb"), py::arg("eps"), py::arg("friction"),
-          py::arg("dt"), py::arg("substeps"), py::arg("check_every"), py::arg("stop"),
-          py::arg("vector_space"), py::arg("same_model") = false, py::arg("joint") = py::none(),
-          py::arg("energy") = py::none(), py::arg("interaction") = py::none())
+          "update",
+          [](TaskKernel &k, const Eigen::Ref<const VectorXd> &q,
+             const Eigen::Ref<const VectorXd> &v, bool robot) {
+            auto [status, Ln, nu, Gn] = k.update(q, v, robot);
+            return std::make_tuple(static_cast<SnapshotStatus>(status), Ln, nu, Gn);
+          },
+          py::arg("q"), py::arg("v"), py::arg("robot") = true,
+          "(SnapshotStatus, Lambda_n, nu, Gamma_n) after writing the workspace; see the source");
+  py::class_<ClosedLoop>(mod, "ClosedLoop")
+      .def(py::init<const TaskControllerSpec &, const PlantSpec &, double, int, int, bool, bool>(),
+           py::arg("controller"), py::arg("plant"), py::arg("dt"), py::arg("substeps"),
+           py::arg("check_every"), py::arg("stop"), py::arg("vector_space"))
+      .def(py::init<const JointControllerSpec &, const PlantSpec &, double, int, int, bool, bool>(),
+           py::arg("controller"), py::arg("plant"), py::arg("dt"), py::arg("substeps"),
+           py::arg("check_every"), py::arg("stop"), py::arg("vector_space"))
       .def("reset", &ClosedLoop::reset)
       .def("run", &ClosedLoop::run, py::arg("k0"), py::arg("k1"), py::arg("Q"), py::arg("V"),
            py::arg("TAU"), py::arg("noise"), py::arg("logs"), py::arg("checks"), py::arg("tau0"),
-           "ticks k0 … k1−1 of a run; see the source")
+           "ticks k0 … k1−1 of a run (a RunResult); see the source")
       .def("control", &ClosedLoop::control, py::arg("q"), py::arg("v"),
-           "the controller alone: τ (nv) [N·m] at (q, v), its memory committed");
+           "the controller alone: τ (nv) [N·m] at (q, v), its memory committed")
+      .def("log_columns", &ClosedLoop::log_columns,
+           "(name, width, vector) of each log array run fills, in its order");
   mod.def("phase_batch", &phase_batch, py::arg("ci"), py::arg("cf"), py::arg("th"), py::arg("om"),
           py::arg("u_prev"), py::arg("TH"), py::arg("OM"), py::arg("U"), py::arg("inc"),
           py::arg("K"), py::arg("dt"), py::arg("c2"), py::arg("I"), py::arg("I_hat"),

@@ -2,7 +2,7 @@
 // VDDO-family laws on them (vddo.phase.laws).
 #pragma once
 
-#include "common.hpp"
+#include "specs.hpp"
 
 namespace vddo_core {
 
@@ -32,14 +32,33 @@ inline double sign(double x) { return x > 0 ? 1.0 : x < 0 ? -1.0 : x == 0 ? 0.0 
 // u = (w_m u₋ − a b)/(w + a²) (ZDA-VDDO: w = w_m = w_F; VDDO-IR: w = w_u, w_m = 0) or −b/a
 // (VDDO; in the cancelled form a = ω̄Â, b = ω̄B̂ where it applies).
 struct PhaseLaw {
-  int orbit = 0;      // 0 ellipse (a, b), 1 super-ellipse (n), 2 spiric (C1, C2, C3)
-  double oc[3] = {};  // the orbit's constants
+  OrbitKind orbit = OrbitKind::ellipse;
+  double oc[3] = {};  // the orbit's constants: ellipse a, b; super-ellipse n; spiric C1, C2, C3
   double at = 1, aw = 1, thc = 0, omc = 0;  // Normalisation
-  int gain = 0;                             // 0 K_ω(α_ω ω)², 1 K_ω
+  GainKind gain = GainKind::omega_squared;  // K_ω(α_ω ω)² or K_ω
   double Kw = 1;
-  int law = 0;  // 0 ZDA-VDDO, 1 VDDO-IR, 2 VDDO
+  LawKind law = LawKind::zda_vddo;
   double w = 0.01, u0 = 0;
   bool cancelled = false;
+
+  PhaseLaw() = default;
+  explicit PhaseLaw(const PhaseLawSpec &s)
+      : orbit(s.orbit.kind),
+        at(s.orbit.alpha_theta),
+        aw(s.orbit.alpha_omega),
+        thc(s.orbit.theta_c),
+        omc(s.orbit.omega_c),
+        gain(s.gain),
+        Kw(s.K_omega),
+        law(s.kind),
+        w(s.kind == LawKind::vddo ? 0.0 : s.w),
+        u0(s.kind == LawKind::zda_vddo ? s.u0 : 0.0),
+        cancelled(s.kind == LawKind::vddo && s.cancelled) {
+    const OrbitSpec &o = s.orbit;
+    const double c[3][3] = {{o.a, o.b, 0}, {o.n, 0, 0}, {o.C1, o.C2, o.C3}};
+    for (int k = 0; k < 3; ++k) oc[k] = c[static_cast<int>(orbit)][k];
+  }
+  bool has_memory() const { return law == LawKind::zda_vddo; }
 
   double xi(double th, double om) const {
     double gt, gw, dsq;
@@ -47,14 +66,14 @@ struct PhaseLaw {
   }
 
   double terms(double tb, double wb, double &gt, double &gw, double &dsq) const {
-    if (orbit == 0) {
+    if (orbit == OrbitKind::ellipse) {
       const double p = tb / oc[0], r = wb / oc[1];
       gt = 2.0 * tb / (oc[0] * oc[0]);
       gw = 2.0 * wb / (oc[1] * oc[1]);
       dsq = 1.0 / (oc[1] * oc[1]);
       return p * p + r * r - 1.0;
     }
-    if (orbit == 1) {
+    if (orbit == OrbitKind::super_ellipse) {
       const double n = oc[0], a_ = std::abs(tb), w_ = std::abs(wb);
       gt = n * power(a_, n - 1) * sign(tb);
       gw = n * power(w_, n - 1) * sign(wb);
@@ -74,34 +93,18 @@ struct PhaseLaw {
     double gt, gw, dsq;
     const double x = terms(tb, wb, gt, gw, dsq);
     double a, b;
-    if (law == 2 && cancelled) {
+    if (law == LawKind::vddo && cancelled) {
       a = 2.0 * aw * dsq;
       b = at * gt / aw + Kw * wb * x;
     } else {
-      const double K = gain == 0 ? Kw * ((aw * om) * (aw * om)) : Kw;
+      const double K = gain == GainKind::omega_squared ? Kw * ((aw * om) * (aw * om)) : Kw;
       a = aw * gw;
       b = at * gt * om + K * x;
     }
-    if (law == 2) return a != 0 ? -b / a : std::nan("");
-    if (law == 1) return -a * b / (w + a * a);
+    if (law == LawKind::vddo) return a != 0 ? -b / a : std::nan("");
+    if (law == LawKind::vddo_ir) return -a * b / (w + a * a);
     return (w * u_prev + a * (-b)) / (a * a + w);
   }
 };
-
-inline PhaseLaw parse_law(const py::dict &law) {
-  PhaseLaw p;
-  p.orbit = law["orbit"].cast<int>();
-  auto oc = law["orbit_constants"].cast<std::vector<double>>();
-  for (size_t k = 0; k < 3 && k < oc.size(); ++k) p.oc[k] = oc[k];
-  auto nm = law["norm"].cast<std::vector<double>>();
-  p.at = nm.at(0), p.aw = nm.at(1), p.thc = nm.at(2), p.omc = nm.at(3);
-  p.gain = law["gain"].cast<int>();
-  p.Kw = law["K_omega"].cast<double>();
-  p.law = law["law"].cast<int>();
-  p.w = law["w"].cast<double>();
-  p.u0 = law["u0"].cast<double>();
-  p.cancelled = law["cancelled"].cast<bool>();
-  return p;
-}
 
 }  // namespace vddo_core

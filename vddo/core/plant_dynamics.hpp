@@ -1,15 +1,16 @@
-// ClosedLoop's plant (vddo.plant.Plant): the acceleration under the held actuator torque with
-// friction, external torques and holds, and the RK4 step of the plant or of the controller's
-// model. ClosedLoop members (not inline: the tick loop and the controllers call them), compiled
-// in bindings.cpp's translation unit, which balances the two compilers (docs/architecture.md).
+// The plant's members that call Pinocchio's aba and M⁻¹ (vddo.plant.Plant): the acceleration
+// under the held actuator torque with friction, external torques and holds, and the RK4 step of
+// the plant or of a controller's model. Not inline (the tick loop and the controllers call
+// them): compiled in bindings.cpp's translation unit, which balances the two compilers
+// (docs/architecture.md).
 #pragma once
 
-#include "loop.hpp"
+#include "plant.hpp"
 
 namespace vddo_core {
 
 // q̈ of the plant under the held actuator torque (+ friction at the stage velocity)
-void ClosedLoop::acc(const VectorXd &q, const VectorXd &v, const VectorXd &tau, VectorXd &a) {
+void Plant::acc(const VectorXd &q, const VectorXd &v, const VectorXd &tau, VectorXd &a) {
   if (quiet_) {
     a = pin::aba(pm_, pd_, q, v, tau);
     return;
@@ -21,8 +22,8 @@ void ClosedLoop::acc(const VectorXd &q, const VectorXd &v, const VectorXd &tau, 
 
 // what acts besides the actuators (Plant.acceleration): friction, this tick's external
 // torques, and the holds' spring-dampers about their anchors
-void ClosedLoop::extras(const VectorXd &q, const VectorXd &v, VectorXd &tt) {
-  if (friction_) tt -= bv_.cwiseProduct(v) + bc_.cwiseProduct((v / eps_).array().tanh().matrix());
+void Plant::extras(const VectorXd &q, const VectorXd &v, VectorXd &tt) {
+  if (friction_.active) tt -= friction_.loss(v);
   if (has_ext_) tt += ext_now_;
   if (holds_now_.empty()) return;
   for (int i : holds_now_) {
@@ -38,7 +39,7 @@ void ClosedLoop::extras(const VectorXd &q, const VectorXd &v, VectorXd &tt) {
 
 // Plant.begin_tick: the external torques and holds of the tick starting at t; a hold
 // anchors at its first tick with K = ω²Λ_h, D = 2ωΛ_h, Λ_h = [(M⁻¹)_hh]⁻¹
-void ClosedLoop::begin_tick(double t, const VectorXd &q) {
+void Plant::begin_tick(double t, const VectorXd &q) {
   auto within = [t](double t0, double t1) { return t0 - 1e-9 <= t && t < t1 - 1e-9; };
   has_ext_ = false;
   for (const auto &e : ext_)
@@ -66,25 +67,15 @@ void ClosedLoop::begin_tick(double t, const VectorXd &q) {
     }
     holds_now_.push_back(static_cast<int>(i));
   }
-  quiet_ = !(friction_ || has_ext_ || !holds_now_.empty());
+  quiet_ = !(friction_.active || has_ext_ || !holds_now_.empty());
 }
 
-// one RK4 step of the plant, or of the controller's model (the prediction), under a held
-// torque; `first`: the first stage's q̈ is a_first_
-void ClosedLoop::step(VectorXd &q, VectorXd &v, const VectorXd &tau, double h, bool model,
-                      bool first) {
-  const VectorXd *a0 = first ? &a_first_ : nullptr;
-  if (model)
-    rk4_.step(
-        cm_, vector_, q, v, h,
-        [&](const VectorXd &qq, const VectorXd &vv, VectorXd &a) {
-          a = pin::aba(cm_, md_, qq, vv, tau);
-        },
-        a0);
-  else
-    rk4_.step(
-        pm_, vector_, q, v, h,
-        [&](const VectorXd &qq, const VectorXd &vv, VectorXd &a) { acc(qq, vv, tau, a); }, a0);
+// one RK4 step of the plant (or of a controller's model: a Plant without a spec) under a held
+// torque; `a0`: the first stage's q̈, where known
+void Plant::step(VectorXd &q, VectorXd &v, const VectorXd &tau, double h, const VectorXd *a0) {
+  rk4_.step(
+      pm_, vector_, q, v, h,
+      [&](const VectorXd &qq, const VectorXd &vv, VectorXd &a) { acc(qq, vv, tau, a); }, a0);
 }
 
 }  // namespace vddo_core

@@ -1,40 +1,52 @@
-// The built-in constraint terms (vddo.task.terms): a term's spec as the Python side hands it
-// over (terms.kernel_spec), checked once; Snapshot::fill evaluates a row.
+// The built-in constraint terms (vddo.task.terms): a term's TermSpec as the Python side hands it
+// over (ConstraintTerm.core_spec), checked once; Snapshot::fill evaluates a row.
 #pragma once
 
-#include "common.hpp"
+#include "specs.hpp"
 
 namespace vddo_core {
 
 constexpr double RHO_MIN = 1e-12;  // vddo.task.terms.RHO_MIN
 
 struct Term {
-  int kind, row, frame;  // kind: 1 joint, 2 position, 3 planar angle (terms.kernel_spec)
+  int kind, row, frame;  // kind: TermKind (1 joint, 2 position, 3 planar angle)
   int i[4];
   double f[4];
 };
 
-// (kind, row, frame id or -1, ints[4], floats[4]) as built by TaskState._setup_kernel
-inline Term parse_term(const py::handle &item, int rows, int nframes) {
-  auto t = item.cast<py::tuple>();
+// a TermSpec (a built-in term's core_spec, its row set by the constraint map) as Snapshot::fill
+// reads it: i[], f[] per kind (snapshot.hpp)
+inline Term parse_term(const TermSpec &s, int rows, int nframes) {
   Term tm{};
-  tm.kind = t[0].cast<int>();
-  tm.row = t[1].cast<int>();
-  tm.frame = t[2].cast<int>();
-  auto ti = t[3].cast<std::vector<int>>();
-  auto tf = t[4].cast<std::vector<double>>();
-  if (tm.kind < 1 || tm.kind > 3 || tm.row < 0 || tm.row >= rows || ti.size() != 4 ||
-      tf.size() != 4)
+  tm.kind = static_cast<int>(s.kind);
+  tm.row = s.row;
+  tm.frame = s.frame;
+  if (tm.kind < 1 || tm.kind > 3 || tm.row < 0 || tm.row >= rows)
     throw py::value_error("TaskKernel: bad term spec");
   if (tm.kind >= 2 && (tm.frame < 0 || tm.frame >= nframes))
     throw py::value_error("TaskKernel: bad frame id");
-  for (int k = 0; k < 4; ++k) tm.i[k] = ti[k], tm.f[k] = tf[k];
+  const int ints[3][4] = {
+      {s.iq, s.iv, s.continuous ? 1 : 0, 0}, {s.axis, 0, 0, 0}, {s.ia, s.ir, s.j, s.ib}};
+  const double floats[3][4] = {
+      {s.target, s.cos, s.sin, 0}, {s.target, 0, 0, 0}, {s.target, s.s_r, s.s_sin, s.s_b}};
+  for (int k = 0; k < 4; ++k) tm.i[k] = ints[tm.kind - 1][k], tm.f[k] = floats[tm.kind - 1][k];
   return tm;
 }
 
+inline Term parse_term(const py::handle &item, int rows, int nframes) {
+  return parse_term(item.cast<TermSpec>(), rows, nframes);
+}
+
+// a list of TermSpec (TaskKernel's argument)
 inline std::vector<Term> parse_terms(const py::list &terms, int rows, int nframes) {
   std::vector<Term> out;
   for (auto item : terms) out.push_back(parse_term(item, rows, nframes));
+  return out;
+}
+
+inline std::vector<Term> parse_terms(const std::vector<TermSpec> &terms, int rows, int nframes) {
+  std::vector<Term> out;
+  for (const auto &s : terms) out.push_back(parse_term(s, rows, nframes));
   return out;
 }
 

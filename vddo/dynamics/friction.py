@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vddo.core import core as _core
 from vddo.exceptions import ConfigError
 
 
@@ -66,3 +67,31 @@ class Friction:
         if bound is not None:
             return bound
         return bool(np.any(np.asarray(self.viscous)) or np.any(np.asarray(self.coulomb)))
+
+    def core_spec(self):
+        """The bound model as the compiled core takes it (``_core.FrictionSpec``), or None
+        (a subclass, or not bound yet)."""
+        if type(self) is not Friction or _core is None or not hasattr(self, "_bv"):
+            return None
+        return _core.FrictionSpec(viscous=self._bv, coulomb=self._bc, eps=float(self.eps))
+
+
+class Compensation:
+    """The additive torque b̂(v) = −τ̂_f(v) = b_v ⊙ v + b_c ⊙ tanh(v/ε) [N·m] of a controller's
+    friction model (``TaskController(additive=[...])``), called as ``f(q, v)``.
+
+    Args:
+        friction: the controller's friction model (bound here for ``n`` = nv joints).
+        n: the robot's nv.
+    """
+
+    def __init__(self, friction: Friction, n: int):
+        self.friction = friction.bind(n)
+        self._buf = np.zeros(n)
+
+    def __call__(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return -self.friction.torque(v, self._buf)
+
+    def core_spec(self):
+        """The friction model's spec: the compiled task controller adds its compensation."""
+        return self.friction.core_spec() if type(self) is Compensation else None

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vddo.core import core as _core
 from vddo.exceptions import ConfigError, IncomputableError
 from vddo.phase.orbits import Orbit
 from vddo.phase.smoother import zda_step
@@ -129,6 +130,25 @@ class PhaseLaw(ABC):
     def initial_input(self):
         return 0.0
 
+    def core_spec(self):
+        """The law on its orbit as the compiled core takes it (``_core.PhaseLawSpec``; ``PhaseLaw``
+        in ``vddo/core/phase_law.hpp``), or None (a law or orbit defined in Python)."""
+        return None
+
+    def _spec(self, cls, kind: str, w: float = 0.0, u0: float = 0.0, cancelled: bool = False):
+        orbit = self.orbit.core_spec()
+        if type(self) is not cls or orbit is None or type(self.gain) is not Gain:
+            return None
+        return _core.PhaseLawSpec(
+            kind=getattr(_core.LawKind, kind),
+            orbit=orbit,
+            gain=getattr(_core.GainKind, self.gain.kind),
+            K_omega=self.gain.K_omega,
+            w=w,
+            u0=u0,
+            cancelled=cancelled,
+        )
+
 
 class VDDO(PhaseLaw):
     """u = −b/a (M4), in the cancelled form where it applies (see module docstring)."""
@@ -155,6 +175,9 @@ class VDDO(PhaseLaw):
         ok = ok & np.isfinite(u)
         return np.where(ok, u, 0.0), ok
 
+    def core_spec(self):
+        return self._spec(VDDO, "vddo", cancelled=self.cancelled)
+
 
 class VDDOIR(PhaseLaw):
     """u = −a b/(w_u + a²) (M6), w_u > 0 [s²/rad²·...]."""
@@ -171,6 +194,9 @@ class VDDOIR(PhaseLaw):
         _, a, b = vddo_terms(self.orbit, self.gain, theta, omega)
         u = -a * b / (self.w_u + a * a)
         return u, np.isfinite(u)
+
+    def core_spec(self):
+        return self._spec(VDDOIR, "vddo_ir", w=self.w_u)
 
 
 class ZDAVDDO(PhaseLaw):
@@ -196,6 +222,9 @@ class ZDAVDDO(PhaseLaw):
         _, a, b = vddo_terms(self.orbit, self.gain, theta, omega)
         u = zda_step(self.u0 if u_prev is None else u_prev, a, -b, self.w_F)
         return u, np.isfinite(u)
+
+    def core_spec(self):
+        return self._spec(ZDAVDDO, "zda_vddo", w=self.w_F, u0=self.u0)
 
 
 LAWS = {"vddo": VDDO, "vddo_ir": VDDOIR, "zda": ZDAVDDO}

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vddo.core import core as _core
 from vddo.exceptions import ConfigError
 from vddo.phase.formula import derivative, evaluate, parse_formula, simplify
 
@@ -108,6 +109,24 @@ class Orbit(ABC):
     def extent_bar(self) -> float:
         return 2.0
 
+    def core_spec(self):
+        """The orbit as the compiled core takes it (``_core.OrbitSpec``, ξ in ``PhaseLaw`` of
+        ``vddo/core/phase_law.hpp``), or None (a formula orbit, a subclass): Python runs it."""
+        return None
+
+    def _spec(self, cls, kind: str, **constants):
+        if type(self) is not cls or _core is None or type(self.norm) is not Normalisation:
+            return None
+        n = self.norm
+        return _core.OrbitSpec(
+            kind=getattr(_core.OrbitKind, kind),
+            alpha_theta=n.alpha_theta,
+            alpha_omega=n.alpha_omega,
+            theta_c=n.theta_c,
+            omega_c=n.omega_c,
+            **constants,
+        )
+
 
 class Ellipse(Orbit):
     """ξ = (θ̄/a)² + (ω̄/b)² − 1; a = b = 1 is the letter's unit circle (M11)."""
@@ -136,6 +155,9 @@ class Ellipse(Orbit):
 
     def extent_bar(self):
         return max(self.a, self.b)
+
+    def core_spec(self):
+        return self._spec(Ellipse, "ellipse", a=self.a, b=self.b)
 
 
 class SuperEllipse(Orbit):
@@ -170,6 +192,9 @@ class SuperEllipse(Orbit):
         e = 2.0 / self.n
         return [np.c_[np.sign(c) * np.abs(c) ** e, np.sign(si) * np.abs(si) ** e]]
 
+    def core_spec(self):
+        return self._spec(SuperEllipse, "super_ellipse", n=self.n)
+
 
 class SpiricSection(Orbit):
     """ξ = (θ̄² + ω̄²)² − 2C₁θ̄² − 2C₂ω̄² + C₃ (M17); the letter: C₁ = 1.21, C₂ = C₃ = 1."""
@@ -194,6 +219,9 @@ class SpiricSection(Orbit):
 
     def extent_bar(self):
         return float(np.sqrt(2 * max(self.C1, self.C2))) * 1.05
+
+    def core_spec(self):
+        return self._spec(SpiricSection, "spiric", C1=self.C1, C2=self.C2, C3=self.C3)
 
 
 class FormulaOrbit(Orbit):

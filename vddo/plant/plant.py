@@ -7,6 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from vddo.core import core as _core
 from vddo.dynamics.friction import Friction
 from vddo.dynamics.rk4 import ModelDynamics
 from vddo.exceptions import ConfigError
@@ -71,6 +72,31 @@ class Plant(ModelDynamics):
         self._ext_now, self._holds_now = None, []
         # nothing but the actuator torque acts: the RK4 stages call pin.aba directly
         self._quiet = not self.friction.active
+
+    def core_spec(self):
+        """The plant as the compiled loop takes it (``_core.PlantSpec``), or None (a subclass,
+        or a friction model defined in Python)."""
+        friction = self.friction.core_spec()
+        if type(self) is not Plant or friction is None:
+            return None
+        return _core.PlantSpec(
+            model=self.model,
+            limit=np.asarray(self.limit, float),
+            clip=bool(self._clip),
+            friction=friction,
+            external=[
+                _core.ExternalSpec(t_start=t0, t_end=t1, tau=tau) for t0, t1, tau in self._ext
+            ],
+            holds=[
+                _core.HoldSpec(
+                    t_start=h.t_start,
+                    t_end=h.t_end,
+                    joints=[int(i) for i in sel],
+                    omega=float(h.omega),
+                )
+                for h, sel in zip(self.holds, self._hold_sel, strict=True)
+            ],
+        )
 
     def saturated(self, tau: np.ndarray) -> np.ndarray:
         """The actuators' output: the commanded torque clipped at the effort limits [N·m]."""

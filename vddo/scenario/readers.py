@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vddo.dynamics.friction import Friction
+from vddo.dynamics.friction import Compensation, Friction
 from vddo.exceptions import RobotError, ScenarioError, VddoError
 from vddo.model import Robot
 from vddo.phase.laws import (
@@ -117,14 +117,8 @@ def q_layout(robot: Robot) -> str:
     return f"nq = {robot.nq}{alt}: {', '.join(slots)}"
 
 
-def fc_term(fc: Friction, n: int):
-    fc.bind(n)
-    buf = np.zeros(n)
-
-    def compensation(q, v):
-        return -fc.torque(v, buf)
-
-    return compensation
+def fc_term(fc: Friction, n: int) -> Compensation:
+    return Compensation(fc, n)
 
 
 def terms(t: Table, robot: Robot, notes: list | None = None) -> list[ConstraintTerm]:

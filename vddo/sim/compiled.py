@@ -1,16 +1,14 @@
 """The closed loop in the compiled core: which runs qualify, and running one.
 
 ``ClosedLoop`` (``vddo/core/loop.hpp``) is the twin of :meth:`Simulator.run` for the built-in
-parts: a sampled :class:`~vddo.control.TaskController` with :class:`ConstraintPD` and a
-:class:`PhaseNullSpaceLaw` (ZDA-VDDO, VDDO-IR or VDDO on an ellipse, super-ellipse or spiric
-section, a built-in phase coordinate) or an :class:`EnergyLaw` with a joint or task-coordinate
-potential, built-in constraint terms, optional mid-interval
-prediction; or the per-joint :class:`JointPhaseController` with such laws and the built-in
-friction compensation; on a :class:`Plant` with saturation, friction, external torques and
-holds, velocity noise, "hold" or "stop" at incomputable ticks, step doubling and divergence
-detection. Anything else (a Python-defined term, law or potential, a formula orbit, additive
-torques) runs on the Python path; :func:`plan` says why in one line. The Python path is
-the reference: ``tests/test_core.py`` compares the two on the example scenarios.
+parts. Each built-in Python class answers its own ``core_spec()`` (a typed spec of
+``vddo/core/specs.hpp``, or None for a subclass or a part defined in Python): the controller
+(:class:`~vddo.control.TaskController` with its constraint map, :class:`ConstraintPD`, a
+:class:`PhaseNullSpaceLaw` or :class:`EnergyLaw` and friction compensations, sampled or
+continuous; or the per-joint :class:`JointPhaseController`) and the :class:`Plant`. Where both
+answer, the run goes to the core; otherwise :func:`plan` names the part that is not built in,
+in one line, and the Python loop runs. The Python path is the reference:
+``tests/test_core.py`` compares the two.
 
 The run goes to the core in chunks (all of it at once unless an observer or a progress bar
 wants to see ticks), with the GIL released, so runs on several threads proceed in parallel.
@@ -19,238 +17,84 @@ wants to see ticks), with the GIL released, so runs on several threads proceed i
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
-from vddo.control import logs
-from vddo.control.constraint import ConstraintPD
-from vddo.control.joint_space import JointPhaseController
-from vddo.control.nullspace import EnergyLaw, PhaseNullSpaceLaw
-from vddo.control.potentials import JointPotential, TaskCoordinatePotential
-from vddo.control.task_controller import TaskController
 from vddo.core import core, unavailable
-from vddo.dynamics.friction import Friction
-from vddo.phase.laws import VDDO, VDDOIR, ZDAVDDO
-from vddo.phase.orbits import Ellipse, SpiricSection, SuperEllipse
-from vddo.plant.plant import Plant
 from vddo.sim.trajectory import Trajectory
 
 # the log arrays ClosedLoop.run fills, per controller: the core's own names (_core.LOG_NAMES,
-# vddo/core/loop.hpp), which tests/test_core.py checks are the schema's (control/logs.py)
+# vddo/core/controller.hpp), which tests/test_core.py checks are the schema's (control/logs.py)
 LOG_NAMES: dict[str, tuple[str, ...]] = dict(core.LOG_NAMES) if core is not None else {}
-_DUMMY_TERM = (1, 0, -1, [0, 0, 0, 0], [0.0] * 4)
 CHUNK = 500  # ticks per call when a progress bar is shown
 
 
-def _term_spec(term, row: int):
-    spec = term.kernel_spec()
-    if spec is None:
-        return None
-    kind, fid, ti, tf = spec
-    return (kind, row, -1 if fid is None else fid, (ti + [0] * 4)[:4], (tf + [0.0] * 4)[:4])
+@dataclass
+class Plan:
+    """What the core runs: the controller's and the plant's specs."""
+
+    controller: object  # _core.TaskControllerSpec or _core.JointControllerSpec
+    plant: object  # _core.PlantSpec
 
 
-def _law(law) -> dict | str:
-    o = law.orbit
-    if type(o) is Ellipse:
-        kind, consts = 0, [o.a, o.b, 0.0]
-    elif type(o) is SuperEllipse:
-        kind, consts = 1, [o.n, 0.0, 0.0]
-    elif type(o) is SpiricSection:
-        kind, consts = 2, [o.C1, o.C2, o.C3]
-    else:
-        return f"the orbit {type(o).__name__}"
-    if type(law) is ZDAVDDO:
-        code, w, u0 = 0, law.w_F, law.u0
-    elif type(law) is VDDOIR:
-        code, w, u0 = 1, law.w_u, 0.0
-    elif type(law) is VDDO:
-        code, w, u0 = 2, 0.0, 0.0
-    else:
-        return f"the law {type(law).__name__}"
-    n = o.norm
-    return {
-        "orbit": kind,
-        "orbit_constants": consts,
-        "norm": [n.alpha_theta, n.alpha_omega, n.theta_c, n.omega_c],
-        "gain": 0 if law.gain.kind == "omega_squared" else 1,
-        "K_omega": law.gain.K_omega,
-        "law": code,
-        "w": w,
-        "u0": u0,
-        "cancelled": bool(getattr(law, "cancelled", False)),
-    }
+def _spec(part):
+    return part.core_spec() if hasattr(part, "core_spec") else None
 
 
-def _plant(plant) -> dict | str:
-    if type(plant) is not Plant:
-        return f"the plant {type(plant).__name__} is not built into the core"
-    if type(plant.friction) is not Friction:
-        return "the plant's friction is not the built-in model"
-    f = plant.friction
-    n = plant.model.nv
-    return dict(
-        plant_model=plant.model,
-        limit=np.asarray(plant.limit, float) if plant._clip else np.full(n, np.inf),
-        clip=bool(plant._clip),
-        viscous=f._bv,
-        coulomb=f._bc,
-        eps=float(f.eps),
-        friction=bool(f.active),
-        interaction={
-            "external": [(t0, t1, np.asarray(tau, float)) for t0, t1, tau in plant._ext],
-            "holds": [
-                (h.t_start, h.t_end, [int(i) for i in sel], float(h.omega))
-                for h, sel in zip(plant.holds, plant._hold_sel, strict=True)
-            ],
-        },
-    )
+def _python_part(part, seen: set):
+    """The innermost part of ``part`` (its attributes and the items of its lists) without a core
+    spec, or ``part`` itself: what keeps a run from the core."""
+    for value in getattr(part, "__dict__", {}).values():
+        items = value if isinstance(value, list | tuple) else (value,)
+        for p in items:
+            if id(p) in seen or isinstance(p, type):
+                continue
+            seen.add(id(p))
+            if hasattr(p, "core_spec") and p.core_spec() is None:
+                return _python_part(p, seen)
+            if callable(p) and not hasattr(p, "core_spec") and items is value:
+                return p  # a Python callable among the parts (an additive torque)
+    return part
 
 
-def _joint_plan(ctrl, plant) -> tuple[dict | None, str | None]:
-    laws = [_law(law) for law in ctrl.laws]
-    bad = next((x for x in laws if isinstance(x, str)), None)
-    if bad:
-        return None, f"{bad} is not built into the core"
-    fc = ctrl.fc
-    if fc is not None and type(fc) is not Friction:
-        return None, "the friction compensation is not the built-in model"
-    p = _plant(plant)
-    if isinstance(p, str):
-        return None, p
-    n = plant.model.nv
-    joint = {
-        "laws": laws,
-        "iq": [int(i) for i in ctrl.iq],
-        "iv": [int(i) for i in ctrl.iv],
-        "free": [int(i) for i in ctrl.free],
-        "kp": float(ctrl.kp),
-        "kd": float(ctrl.kd),
-        "q_hold": np.asarray(ctrl.q_hold, float),
-        "fc": bool(fc is not None and fc.active),
-        "fc_viscous": fc._bv if fc is not None else np.zeros(n),
-        "fc_coulomb": fc._bc if fc is not None else np.zeros(n),
-        "fc_eps": float(fc.eps) if fc is not None else 1.0,
-    }
-    args = dict(
-        ctrl_model=ctrl.robot.model,
-        terms=[],
-        cond_max=1.0,
-        coordinate=(1, 0, -1, [0, 0, 0, 0], [0.0] * 4),
-        K_x=np.zeros((0, 0)),
-        D_x=np.zeros((0, 0)),
-        law=laws[0],
-        sigma_min=0.0,
-        predict_dt=0.0,
-        joint=joint,
-        **p,
-    )
-    return args, None
-
-
-_DUMMY_LAW = {
-    "orbit": 0,
-    "orbit_constants": [1.0, 1.0, 0.0],
-    "norm": [1.0, 1.0, 0.0, 0.0],
-    "gain": 0,
-    "K_omega": 1.0,
-    "law": 1,
-    "w": 1.0,
-    "u0": 0.0,
-    "cancelled": False,
-}
-
-
-def plan(sim) -> tuple[dict | None, str | None]:
-    """(the ClosedLoop's arguments, None) where the run qualifies, else (None, why not)."""
+def plan(sim) -> tuple[Plan | None, str | None]:
+    """(what the core runs, None) where the controller and plant are built in, else (None, why
+    not: the part that is not, in one line)."""
     if core is None:
         return None, unavailable
-    ctrl, plant = sim.controller, sim.plant
-    if type(ctrl) is JointPhaseController and ctrl.laws:
-        return _joint_plan(ctrl, plant)
-    if type(ctrl) is not TaskController:
-        return None, f"the controller {type(ctrl).__name__} is not built into the core"
-    if not ctrl.sampled or ctrl.additive:
-        return None, "the controller is continuous or has additive torques"
-    if type(ctrl.constraint) is not ConstraintPD:
-        return None, f"the constraint law {type(ctrl.constraint).__name__} is not built in"
-    ns = ctrl.nullspace
-    energy = None
-    if type(ns) is EnergyLaw:
-        energy = _energy(ns)
-        if isinstance(energy, str):
-            return None, energy
-    elif type(ns) is not PhaseNullSpaceLaw:
-        return None, f"the null-space law {type(ns).__name__} is not built into the core"
-    if ctrl.ts.backend != "compiled":
-        return None, "the task state runs on NumPy"
-    terms = [
-        _term_spec(t, sl.start) for t, sl in zip(ctrl.cmap.terms, ctrl.cmap.slices, strict=True)
-    ]
-    coord = _term_spec(ns.coord, 0) if energy is None else _DUMMY_TERM
-    if any(t is None for t in terms) or coord is None:
-        return None, "a constraint term or the phase coordinate is defined in Python"
-    law = _law(ns.law) if energy is None else _DUMMY_LAW
-    if isinstance(law, str):
-        return None, f"{law} is not built into the core"
-    p = _plant(plant)
-    if isinstance(p, str):
-        return None, p
-    args = dict(
-        ctrl_model=ctrl.robot.model,
-        terms=terms,
-        cond_max=ctrl.cmap.cond_max,
-        coordinate=coord,
-        K_x=np.asarray(ctrl.constraint.K_x, float),
-        D_x=np.asarray(ctrl.constraint.D_x, float),
-        law=law,
-        sigma_min=ns.sigma_min if energy is None else 0.0,
-        predict_dt=ctrl.predict_dt,
-        energy=energy,
-        **p,
-    )
-    return args, None
+    for role, part in (("controller", sim.controller), ("plant", sim.plant)):
+        if _spec(part) is None:
+            inner = _python_part(part, {id(part)})
+            what = f"the {role} {type(part).__name__}"
+            if inner is not part:
+                name = getattr(inner, "__qualname__", None) or type(inner).__name__
+                what = f"{name} in {what}"
+            return None, f"{what} is not built into the core"
+    return Plan(sim.controller.core_spec(), sim.plant.core_spec()), None
 
 
-def _energy(ns) -> dict | str:
-    pot = ns.potential
-    out = {"d_n": ns.d_n, "H_d": ns.H_d, "coupling": bool(ns.coupling)}
-    if type(pot) is JointPotential:
-        return {**out, "k_n": pot.k_n, "potential": "joint", "q_d": np.asarray(pot.q_d, float)}
-    if type(pot) is TaskCoordinatePotential:
-        spec = _term_spec(pot.term, 0)
-        if spec is None:
-            return "the potential's term is defined in Python"
-        return {**out, "k_n": pot.k_n, "potential": "task", "term": spec}
-    return f"the potential {type(pot).__name__} is not built into the core"
-
-
-def run(sim, args: dict, T, Q, V, TAU, meta: dict, observer, observe_every: int, bar):
+def run(sim, p: Plan, T, Q, V, TAU, meta: dict, observer, observe_every: int, bar):
     """One run on the core into the simulator's arrays (T, Q, V with rows 0 … K, state at row 0
     set; TAU with K rows); the same Trajectory (or DivergenceError) as the Python loop."""
     from vddo.exceptions import DivergenceError
 
-    plant = sim.plant
-    n = plant.model.nv
+    n = sim.plant.model.nv
     loop = core.ClosedLoop(
-        **args,
+        p.controller,
+        p.plant,
         dt=sim.dt,
         substeps=sim.substeps,
         check_every=sim.check_every,
         stop=sim.incomputable == "stop",
         vector_space=sim._integrate is np.add,
-        same_model=bool(args["ctrl_model"] == args["plant_model"]),
     )
     start = time.perf_counter()
     K = len(TAU)
-    joint = args.get("joint")
-    if joint is not None:  # the per-joint controller logs s, ṡ, u, ξ per law: (K, k)
-        k_laws = len(joint["laws"])
-        arrays = {c: np.full((K, k_laws), np.nan) for c in LOG_NAMES["joint"]}
-    else:
-        m = args["K_x"].shape[0]
-        names = LOG_NAMES["energy" if args.get("energy") else "task"]
-        arrays = {c: np.full((K, m) if c in (logs.X, logs.X_DOT) else K, np.nan) for c in names}
+    arrays = {
+        name: np.full((K, width) if vector else K, np.nan)
+        for name, width, vector in loop.log_columns()
+    }
     checks = np.full((-(-K // sim.check_every), 3), np.nan)
     rng = np.random.default_rng(sim.seed)
     noise = rng.normal(0.0, sim.noise_std, (K, n)) if sim.noise_std > 0 else np.empty((0, n))
@@ -262,21 +106,22 @@ def run(sim, args: dict, T, Q, V, TAU, meta: dict, observer, observe_every: int,
     elif bar is not None:
         every = CHUNK
     k, n_incomp, stopped = 0, 0, None
+    status = core.RunStatus
     while k < K:
         k1 = min(K, k + every)
-        done, status, inc, msg = loop.run(k, k1, Q, V, TAU, noise, arrays, checks, tau)
-        n_incomp += inc
-        k += done
+        res = loop.run(k, k1, Q, V, TAU, noise, arrays, checks, tau)
+        n_incomp += res.incomputable
+        k += res.ticks
         if k > 0:
             tau = TAU[k - 1].copy()
         if bar is not None:
-            bar.update(done)
-        if status == 1:
+            bar.update(res.ticks)
+        if res.status == status.stopped:
             stopped = float(T[k])
             break
-        if status == 2:
+        if res.status in (status.torque_not_finite, status.diverged):
             traj = _trajectory(T, Q, V, TAU, arrays, checks, k, meta, n_incomp, start, sim)
-            if msg == "non-finite torque":
+            if res.status == status.torque_not_finite:
                 err = DivergenceError(
                     f"non-finite torque {TAU[k]} at t = {T[k]:.4f} s, q = {Q[k]}, v = {V[k]}",
                     float(T[k]),
@@ -293,8 +138,8 @@ def run(sim, args: dict, T, Q, V, TAU, meta: dict, observer, observe_every: int,
                 )
             err.trajectory = traj
             raise err
-        if status == 3:
-            return None  # a snapshot refused the state: the Python path says precisely why
+        if res.status == status.refused:
+            return None  # a snapshot refused a state: the Python path says precisely why
         if observer is not None and k % observe_every == 0:
             observer(float(T[k]), Q[k])
     if stopped is not None:

@@ -71,6 +71,18 @@ class ConstraintMap:
     def names(self) -> list[str]:
         return [t.name for t in self.terms]
 
+    def core_spec(self):
+        """The terms' ``_core.TermSpec`` with their rows set (the compiled loop's constraint
+        map), or None where a term is defined in Python."""
+        if type(self) is not ConstraintMap:
+            return None
+        specs = [t.core_spec() for t in self.terms]
+        if any(s is None for s in specs):
+            return None
+        for s, sl in zip(specs, self.slices, strict=True):
+            s.row = sl.start
+        return specs
+
 
 BACKENDS = ("auto", "compiled", "numpy")
 
@@ -173,20 +185,12 @@ class TaskState:
         self._publish()
         specs, self._python_terms = [], []
         for t, sl in zip(cm.terms, cm.slices, strict=True):
-            spec = t.kernel_spec()
+            spec = t.core_spec()
             if spec is None:
                 self._python_terms.append((t, sl))
                 continue
-            kind, fid, ti, tf = spec
-            specs.append(
-                (
-                    kind,
-                    sl.start,
-                    -1 if fid is None else fid,
-                    (ti + [0] * 4)[:4],
-                    (tf + [0.0] * 4)[:4],
-                )
-            )
+            spec.row = sl.start
+            specs.append(spec)
         rs = self.rs
         self._kernel = _core.TaskKernel(
             rs.model, rs.data, specs, cm.cond_max, self._ws, offsets[:-1].tolist()
@@ -211,14 +215,15 @@ class TaskState:
         status, self.Lambda_n, self.nu, self.Gamma_n = self._kernel.update(
             rs.q, rs.v, not self._python_terms
         )
-        if status:
-            if status == 4:  # the Python rows raise the precise error
+        st = _core.SnapshotStatus
+        if status != st.ok:
+            if status == st.angle_undefined:  # the Python rows raise the precise error
                 for t, sl in zip(self.cmap.terms, self.cmap.slices, strict=True):
                     t.fill(rs, x[sl], J[sl], Jd[sl])
                 raise SingularityError(f"a planar angle is undefined at q = {rs.q}")
-            if status == 3:
+            if status == st.mass_not_positive:
                 raise RobotError(f"mass matrix not positive definite at q = {np.round(rs.q, 6)}")
-            self._check_rank(certain=status == 2)
+            self._check_rank(certain=status == st.rank_deficient)
         return self
 
     def _check_rank(self, certain: bool = False) -> None:

@@ -14,6 +14,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
+from vddo.core import core as _core
 from vddo.exceptions import ConfigError, RobotError, SingularityError
 from vddo.model import Robot, RobotState
 
@@ -54,11 +55,11 @@ class ConstraintTerm(ABC):
     def fill(self, s: RobotState, x: np.ndarray, J: np.ndarray, Jd: np.ndarray) -> None:
         """Write x ∈ R^dim, J ∈ R^{dim×n}, J̇ ∈ R^{dim×n} at the state of ``s``."""
 
-    def kernel_spec(self) -> tuple[int, int | None, list[int], list[float]] | None:
-        """(kind, frame id or None, ints, floats) for the compiled core (``Snapshot::fill`` in
-        ``vddo/core/snapshot.hpp``), or None: the term's :meth:`fill` then runs in Python.
-        Only the built-in classes themselves answer; a subclass (which may change :meth:`fill`)
-        runs in Python."""
+    def core_spec(self):
+        """The term as the compiled core takes it (``_core.TermSpec``, row 0; evaluated by
+        ``Snapshot::fill`` in ``vddo/core/snapshot.hpp``), or None: the term's :meth:`fill`
+        then runs in Python. Only the built-in classes themselves answer; a subclass (which
+        may change :meth:`fill`) runs in Python."""
         return None
 
 
@@ -80,10 +81,18 @@ class JointOffset(ConstraintTerm):
         self.name = f"joint {joint} - {target:g}"
         self._c, self._s = np.cos(self.target), np.sin(self.target)
 
-    def kernel_spec(self):
-        if type(self) is not JointOffset:
+    def core_spec(self):
+        if type(self) is not JointOffset or _core is None:
             return None
-        return 1, None, [self.iq, self.iv, int(self.continuous)], [self.target, self._c, self._s]
+        return _core.TermSpec(
+            kind=_core.TermKind.joint,
+            iq=int(self.iq),
+            iv=int(self.iv),
+            continuous=bool(self.continuous),
+            target=self.target,
+            cos=float(self._c),
+            sin=float(self._s),
+        )
 
     def fill(self, s, x, J, Jd):
         q = s.q
@@ -108,10 +117,12 @@ class FramePosition(ConstraintTerm):
         self.target = float(target)
         self.name = f"{frame}.{'xyz'[self.k]} - {target:g}"
 
-    def kernel_spec(self):
-        if type(self) is not FramePosition:
+    def core_spec(self):
+        if type(self) is not FramePosition or _core is None:
             return None
-        return 2, self.fid, [self.k], [self.target]
+        return _core.TermSpec(
+            kind=_core.TermKind.position, frame=int(self.fid), axis=self.k, target=self.target
+        )
 
     def fill(self, s, x, J, Jd):
         x[0] = s.frame_position(self.fid)[self.k] - self.target
@@ -153,11 +164,21 @@ class FramePlanarAngle(ConstraintTerm):
         self.target = float(target)
         self.name = f"{robot.frame_names[self.fid]}.angle - {target:g}"
 
-    def kernel_spec(self):
-        if type(self) is not FramePlanarAngle:
+    def core_spec(self):
+        if type(self) is not FramePlanarAngle or _core is None:
             return None
-        ints = [self._ia, self._ir, self._j, self._ib]
-        return 3, self.fid, ints, [self.target, self._sr, self._ssin, self._sb]
+        return _core.TermSpec(
+            kind=_core.TermKind.planar_angle,
+            frame=int(self.fid),
+            target=self.target,
+            ia=self._ia,
+            ir=self._ir,
+            j=self._j,
+            ib=self._ib,
+            s_r=self._sr,
+            s_sin=self._ssin,
+            s_b=self._sb,
+        )
 
     def fill(self, s, x, J, Jd):
         # 3-vector algebra in Python floats: numpy's per-call cost dwarfs 3-element arithmetic

@@ -1,0 +1,149 @@
+// The typed seam between the Python classes and the core: plain structs with named fields, one
+// per built-in Python class, each answered by that class's core_spec() (vddo/task/terms.py,
+// vddo/phase/, vddo/control/, vddo/dynamics/friction.py, vddo/plant/plant.py) and bound in
+// spec_bindings.hpp; the enums name the kinds and the statuses the core reports.
+#pragma once
+
+#include <optional>
+
+#include "common.hpp"
+
+namespace vddo_core {
+
+// ---- the constraint terms (vddo.task.terms)
+enum class TermKind { joint = 1, position = 2, planar_angle = 3 };
+
+struct TermSpec {
+  TermKind kind = TermKind::joint;
+  int row = 0;     // its row in x (set by the constraint map; 0 for a coordinate)
+  int frame = -1;  // the frame id (position, planar angle)
+  double target = 0;
+  int iq = 0, iv = 0;  // joint offset: q and v index, continuous (cos, sin) joint, cos/sin target
+  bool continuous = false;
+  double cos = 1, sin = 0;
+  int axis = 0;  // frame position: the world axis 0, 1, 2
+  // planar angle: rotation axis, zero axis, the third axis, the frame axis; their signs
+  int ia = 0, ir = 0, j = 0, ib = 0;
+  double s_r = 1, s_sin = 1, s_b = 1;
+};
+
+// ---- the phase orbits and laws (vddo.phase.orbits, vddo.phase.laws)
+enum class OrbitKind { ellipse, super_ellipse, spiric };
+enum class LawKind { zda_vddo, vddo_ir, vddo };
+enum class GainKind { omega_squared, constant };
+
+struct OrbitSpec {
+  OrbitKind kind = OrbitKind::ellipse;
+  double a = 1, b = 1;                                                // ellipse
+  double n = 4;                                                       // super-ellipse
+  double C1 = 0, C2 = 0, C3 = 0;                                      // spiric section
+  double alpha_theta = 1, alpha_omega = 1, theta_c = 0, omega_c = 0;  // Normalisation
+};
+
+struct PhaseLawSpec {
+  LawKind kind = LawKind::vddo_ir;
+  OrbitSpec orbit;
+  GainKind gain = GainKind::omega_squared;
+  double K_omega = 1;
+  double w = 0.01;         // w_F (ZDA-VDDO), w_u (VDDO-IR)
+  double u0 = 0;           // ZDA-VDDO's u_{−1}
+  bool cancelled = false;  // VDDO in the cancelled form (M14)
+};
+
+// ---- the controllers' parts (vddo.control)
+struct ConstraintPDSpec {
+  MatrixXd K_x, D_x;
+};
+
+enum class PotentialKind { joint, task };
+
+struct PotentialSpec {
+  PotentialKind kind = PotentialKind::joint;
+  double k_n = 1;
+  VectorXd q_d;   // joint: the rest configuration (nq)
+  TermSpec term;  // task: the one-row term
+};
+
+struct EnergyLawSpec {
+  PotentialSpec potential;
+  double d_n = 1, H_d = 1;
+  bool coupling = true;
+};
+
+struct PhaseNullSpaceSpec {
+  TermSpec coordinate;
+  PhaseLawSpec law;
+  double sigma_min = 1e-6;
+};
+
+// smooth friction τ_f = −(b_v ⊙ v + b_c ⊙ tanh(v/ε)) (vddo.dynamics.friction.Friction, bound)
+struct FrictionSpec {
+  VectorXd viscous, coulomb;
+  double eps = 0.01;
+};
+
+struct TaskControllerSpec {
+  py::object model;  // the controller's pinocchio.Model
+  std::vector<TermSpec> terms;
+  double cond_max = 1e6;
+  ConstraintPDSpec constraint;
+  std::optional<PhaseNullSpaceSpec> phase;  // exactly one of phase, energy
+  std::optional<EnergyLawSpec> energy;
+  std::vector<FrictionSpec> additive;  // friction compensations, +b_v v + b_c tanh(v/ε) each
+  bool sampled = true;
+  double predict_dt = 0;
+};
+
+struct JointControllerSpec {
+  py::object model;
+  std::vector<PhaseLawSpec> laws;
+  std::vector<int> iq, iv, free;  // per law: q and v index; the joints held by PD
+  double kp = 100, kd = 20;
+  VectorXd q_hold;
+  std::optional<FrictionSpec> compensation;
+};
+
+// ---- the plant (vddo.plant)
+struct ExternalSpec {
+  double t_start = 0, t_end = 0;
+  VectorXd tau;
+};
+
+struct HoldSpec {
+  double t_start = 0, t_end = 0;
+  std::vector<int> joints;  // v indices
+  double omega = 100;
+};
+
+struct PlantSpec {
+  py::object model;
+  VectorXd limit;  // effort limits (nv), applied where clip
+  bool clip = false;
+  FrictionSpec friction;
+  std::vector<ExternalSpec> external;
+  std::vector<HoldSpec> holds;
+};
+
+// ---- what the core reports
+// Snapshot::update's status (TaskKernel.update)
+enum class SnapshotStatus {
+  ok,
+  ill_conditioned,
+  rank_deficient,
+  mass_not_positive,
+  angle_undefined
+};
+
+// how ClosedLoop.run ended: ok (all ticks), stopped (an incomputable tick with "stop": its
+// index = ticks done), torque_not_finite, diverged (the state), refused (a snapshot refused a
+// state, or a continuous controller could not be evaluated at an RK4 stage: the Python loop,
+// run from the start, raises the precise error)
+enum class RunStatus { ok, stopped, torque_not_finite, diverged, refused };
+
+struct RunResult {
+  int ticks = 0;
+  RunStatus status = RunStatus::ok;
+  int incomputable = 0;
+};
+
+}  // namespace vddo_core
