@@ -29,7 +29,7 @@ else:
                 f"is {pinocchio.__version__}: reinstall vddo; the Python path runs"
             )
             core = None
-        elif not hasattr(core, "LOG_NAMES"):  # pragma: no cover - a build of an older vddo
+        elif not hasattr(core, "RunStatus"):  # pragma: no cover - a build of an older vddo
             unavailable = (
                 "the compiled core is older than this vddo: reinstall vddo; the Python path runs"
             )
