@@ -7,12 +7,14 @@ V_x = ½ẋᵀΛ_xẋ + ½xᵀK_x x has V̇_x = −ẋᵀD_xẋ.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from vddo.control import logs
 from vddo.control.gains import spd
+from vddo.core import core as _core
 from vddo.task.state import TaskState
 
 
@@ -24,6 +26,10 @@ class ConstraintSpaceLaw(ABC):
 
     def log(self, ts: TaskState) -> dict[str, float | np.ndarray]:
         return {}
+
+    def core_spec(self) -> Any:
+        """The law as the compiled core takes it, or None (defined in Python)."""
+        return None
 
 
 class ConstraintPD(ConstraintSpaceLaw):
@@ -41,3 +47,8 @@ class ConstraintPD(ConstraintSpaceLaw):
 
     def log(self, ts: TaskState) -> dict[str, float | np.ndarray]:
         return {logs.V_X: self.V_x(ts)}
+
+    def core_spec(self) -> Any:
+        if type(self) is not ConstraintPD or _core is None:
+            return None
+        return _core.ConstraintPDSpec(K_x=self.K_x, D_x=self.D_x)
