@@ -58,12 +58,6 @@ def _caught(pid: int, sig: int) -> bool:
     return False
 
 
-def _mapped(pid: int, names: tuple[str, ...]) -> list[str]:
-    """The shared objects of ``names`` the process has loaded (Linux: its memory maps)."""
-    maps = Path(f"/proc/{pid}/maps").read_text()
-    return [n for n in names if f"/{n}" in maps or f"lib{n}" in maps]
-
-
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/<pid>/status")
 @pytest.mark.parametrize(
     "sig, after, code, line",
@@ -78,8 +72,9 @@ def test_signal_during_start_is_one_line(tmp_path, sig, after, code, line):
     """The signal goes ``after`` seconds from the start, never before the entry point has
     installed its handlers (SIGTERM caught: the interpreter's own start-up, about 35 ms of the
     site module, runs before any vddo code can), so a loaded machine only delays it. With
-    ``after`` None it goes as soon as the handlers are in, which must be before NumPy and
-    Pinocchio are loaded: the signal then lands in the heavy imports."""
+    ``after`` None it goes as soon as the handlers are in (that they come before NumPy and
+    Pinocchio is :func:`test_the_entry_point_installs_its_handlers_before_the_heavy_imports`:
+    polling the child's maps from here races it on a loaded machine)."""
     out = tmp_path / "run"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     t0 = time.monotonic()
@@ -95,9 +90,7 @@ def test_signal_during_start_is_one_line(tmp_path, sig, after, code, line):
             assert p.poll() is None, p.communicate()
             assert time.monotonic() - t0 < 60, "the entry point never installed its handlers"
             time.sleep(0.001)
-        if after is None:
-            assert not _mapped(p.pid, ("numpy", "pinocchio")), "heavy imports before the handlers"
-        else:
+        if after is not None:
             time.sleep(max(0.0, t0 + after - time.monotonic()))
         assert p.poll() is None, "the run ended before the signal"
         p.send_signal(sig)
@@ -129,3 +122,10 @@ def test_bench_studies_figures():
     # a run imports Pinocchio and then does more
     assert figs["e2e_bare_over_import_pinocchio"]["value"] > 1
     assert figs["e2e_default_seconds"]["value"] > figs["e2e_bare_seconds"]["value"]
+
+
+def test_the_entry_point_installs_its_handlers_before_the_heavy_imports():
+    """The console script's module loads neither NumPy nor Pinocchio before main() runs."""
+    code = "import sys, vddo.cli; print(sorted({'numpy', 'pinocchio'} & set(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out
