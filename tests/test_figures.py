@@ -82,3 +82,51 @@ def test_written_figures_are_pngs_and_the_sweep_is_titled(spiric, tmp_path):
     assert heading(rows, "demo") == "demo: 3 points — 2 converged, 1 diverged"
     (png,) = figures(rows, ["a", "b"], tmp_path, "demo")
     assert png.name == "sweep_map.png" and png.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("beyond", [False, True], ids=["within_the_canvas", "beyond_it"])
+def test_cropped_save_is_matplotlibs_tight_box(tmp_path, beyond):
+    """save_figure(tight=True) draws once and crops (or, where a legend leaves the canvas, uses
+    matplotlib's bbox_inches="tight"): the same picture size as matplotlib's, to a pixel or
+    two of rounding, legends and labels inside it."""
+    from PIL import Image
+
+    from vddo.viz.figures import save_figure
+
+    def make():
+        fig, ax = plt.subplots(figsize=(6.0 if beyond else 9.0, 3.0))
+        fig.subplots_adjust(right=0.6 if not beyond else 0.9)
+        for k in range(3):
+            ax.semilogy([0, 1], [10.0**-k, 10.0 ** (-k - 3)], label=f"a long curve name {k}")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        ax.set_ylabel("a label")
+        fig.suptitle("a title")
+        return fig
+
+    ours = save_figure(make(), tmp_path / "ours.png", tight=True)
+    ref = make()
+    ref.savefig(tmp_path / "ref.png", dpi=110, bbox_inches="tight")
+    plt.close(ref)
+    (w, h), (w0, h0) = Image.open(ours).size, Image.open(tmp_path / "ref.png").size
+    # the 0.1 in (11 px) padding is cut where the canvas ends (above the title), nothing else
+    assert abs(w - w0) <= 2 and -11 <= h - h0 <= 2, ((w, h), (w0, h0))
+
+
+def test_log_tick_labels_are_plain_text(spiric):
+    """The log axes' tick labels as matplotlib's mathtext sets them, "10⁻³", without mathtext."""
+    sc, tr, summ = spiric
+    figs = dict(run_figure_objects(tr, sc.orbits, sc.orbit_coordinates, (), sc, summ))
+    try:
+        ts = figs["time_series"]
+        ts.canvas.draw()
+        logs = [ax for ax in ts.axes if ax.get_yscale() == "log"]
+        assert logs
+        for ax in logs:
+            shown = [t.get_text() for t in ax.get_yticklabels() if t.get_text()]
+            sup = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
+            decades = {"10" + str(e).translate(sup) for e in range(-20, 5)}
+            assert len(shown) >= 2 and set(shown) <= decades, shown
+            assert not any("$" in t for t in shown)
+    finally:
+        for f in figs.values():
+            plt.close(f)

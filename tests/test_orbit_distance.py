@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 
 from vddo import scenario
+from vddo.phase.fourier import FourierOrbit
 from vddo.phase.orbits import Ellipse, FormulaOrbit, SpiricSection, SuperEllipse
-from vddo.sim.orbit_distance import distance_to_curve, distance_to_orbit
+from vddo.sim import orbit_distance
+from vddo.sim.orbit_distance import distance_multi_seed, distance_to_curve, distance_to_orbit
 
 
 def _spiric_points(C1=1.21, C2=1.0, C3=1.0, n=400001):
@@ -84,3 +86,73 @@ def test_the_default_runs_figure_is_the_exact_distance():
     d = distance_to_orbit(P, o)
     assert np.abs(d - exact).max() < 2e-6
     assert s["orbit_distance_rms"] == pytest.approx(np.sqrt(np.mean(exact**2)), rel=0.05)
+
+
+def _default_run_points():
+    sc = scenario.load("planar3_joint_spiric")
+    tr = sc.run()
+    o = sc.orbits[0]
+    K = len(tr.t_ticks)
+    th = o.norm.theta_bar(tr.logs["s"].reshape(K, -1)[:, 0])
+    om = o.norm.omega_bar(tr.logs["s_dot"].reshape(K, -1)[:, 0])
+    w = tr.t_ticks >= tr.t_ticks[-1] - 2.0 - 0.5e-3  # the summary's window
+    return np.c_[th, om][w], o
+
+
+def test_one_seed_equals_the_multi_seed_search_on_the_default_run(monkeypatch):
+    """The default run's final-window points (2001, through the letter's pinch points): the same
+    distances as the multi-seed search (the former distance_to_orbit, kept as the reference),
+    and nearly all of them from one seed (the point of it: the search's cost)."""
+    P, o = _default_run_points()
+    ref = distance_multi_seed(P, o)
+    seen = []
+    inner = orbit_distance._seeded_once
+    monkeypatch.setattr(
+        orbit_distance, "_seeded_once", lambda orb, Q, it: seen.append(len(Q)) or inner(orb, Q, it)
+    )
+    d = distance_to_orbit(P, o)
+    assert np.isfinite(ref).all()
+    np.testing.assert_allclose(d, ref, rtol=0, atol=1e-9)
+    assert sum(seen) <= 0.1 * len(P), seen  # 131 of 2001 at the time of writing
+
+
+@pytest.mark.parametrize(
+    "orbit",
+    [
+        Ellipse(),
+        Ellipse(1.0, 0.6),
+        SuperEllipse(4.0),
+        SpiricSection(),
+        SpiricSection(1.5, 1.0, 0.5),
+        FormulaOrbit("tb**2 + wb**2 + 0.3*tb*wb**2 - 1"),
+        FormulaOrbit("tb**2 + wb**2 + 0.3*sin(3*tb)*wb - 1"),
+        FourierOrbit([1.0, 0.2, 0.05], [0.1, -0.08]),
+    ],
+    ids=[
+        "circle",
+        "ellipse",
+        "superellipse",
+        "spiric_letter",
+        "spiric_two_loops",
+        "formula",
+        "formula_sin",
+        "fourier",
+    ],
+)
+def test_one_seed_equals_the_multi_seed_search_on_every_orbit(orbit):
+    """Points near the curve (trajectory-like: consecutive, within 0.03), around the letter's
+    pinch points (0, ±1) and anywhere in a box well beyond the curve, with non-finite ones
+    among them: every distance as the multi-seed search's to 1e-9."""
+    rng = np.random.default_rng(8)
+    c = np.vstack(orbit.curve_bar(400))
+    near = c[rng.integers(len(c), size=1500)] + rng.normal(0.0, 0.03, (1500, 2))
+    pinch = np.c_[
+        rng.uniform(-0.2, 0.2, 800), rng.choice([-1, 1], 800) * rng.uniform(0.8, 1.2, 800)
+    ]
+    far = rng.uniform(-3.0, 3.0, (800, 2))
+    P = np.vstack((near, pinch, far, [[np.nan, 0.0], [0.0, np.inf]]))
+    d = distance_to_orbit(P, orbit)
+    ref = distance_multi_seed(P[:-2], orbit)
+    assert np.isfinite(ref).all()
+    np.testing.assert_allclose(d[:-2], ref, rtol=0, atol=1e-9)
+    assert np.isnan(d[-2:]).all()

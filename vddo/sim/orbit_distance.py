@@ -1,16 +1,18 @@
 """The distance of normalised phase points (θ̄, ω̄) to an orbit's curve ξ̄ = 0.
 
-Two ways, the second built on the first:
+Three ways, each built on the one before:
 
 - :func:`distance_to_curve`: to polylines (a contour of ξ̄ = 0), the nearest vertex by one matrix
   product and the exact distance to the segments around it;
-- :func:`distance_to_orbit`: by projection on the orbit's own ξ̄: each point starts at the
+- :func:`distance_multi_seed`: by projection on the orbit's own ξ̄: each point starts at the
   nearest of a cloud of points on the curve (computed once per orbit and kept on it) and is
   refined by Newton steps that keep the foot on ξ̄ = 0 and move it along the curve until P − c
   is normal to it. Every candidate is a point of the curve, so the result is never below the
   true distance. Exact to round-off on curves with a closed form (tested), equal to the
   2000 × 2000 contour's distance to ≤ 1e-6 away from pinch points (where the contour itself
-  is off by up to 4e-5), at a fraction of its cost.
+  is off by up to 4e-5), at a fraction of its cost;
+- :func:`distance_to_orbit`: the same distances (≤ 1e-9) from one seed per point where a test
+  on the cloud points around shows that seed's foot to be the nearest, at a tenth of the cost.
 """
 
 from __future__ import annotations
@@ -105,9 +107,153 @@ def _cloud(orbit) -> np.ndarray:
     return cloud
 
 
+BUCKET = 4.0
+"""Side of the cloud's buckets, in grid cells: a point is answered from the 3 × 3 buckets
+around it, so from the cloud points within ``BUCKET`` cells of it."""
+MARGIN = 1.5
+"""Cells added to a foot's distance to reach every cloud point that could show a nearer foot:
+every point of the curve is within 0.65 cell of a cloud point (measured on each built-in
+orbit), so a nearer foot X has a cloud point within |P − X| + 0.65 cell < d + ``MARGIN``."""
+
+
 def distance_to_orbit(points: np.ndarray, orbit, iterations: int = ITERATIONS) -> np.ndarray:
+    """Distance of each normalised phase point (P×2) to ξ̄ = 0: :func:`distance_multi_seed`'s
+    result (to round-off, tested ≤ 1e-9) from one seed per point where that is certain.
+
+    Each point P starts from its nearest cloud point (found among the 3 × 3 buckets around it,
+    not in a P × K distance matrix) and takes the same Newton steps. Its foot F, at distance d,
+    is the nearest point of the curve — the one the multi-seed search finds — if every cloud
+    point within d + ``MARGIN`` cells of P has a normal within 60° of F's and none is near a
+    pinch (|∇ξ̄| < 5 % of its largest on the cloud): a nearer foot would put a cloud point of
+    its own inside that disk, and a nearer branch facing P, or the curve folding back
+    towards P, has its normal turned by more than 60° (along a line from P, ξ̄ changes sign
+    at every crossing, so the branches alternate in orientation). Points not so certified —
+    a foot that does not settle, a disk beyond the buckets (far from the curve), a pinch near —
+    take the multi-seed search in one pass (:func:`_seeded_once`), and the points none of
+    whose seeds settle :func:`distance_multi_seed` itself. On the default run 93 % of the
+    points are certified (the rest pass the letter's pinch points)."""
+    P = np.asarray(points, float).reshape(-1, 2)
+    d = np.full(len(P), np.nan)
+    C, normal, pinch, lo, size, nb, starts = _cloud_index(orbit)
+    finite = np.isfinite(P).all(axis=1)
+    b = np.floor((np.where(finite[:, None], P, lo) - lo) / size)
+    b = np.clip(b, -1, nb).astype(np.int64)
+    inside = finite & (b >= 1).all(axis=1) & (b <= nb - 2).all(axis=1)
+    pi, cj = _pairs(np.flatnonzero(inside), b, nb, starts)
+    fast = np.zeros(len(P), bool)
+    if pi.size:
+        # one column at a time: a gather of rows of a P×2 array is ten times slower
+        px, py, cx, cy = P[:, 0].copy(), P[:, 1].copy(), C[:, 0].copy(), C[:, 1].copy()
+        dd = (px[pi] - cx[cj]) ** 2 + (py[pi] - cy[cj]) ** 2
+        best = np.full(len(P), np.inf)
+        np.minimum.at(best, pi, dd)
+        seed = np.full(len(P), -1)
+        hit = dd == best[pi]
+        seed[pi[hit]] = cj[hit]
+        ii = np.flatnonzero(seed >= 0)
+        foot = _refine(orbit, P[ii], C[seed[ii]], iterations)
+        di, ok = _settled(orbit, P[ii], foot)
+        n_foot, _ = _frame(orbit, foot)
+        d[ii] = di
+        reach = np.full(len(P), -np.inf)
+        reach[ii] = di + MARGIN * size / BUCKET
+        fast[ii] = ok & (reach[ii] <= size)  # the disk within the 3 × 3 buckets
+        nx, ny = np.zeros(len(P)), np.zeros(len(P))
+        nx[ii], ny[ii] = n_foot[:, 0], n_foot[:, 1]
+        near = dd <= reach[pi] ** 2
+        turned = normal[0][cj] * nx[pi] + normal[1][cj] * ny[pi] < 0.5
+        fast[pi[near & (turned | pinch[cj])]] = False
+    d[~fast] = np.nan
+    rest = np.flatnonzero(~fast & finite)
+    if rest.size:
+        d[rest] = _seeded_once(orbit, P[rest], iterations)
+    rest = np.flatnonzero(np.isnan(d) & finite)
+    if rest.size:
+        d[rest] = distance_multi_seed(P[rest], orbit, iterations)
+    return d
+
+
+def _seeded_once(orbit, P, iterations):
+    """:func:`distance_multi_seed` with the longer second pass only for points none of whose
+    seeds settled in the first (tested equal, ≤ 1e-9, on the points it sees: near the curve,
+    a pinch near): the same seeds — the ``SEEDS`` nearest cloud points, 3 × ``SEEDS`` where a
+    pinch point is among them —, the smallest settled distance; NaN where none settles."""
+    C = curve_cloud(orbit)
+    out = np.full(len(P), np.nan)
+    if len(C) <= 3 * SEEDS:
+        return out
+    d2 = (P**2).sum(axis=1)[:, None] + (C**2).sum(axis=1)[None, :] - 2.0 * P @ C.T
+    pinch = _cloud_index(orbit)[2]
+    idx = np.argpartition(d2, 3 * SEEDS - 1, axis=1)[:, : 3 * SEEDS]
+    six = np.argpartition(d2, SEEDS - 1, axis=1)[:, :SEEDS]
+    flag = pinch[six].any(axis=1)
+    owner = np.r_[
+        np.repeat(np.flatnonzero(flag), 3 * SEEDS), np.repeat(np.flatnonzero(~flag), SEEDS)
+    ]
+    seeds = np.r_[idx[flag].ravel(), six[~flag].ravel()]
+    PP = P[owner]
+    c = _refine(orbit, PP, C[seeds], iterations)
+    dk, ok = _settled(orbit, PP, c)
+    dk = np.where(ok, dk, np.inf)
+    best = np.full(len(P), np.inf)
+    np.minimum.at(best, owner, dk)
+    again = ~np.isfinite(best[owner]) & ~ok  # the seeds of a point none of whose settled
+    if again.any():
+        d5, ok5 = _settled(orbit, PP[again], _refine(orbit, PP[again], c[again], 5 * iterations))
+        np.minimum.at(best, owner[again], np.where(ok5, d5, np.inf))
+    out[np.isfinite(best)] = best[np.isfinite(best)]
+    return out
+
+
+def _pairs(rows, b, nb, starts):
+    """(point, cloud point) index pairs of the cloud points in the 3 × 3 buckets around each
+    point of ``rows`` (bucket b: P×2 integers; the cloud sorted by bucket, ``starts`` its
+    offsets)."""
+    if not rows.size:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    off = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1)])
+    key = (b[rows, None, 0] + off[:, 0]) * nb + (b[rows, None, 1] + off[:, 1])  # rows × 9
+    s, e = starts[key].ravel(), starts[key + 1].ravel()
+    cnt = e - s
+    total = int(cnt.sum())
+    first = np.cumsum(cnt) - cnt
+    cj = np.arange(total) - np.repeat(first - s, cnt)
+    pi = np.repeat(np.repeat(rows, 9), cnt)
+    return pi, cj
+
+
+def _cloud_index(orbit):
+    """The cloud sorted into square buckets of ``BUCKET`` grid cells, kept on the orbit:
+    (cloud K×2, the unit normals' two columns, near-a-pinch flags K, lower corner, bucket
+    side, buckets per side, offsets of each bucket's points)."""
+    return _kept(orbit, "_cloud_index_", _index)
+
+
+def _index(orbit):
+    C = curve_cloud(orbit)
+    L = 1.3 * orbit.extent_bar()
+    cell = 2.0 * L / (COARSE - 1)
+    size = BUCKET * cell
+    lo = C.min(axis=0) - 2.5 * size  # a ring of empty buckets around the cloud
+    nb = int(np.ceil((C.max(axis=0) - lo).max() / size)) + 3
+    b = np.floor((C - lo) / size).astype(np.int64)
+    key = b[:, 0] * nb + b[:, 1]
+    order = np.argsort(key, kind="stable")
+    C, key = C[order], key[order]
+    starts = np.searchsorted(key, np.arange(nb * nb + 1))
+    with np.errstate(all="ignore"):
+        normal, _ = _frame(orbit, C)
+        gt, gw = _grad(orbit, C)
+    g = np.sqrt(gt**2 + gw**2)
+    pinch = ~(g >= 0.05 * np.nanmax(g)) | ~np.isfinite(normal).all(axis=1)
+    normal = np.nan_to_num(normal)
+    return C, (normal[:, 0].copy(), normal[:, 1].copy()), pinch, lo, size, nb, starts
+
+
+def distance_multi_seed(points: np.ndarray, orbit, iterations: int = ITERATIONS) -> np.ndarray:
     """Distance of each normalised phase point (P×2) to ξ̄ = 0, by projection on ξ̄ (module
-    docstring): from each of the ``SEEDS`` nearest points of :func:`curve_cloud`, Newton on the
+    docstring), the reference :func:`distance_to_orbit` equals and falls back on: from each of
+    the ``SEEDS`` nearest points of :func:`curve_cloud`, Newton on the
     arc length s of f(s) = ½|P − c(s)|², f′ = −(P − c)·t, f″ = 1 + κ (P − c)·n with
     n = ∇ξ̄/|∇ξ̄|, t its left normal and κ = (dn/ds)·t estimated by one difference of n along t;
     each step is followed by a Newton step of ξ̄ along ∇ξ̄ back onto the curve. Every candidate
@@ -173,58 +319,74 @@ def _kept(orbit, attr: str, make):
 
 
 def _refine(orbit, P, c, iterations: int):
+    """The Newton steps of :func:`distance_multi_seed` from the feet c (N×2) of the points P,
+    one coordinate array at a time (a third of the calls of N×2 arrays, the same arithmetic)."""
+    px, py = P[:, 0], P[:, 1]
+    x, y = c[:, 0], c[:, 1]
+    eps = 1e-6
     with np.errstate(all="ignore"):
         for _ in range(iterations):
-            c = _onto(orbit, c)
-            n, t = _frame(orbit, c)
-            r = P - c
-            eps = 1e-6
-            n1, _ = _frame(orbit, _onto(orbit, c + eps * t))
-            kappa = ((n1 - n) * t).sum(axis=1) / eps
-            curv = 1.0 + kappa * (r * n).sum(axis=1)
-            ds = (r * t).sum(axis=1) / np.maximum(curv, 0.25)  # beyond a focus: damped
-            c = c + ds[:, None] * t
-        return _onto(orbit, _onto(orbit, c))
+            x, y = _onto_xy(orbit, x, y)
+            nx, ny = _frame_xy(orbit, x, y)
+            tx, ty = -ny, nx
+            rx, ry = px - x, py - y
+            n1x, n1y = _frame_xy(orbit, *_onto_xy(orbit, x + eps * tx, y + eps * ty))
+            kappa = ((n1x - nx) * tx + (n1y - ny) * ty) / eps
+            curv = 1.0 + kappa * (rx * nx + ry * ny)
+            ds = (rx * tx + ry * ty) / np.maximum(curv, 0.25)  # beyond a focus: damped
+            x, y = x + ds * tx, y + ds * ty
+        x, y = _onto_xy(orbit, *_onto_xy(orbit, x, y))
+    return np.stack((x, y), axis=1)
 
 
 def _settled(orbit, P, c):
     """(|P − c|, whether c is on the curve and P − c normal to it, both to round-off)."""
+    x, y = c[:, 0], c[:, 1]
     with np.errstate(all="ignore"):
-        _, t = _frame(orbit, c)
-        r = P - c
-        d = np.sqrt((r**2).sum(axis=1))
-        xi = np.asarray(orbit.xi_bar(c[:, 0], c[:, 1]), float) + 0.0 * c[:, 0]
-        gt, gw = _grad(orbit, c)
+        nx, ny = _frame_xy(orbit, x, y)
+        rx, ry = P[:, 0] - x, P[:, 1] - y
+        d = np.sqrt(rx**2 + ry**2)
+        xi = np.asarray(orbit.xi_bar(x, y), float) + 0.0 * x
+        gt, gw = _grad_xy(orbit, x, y)
         g = np.sqrt(gt**2 + gw**2)
         ok = (
             np.isfinite(d)
             & (np.abs(xi) <= 1e-12 * np.maximum(g, 1e-300) + 1e-15)
             # f′ ≤ 1e-6: the distance is then off by about f′²/(2f″), at round-off
-            & (np.abs((r * t).sum(axis=1)) <= 1e-6 * (1.0 + d))
+            & (np.abs(rx * -ny + ry * nx) <= 1e-6 * (1.0 + d))
             & (g > 1e-6)
         )
     return d, ok
 
 
 def _frame(orbit, c):
-    """(n, t): the unit normal ∇ξ̄/|∇ξ̄| and tangent (−n_ω, n_θ) at the points c."""
-    gt, gw = _grad(orbit, c)
+    """(n, t): the unit normal ∇ξ̄/|∇ξ̄| and tangent (−n_ω, n_θ) at the points c (N×2)."""
+    nx, ny = _frame_xy(orbit, c[:, 0], c[:, 1])
+    return np.stack((nx, ny), axis=1), np.stack((-ny, nx), axis=1)
+
+
+def _frame_xy(orbit, x, y):
+    """The unit normal ∇ξ̄/|∇ξ̄| at (x, y), as its two coordinate arrays (NaN where ∇ξ̄ = 0)."""
+    gt, gw = _grad_xy(orbit, x, y)
     g = np.sqrt(gt**2 + gw**2)
     g = np.where(g > 0, g, np.nan)
-    n = np.stack((gt / g, gw / g), axis=1)
-    return n, np.stack((-n[:, 1], n[:, 0]), axis=1)
+    return gt / g, gw / g
 
 
 def _grad(orbit, c):
-    gt, gw = orbit.grad_bar(c[:, 0], c[:, 1])
-    z = 0.0 * c[:, 0]
+    return _grad_xy(orbit, c[:, 0], c[:, 1])
+
+
+def _grad_xy(orbit, x, y):
+    gt, gw = orbit.grad_bar(x, y)
+    z = 0.0 * x
     return np.asarray(gt, float) + z, np.asarray(gw, float) + z
 
 
-def _onto(orbit, c):
-    """One Newton step of ξ̄ along ∇ξ̄: c − ξ̄ ∇ξ̄/|∇ξ̄|²."""
-    xi = np.asarray(orbit.xi_bar(c[:, 0], c[:, 1]), float) + 0.0 * c[:, 0]
-    gt, gw = _grad(orbit, c)
+def _onto_xy(orbit, x, y):
+    """One Newton step of ξ̄ along ∇ξ̄: c − ξ̄ ∇ξ̄/|∇ξ̄|², c = (x, y)."""
+    xi = np.asarray(orbit.xi_bar(x, y), float) + 0.0 * x
+    gt, gw = _grad_xy(orbit, x, y)
     g2 = gt**2 + gw**2
     step = np.where(g2 > 0, xi / np.where(g2 > 0, g2, 1.0), 0.0)
-    return c - step[:, None] * np.stack((gt, gw), axis=1)
+    return x - step * gt, y - step * gw

@@ -8,6 +8,7 @@ the constraint row, the joint) with its unit, and the desired orbit is labelled 
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import matplotlib
@@ -15,12 +16,27 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib import ticker
 
 from vddo.control import logs
 from vddo.phase.orbits import Orbit
 from vddo.sim.trajectory import Trajectory
 
 LEGEND_ROWS = 14  # legend entries per column (a 32-joint robot gets three columns)
+_SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
+
+
+class _LogTicks(ticker.LogFormatterSciNotation):
+    """Log-axis tick labels as plain text, "10⁻⁵" and "2×10⁻³", as matplotlib's mathtext
+    would set them: parsing that mathtext was a third of the time series' cost."""
+
+    def __call__(self, x, pos=None) -> str:
+        s = super().__call__(x, pos)
+        m = re.fullmatch(r"\$\\mathdefault\{(.*)\}\$", s)
+        if not m:
+            return s
+        body = m.group(1).replace(r"\times", "×")
+        return re.sub(r"\^\{([^}]*)\}", lambda e: e.group(1).translate(_SUPERSCRIPT), body)
 
 
 def _shade_holds(ax, holds):
@@ -139,29 +155,35 @@ def run_figure_objects(
     if orbits and logs.S in tr.logs:
         S = tr.logs[logs.S].reshape(len(t), -1)
         Sd = tr.logs[logs.S_DOT].reshape(len(t), -1)
-        fig, axes = plt.subplots(1, len(orbits), figsize=(5 * len(orbits), 4.9), squeeze=False)
+        wide = 5.0 * len(orbits)
+        extra = max(0.0, 1.05 * _text_width(head, 10) + 0.3 - wide)  # a title wider than that
+        fig, axes = plt.subplots(1, len(orbits), figsize=(wide + extra, 4.9), squeeze=False)
         for i, (orb, ax) in enumerate(zip(orbits, axes[0], strict=True)):
             coord = coords[i] if i < len(coords) else f"orbit {i}"
             n = orb.norm
             tb, wb = n.theta_bar(S[:, i]), n.omega_bar(Sd[:, i])
-            ax.plot(tb, wb, color="tab:red", lw=0.8, label="closed loop")
-            ax.plot(tb[0], wb[0], "o", color="tab:red", ms=4, label="start")
+            ax.plot(tb, wb, color="tab:red", lw=0.8, zorder=2, label="closed loop")
+            ax.plot(tb[0], wb[0], "o", color="tab:red", ms=4, zorder=3, label="start")
             for k, c in enumerate(orb.curve_bar()):
                 ax.plot(
                     c[:, 0],
                     c[:, 1],
-                    "k",
-                    lw=1.4,
+                    color="0.75",  # under the closed loop, which it would hide once converged
+                    lw=3.0,
+                    zorder=1,
                     label=f"desired orbit ({orb.name})" if k == 0 else None,
                 )
-            ax.set_xlabel(rf"$\bar\theta = {n.alpha_theta:g}\,(\theta - {n.theta_c:g})$")
+            sign = "-" if n.theta_c >= 0 else "+"  # not "θ − −0.0183" (TALOS's shoulder)
+            ax.set_xlabel(
+                rf"$\bar\theta = {n.alpha_theta:.4g}\,(\theta {sign} {abs(n.theta_c):.4g})$"
+            )
             ax.set_ylabel(rf"$\bar\omega = {n.alpha_omega:g}\,\dot\theta$")
             ax.set_title(f"phase portrait of θ = {coord}", fontsize=9)
             ax.set_aspect("equal", adjustable="datalim")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8, loc="upper right")
         fig.suptitle(head, fontsize=10)
-        fig.tight_layout()
+        _margins(fig, left=0.8 + extra / 2, right=0.2 + extra / 2, bottom=0.6, wspace=0.35)
         paths.append(("phase_portrait", fig))
     rows = []  # (log key, axis label, log scale, curve names)
     if logs.XI in tr.logs:
@@ -194,6 +216,8 @@ def run_figure_objects(
             yj = np.maximum(np.abs(y[:, j]), 1e-16) if logy else y[:, j]
             (ax.semilogy if logy else ax.plot)(t, yj, lw=0.8, label=labels[j])
         if logy:  # exact zeros and round-off (a start on the orbit) would stretch it to 1e-16
+            ax.yaxis.set_major_formatter(_LogTicks())
+            ax.yaxis.set_minor_formatter(_LogTicks(labelOnlyBase=False))
             pos = np.abs(y[np.isfinite(y) & (y != 0)])
             if pos.size:
                 ax.set_ylim(bottom=max(float(pos.min()), 1e-10 * float(pos.max())) / 2)
@@ -203,16 +227,64 @@ def run_figure_objects(
         _legend(ax, y.shape[1] + (1 if len(holds) else 0))
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(head, fontsize=10)
-    fig.tight_layout()
+    # legends beside the axes: 2.4 in a column
+    _margins(fig, left=0.9, right=0.2 + 2.4 * cols, bottom=0.6, hspace=0.12)
     paths.append(("time_series", fig))
     return paths
 
 
+def _text_width(text: str, size: float) -> float:
+    """Width of ``text`` at ``size`` points, in inches, from the font's outlines (no renderer:
+    its measurements are kept per canvas size, so one made for this would be wasted)."""
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.textpath import TextToPath
+
+    w, _, _ = TextToPath().get_text_width_height_descent(text, FontProperties(size=size), False)
+    return w / 72.0
+
+
+def _margins(fig, left: float, right: float, top: float = 0.55, bottom: float = 0.5, **kw):
+    """The axes placed by margins in inches (title, labels, legends beside the axes), not by
+    ``tight_layout``, whose re-layout passes cost 0.2–0.3 s of a run's figures; the saved
+    canvas is then cropped to what is drawn (:func:`save_figure`)."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(
+        left=left / w, right=1.0 - right / w, top=1.0 - top / h, bottom=bottom / h, **kw
+    )
+
+
 def save_figure(fig, path: Path, dpi: int = 110, tight: bool = False) -> Path:
     """Save atomically (a temporary file renamed in place) and close the figure; ``tight``
-    grows the canvas to what is drawn (legends beside the axes)."""
+    crops the canvas to what is drawn, as ``bbox_inches="tight"`` does, but from one drawing:
+    matplotlib's own lays everything out twice (once to measure, once at the cropped size),
+    half the cost of a figure. Where something is drawn beyond the canvas, matplotlib's own."""
     tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=dpi, bbox_inches="tight" if tight else None)
+    if not (tight and _save_cropped(fig, tmp, dpi)):
+        fig.savefig(tmp, dpi=dpi, bbox_inches="tight" if tight else None)
     plt.close(fig)
     tmp.replace(path)
     return path
+
+
+def _save_cropped(fig, path: Path, dpi: int, pad: float = 0.1) -> bool:
+    """Draw ``fig`` once at ``dpi`` and write the part inside its tight box (padded by ``pad``
+    inches, matplotlib's default, within the canvas) as a PNG; False (nothing written) where
+    that box leaves the canvas or the canvas is not Agg's."""
+    from PIL import Image
+
+    canvas = fig.canvas
+    if not hasattr(canvas, "buffer_rgba"):
+        return False
+    fig.set_dpi(dpi)
+    canvas.draw()
+    box = fig.get_tightbbox(canvas.get_renderer())
+    w, h = fig.get_size_inches()
+    if box.x0 < 0 or box.y0 < 0 or box.x1 > w or box.y1 > h:
+        return False
+    box = box.padded(pad)  # the padding only as far as the canvas goes
+    rgba = np.asarray(canvas.buffer_rgba())
+    H = rgba.shape[0]
+    x0, x1 = int(np.floor(box.x0 * dpi)), int(np.ceil(box.x1 * dpi))
+    y0, y1 = H - int(np.ceil(box.y1 * dpi)), H - int(np.floor(box.y0 * dpi))
+    Image.fromarray(rgba[max(y0, 0) : y1, max(x0, 0) : x1]).save(path, format="png", dpi=(dpi, dpi))
+    return True
