@@ -4,7 +4,7 @@ postures, no predict, 6 s. Each robot must converge, or be refused before the ru
 none may diverge silently or end in a traceback.
 
 ``python tests/first_try.py [NAME ...]`` prints one line per robot and the counts;
-``tests/test_first_try.py`` runs it (slow).
+``tests/scenario/test_first_try.py`` runs it (slow).
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """What the regression pins hold (tests/pins/*.json) and how each is computed: one function per
-pin, read by tests/test_pins.py and written only by this script, deliberately:
+pin, read by tests/reproduce/test_pins.py and written only by this script, deliberately:
 
     python tests/pin_cases.py NAME [NAME ...]     # or --all; prints each changed figure
 

@@ -21,6 +21,8 @@ from vddo.cli import main
 from vddo.exceptions import ConfigError, OutputError
 from vddo.outputs import foreign_files, record
 
+from conftest import one_error_line, snapshot
+
 SCEN = scenario.load("planar3_joint_spiric")
 BAD = "constraint_controller.K_x"
 
@@ -46,17 +48,6 @@ def _argv(toml, out, scheduler, *extra, vary=("simulation.q0[0]=-0.1,0.1",), t_f
 def _ids(path):
     with open(path, newline="") as f:
         return [int(r["id"]) for r in csv.DictReader(f)]
-
-
-def _snapshot(folder):
-    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
-
-
-def _one_error_line(capsys) -> str:
-    err = capsys.readouterr().err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("vddo: error: "), err
-    return lines[0]
 
 
 @pytest.fixture(scope="module")
@@ -88,14 +79,14 @@ def test_sweep_json_records_what_decides_the_rows(copy):
 
 def test_resume_after_editing_the_scenario_is_one_error_line(copy, scheduler, capsys):
     toml, out = copy
-    before = _snapshot(out)
+    before = snapshot(out)
     capsys.readouterr()
     toml.write_text(SCEN.text.replace("K_omega = 100.0", "K_omega = 120.0"))
     assert main(_argv(toml, out, scheduler)) == 2
-    line = _one_error_line(capsys)
+    line = one_error_line(capsys)
     assert "the scenario text changed since this sweep began" in line
     assert "give another --out" in line
-    assert _snapshot(out) == before  # rows and all untouched
+    assert snapshot(out) == before  # rows and all untouched
 
 
 @pytest.mark.parametrize(
@@ -111,12 +102,12 @@ def test_resume_after_editing_the_scenario_is_one_error_line(copy, scheduler, ca
 )
 def test_resume_with_other_inputs_is_refused(copy, scheduler, capsys, change, why):
     toml, out = copy
-    before = _snapshot(out)
+    before = snapshot(out)
     capsys.readouterr()
     assert main(_argv(toml, out, scheduler, **change)) == 2
-    line = _one_error_line(capsys)
+    line = one_error_line(capsys)
     assert why in line and "another --out" in line
-    assert _snapshot(out) == before
+    assert snapshot(out) == before
 
 
 def test_other_samples_seed_and_vddo_version_are_named():
@@ -137,11 +128,11 @@ def test_a_foreign_file_or_a_run_folder_is_refused(copy, scheduler, capsys, tmp_
     (out / "notes.txt").write_text("mine")
     capsys.readouterr()
     assert main(_argv(toml, out, scheduler)) == 2
-    assert "notes.txt" in _one_error_line(capsys)
+    assert "notes.txt" in one_error_line(capsys)
     (out / "notes.txt").unlink()
     # a sweep folder is never replaced by a run, nor a run folder resumed as a sweep
     assert main(["run", str(toml), "--t-final", "0.05", "--out", str(out), "--no-record"]) == 2
-    assert "not a vddo run folder" in _one_error_line(capsys)
+    assert "not a vddo run folder" in one_error_line(capsys)
     run = tmp_path / "run"
     assert (
         main(
@@ -161,7 +152,7 @@ def test_a_foreign_file_or_a_run_folder_is_refused(copy, scheduler, capsys, tmp_
     )
     capsys.readouterr()
     assert main(_argv(toml, run, scheduler)) == 2
-    assert "holds a vddo run, not a vddo sweep folder" in _one_error_line(capsys)
+    assert "holds a vddo run, not a vddo sweep folder" in one_error_line(capsys)
 
 
 @pytest.mark.parametrize("torn", ["no newline", "too few fields"])
@@ -241,11 +232,11 @@ def test_a_wrong_scheduler_is_one_line_and_leaves_nothing(tmp_path, capsys, addr
     t0 = time.perf_counter()
     assert main(_argv(toml, tmp_path / "s", addr)) == 2
     assert time.perf_counter() - t0 < 5.0
-    assert _one_error_line(capsys).startswith(f"vddo: error: --scheduler {addr!r}: ")
+    assert one_error_line(capsys).startswith(f"vddo: error: --scheduler {addr!r}: ")
     assert not (tmp_path / "s").exists()
     argv = ["reproduce", "zda-letter", "--sweep", "--scheduler", addr, "--out", str(tmp_path / "z")]
     assert main(argv) == 2
-    assert _one_error_line(capsys).startswith(f"vddo: error: --scheduler {addr!r}: ")
+    assert one_error_line(capsys).startswith(f"vddo: error: --scheduler {addr!r}: ")
     assert not (tmp_path / "z").exists()
 
 
@@ -261,7 +252,7 @@ def test_a_port_that_never_answers_the_handshake_is_refused_in_time(tmp_path, ca
         t0 = time.perf_counter()
         assert main(_argv(toml, tmp_path / "s", addr)) == 2
         assert time.perf_counter() - t0 < 8.0
-    assert "no Dask scheduler answered there" in _one_error_line(capsys)
+    assert "no Dask scheduler answered there" in one_error_line(capsys)
     assert not (tmp_path / "s").exists()
 
 
@@ -271,12 +262,12 @@ def test_the_letter_sweep_refuses_a_folder_of_other_trials(scheduler, tmp_path, 
     pts, _ = zs.points()
     out = tmp_path / "z"
     sw.sweep(zs.SCENARIO, "<zda-letter>", pts[:1], out, scheduler=scheduler)
-    before = _snapshot(out)
+    before = snapshot(out)
     capsys.readouterr()
     assert (
         main(["reproduce", "zda-letter", "--sweep", "--scheduler", scheduler, "--out", str(out)])
         == 2
     )
-    line = _one_error_line(capsys)
+    line = one_error_line(capsys)
     assert "its points differ (1 then, 375 now)" in line and "another --out" in line
-    assert _snapshot(out) == before
+    assert snapshot(out) == before

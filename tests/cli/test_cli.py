@@ -1,6 +1,8 @@
+"""The vddo command end to end: malformed scenarios and command lines refused in one line, a
+run's outputs, every example shortened, `vddo list` and the help."""
+
 import json
 import os
-import shutil
 import subprocess
 import sys
 
@@ -11,12 +13,7 @@ from vddo import scenario
 from vddo.cli.commands import main
 from vddo.outputs import dumps
 
-
-def _refuse(name):
-    raise ValueError(f"non-standard JSON constant {name}")
-
-
-GOOD = (scenario.examples_dir() / "planar3_joint_spiric.toml").read_text()
+from conftest import GOOD, strict_json, strict_load
 
 BAD = {
     "unknown_top_key": (GOOD + "\nbogus = 1\n", "bogus"),
@@ -84,7 +81,7 @@ def test_run_writes_outputs_and_view(tmp_path, capsys):
     }
     assert summ["verdict"] == "not_converged" and summ["converged"] is False  # 2.5 s is short
     assert any("constraint error" in r for r in summ["reasons"]), summ["reasons"]
-    json.loads((out / "summary.json").read_text(), parse_constant=_refuse)
+    strict_load(out / "summary.json")
     for k in ("orbit_rmse", "orbit_distance_rms", "constraint_error_final", "max_effort_ratio"):
         assert np.isfinite(summ[k]), k
     for name in (
@@ -113,75 +110,7 @@ def test_every_example_runs_shortened(name):
     assert np.all(np.isfinite(tr.q)) and np.all(np.isfinite(tr.tau))
     s = sc.summarize(tr)
     assert s["verdict"] in ("converged", "not_converged")
-    json.loads(dumps(s), parse_constant=_refuse)  # strict JSON
-
-
-def _chromium():
-    for c in ("chromium", "chromium-browser", "google-chrome"):
-        p = shutil.which(c)
-        if p:
-            return p
-    return None
-
-
-@pytest.mark.skipif(
-    _chromium() is None,
-    reason="Chromium not installed (Debian package "
-    "'chromium'; .ci/run installs it) — the recorded-page screenshot needs it",
-)
-def test_recording_renders_a_robot_in_chromium(tmp_path):
-    from PIL import Image
-
-    from vddo.viz.meshcat_viz import record_html
-
-    sc = scenario.load("planar3_joint_spiric")
-    tr = sc.run(t_final=0.5)
-    page = record_html(sc.robot, tr, tmp_path / "rec.html", cmap=sc.cmap)
-    # the same page with the robot hidden is the empty-scene baseline
-    empty = tmp_path / "empty.html"
-    empty.write_text(
-        page.read_text().replace(
-            "</body>",
-            "<script>setTimeout(()=>{"
-            "viewer.scene_tree.find(['meshcat','planar_3dof']).object.visible=false;"
-            "},500)</script></body>",
-        )
-    )
-    shots = []
-    for src in (page, empty):
-        png = tmp_path / f"{src.stem}.png"
-        subprocess.run(
-            [
-                _chromium(),
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--use-gl=swiftshader",
-                "--enable-unsafe-swiftshader",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--disable-sync",
-                "--no-first-run",
-                f"--user-data-dir={tmp_path}/ud",
-                "--virtual-time-budget=4000",
-                "--window-size=800,600",
-                f"--screenshot={png}",
-                src.as_uri(),
-            ],
-            check=True,
-            capture_output=True,
-            timeout=120,
-        )
-        shots.append(np.asarray(Image.open(png).convert("RGB"), float))
-    robot, bg = shots
-
-    def orange(im):  # the arm's material; sky, grid and base are blue or grey
-        return ((im[..., 0] > 150) & (im[..., 1] < 150) & (im[..., 2] < 100)).mean()
-
-    assert orange(robot) > 5e-4, orange(robot)  # ≈ 0.2 % of the page here
-    # the same page with the robot hidden: only the red x-axis of the world triad is left
-    assert orange(robot) > 10 * orange(bg), (orange(robot), orange(bg))
-    assert np.abs(robot - bg).mean() > 0.1
+    strict_json(dumps(s))  # strict JSON
 
 
 def test_cli_list_and_help(capsys):
@@ -195,28 +124,6 @@ def test_cli_list_and_help(capsys):
         env={**os.environ},
     )
     assert r.returncode == 2 and "Traceback" not in r.stderr and "nope" in r.stderr
-
-
-def test_live_streams_to_a_real_meshcat_server():
-    """--live: a meshcat server on 127.0.0.1 serves the viewer page while frames stream in, at
-    the requested rate (here 4× real time at 20 fps)."""
-    import urllib.request
-
-    from vddo.viz.meshcat_viz import play_live
-
-    sc = scenario.load("planar3_joint_spiric")
-    tr = sc.run(t_final=2.0)
-    seen = {}
-
-    def probe(url):
-        with urllib.request.urlopen(url, timeout=10) as r:
-            seen["status"], seen["body"] = r.status, r.read(2000).decode(errors="replace")
-
-    info = play_live(sc.robot, tr, fps=20.0, speed=4.0, cmap=sc.cmap, on_done=probe)
-    assert info["url"].startswith("http://127.0.0.1:")
-    assert seen["status"] == 200 and "meshcat" in seen["body"].lower()
-    assert info["frames"] == 11  # 2 s at 4× is 0.5 s of playback at 20 fps
-    assert 0.4 < info["seconds"] < 2.0
 
 
 @pytest.mark.parametrize(

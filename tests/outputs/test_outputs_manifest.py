@@ -13,25 +13,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vddo import scenario
 from vddo.cli.commands import main
 from vddo.cli.common import write_files
 from vddo.outputs import MARKER, RunDir, foreign_files, read_manifest
 
-GOOD = (scenario.examples_dir() / "planar3_joint_spiric.toml").read_text()
+from conftest import GOOD, one_error_line, snapshot
+
 QUICK = ["--quiet", "--t-final", "0.1", "--no-record", "--no-figures"]
-
-
-def _snapshot(folder: Path) -> dict:
-    return {
-        str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()
-    }
-
-
-def _one_error_line(capsys) -> str:
-    err = capsys.readouterr().err
-    assert err.startswith("vddo: error:") and err.count("\n") == 1, err
-    return err
 
 
 @pytest.fixture
@@ -58,12 +46,12 @@ def test_a_users_file_beside_the_outputs_is_never_replaced(here, capsys):
     (here / "run" / "draft.tex").write_text("\\section{my results}\n")
     (here / "run" / "notes").mkdir()
     (here / "run" / "notes" / "a.txt").write_text("mine\n")
-    before = _snapshot(here / "run")
+    before = snapshot(here / "run")
     capsys.readouterr()
     assert main(["run", "my.toml", "--out", "run", *QUICK]) == 2
-    err = _one_error_line(capsys)
+    err = one_error_line(capsys)
     assert "draft.tex" in err and "notes/a.txt" in err and "--out" in err
-    assert _snapshot(here / "run") == before
+    assert snapshot(here / "run") == before
     # the way out the message names: move them away, and the folder is vddo's again
     (here / "run" / "draft.tex").unlink()
     (here / "run" / "notes" / "a.txt").unlink()
@@ -75,11 +63,11 @@ def test_an_output_changed_since_is_never_replaced(here, capsys):
     assert main(["run", "my.toml", "--out", "run", *QUICK]) == 0
     s = here / "run" / "summary.json"
     s.write_text(s.read_text().replace('"verdict"', '"my_verdict"'))
-    before = _snapshot(here / "run")
+    before = snapshot(here / "run")
     capsys.readouterr()
     assert main(["run", "my.toml", "--out", "run", *QUICK]) == 2
-    assert "summary.json (changed)" in _one_error_line(capsys)
-    assert _snapshot(here / "run") == before
+    assert "summary.json (changed)" in one_error_line(capsys)
+    assert snapshot(here / "run") == before
 
 
 def test_an_unchanged_run_folder_is_replaced_without_leftovers(here):
@@ -96,13 +84,13 @@ def test_a_marker_without_manifest_or_of_another_kind_is_refused(here, capsys):
     (old / MARKER).write_text("a run folder written by vddo; vddo may replace it\n")
     (old / "results.csv").write_text("id,verdict\n0,converged\n")
     assert main(["run", "my.toml", "--out", "old", *QUICK]) == 2
-    assert "no manifest" in _one_error_line(capsys)
+    assert "no manifest" in one_error_line(capsys)
     assert (old / "results.csv").read_text().count("\n") == 2
     with RunDir(here / "sw", kind="sweep") as rd:
         (rd.tmp / "results.csv").write_text("id,verdict\n0,converged\n")
         rd.commit()
     assert main(["run", "my.toml", "--out", "sw", *QUICK]) == 2
-    assert "sweep" in _one_error_line(capsys) and (here / "sw" / "results.csv").is_file()
+    assert "sweep" in one_error_line(capsys) and (here / "sw" / "results.csv").is_file()
 
 
 def test_view_adds_to_its_manifest_and_refuses_foreign_folders(here, capsys):
@@ -116,7 +104,7 @@ def test_view_adds_to_its_manifest_and_refuses_foreign_folders(here, capsys):
     (here / "figs" / "mine.png").write_bytes(b"\x89PNG user")
     capsys.readouterr()
     assert main(["view", "run/trajectory.npz", "--no-record", "--out", "figs"]) == 2
-    assert "mine.png" in _one_error_line(capsys)
+    assert "mine.png" in one_error_line(capsys)
     assert sorted(p.name for p in (here / "figs").iterdir()) == ["mine.png"]
 
 
@@ -248,7 +236,7 @@ def test_view_checks_the_npz_before_writing_anything(here, capsys):
     for name in names:
         capsys.readouterr()
         assert main(["view", name, "--out", f"out_{name}"]) == 2, name
-        err = _one_error_line(capsys)
+        err = one_error_line(capsys)
         assert name in err, err
         assert not (here / f"out_{name}").exists(), name
     assert not list(here.glob("*.png"))

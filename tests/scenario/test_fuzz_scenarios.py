@@ -17,7 +17,6 @@ Never a traceback, a partial folder or a NaN in a JSON file.
 import contextlib
 import copy
 import io
-import json
 import math
 import re
 import tempfile
@@ -32,6 +31,8 @@ from hypothesis import strategies as st
 from vddo import scenario
 from vddo.cli.commands import main
 from vddo.sim.metrics import VERDICTS
+
+from conftest import strict_load
 
 BASES = [
     "planar3_joint_spiric",
@@ -221,10 +222,6 @@ def value_mutated(draw, base: str):
     return raw
 
 
-def _refuse(name):
-    raise ValueError(f"non-standard JSON constant {name}")
-
-
 def _cli(argv) -> tuple[int, str]:
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
@@ -260,7 +257,7 @@ def check_one(doc: dict, check: bool = False) -> int:
             assert left == ["out", "s.toml"], left
             names = {p.name for p in out.iterdir()}
             assert {".vddo-run", "summary.json", "trajectory.npz"} <= names, names
-            s = json.loads((out / "summary.json").read_text(), parse_constant=_refuse)
+            s = strict_load(out / "summary.json")
             assert s["verdict"] in VERDICTS
             assert (rc == 3) == (s["verdict"] == "diverged")
         return rc

@@ -10,16 +10,9 @@ from vddo import scenario
 from vddo.cli.commands import main
 from vddo.scenario.preflight import preflight
 
-from conftest import PLANAR_ENERGY
+from conftest import PLANAR_ENERGY, variant
 
 DEFAULT = (files("vddo.scenario") / "default_scenario.toml").read_text()
-
-
-def _variant(tmp_path, old, new, text=DEFAULT):
-    assert old in text, old
-    f = tmp_path / "v.toml"
-    f.write_text(text.replace(old, new, 1))
-    return f
 
 
 def _both(tmp_path, f, capsys):
@@ -37,7 +30,9 @@ def _warnings(err: str) -> list[str]:
 
 
 def test_a_hold_target_outside_the_limits_is_refused_by_both(tmp_path, capsys):
-    f = _variant(tmp_path, 'joint = "joint3"\ntarget = 0.0', 'joint = "joint3"\ntarget = 7.0')
+    f = variant(
+        tmp_path, 'joint = "joint3"\ntarget = 0.0', 'joint = "joint3"\ntarget = 7.0', DEFAULT, 1
+    )
     rc_c, err_c, rc_r, err_r = _both(tmp_path, f, capsys)
     assert rc_c == rc_r == 2
     for err in (err_c, err_r):
@@ -47,7 +42,7 @@ def test_a_hold_target_outside_the_limits_is_refused_by_both(tmp_path, capsys):
 
 def test_an_orbit_beyond_the_joint_limits_is_warned_by_both(tmp_path, capsys):
     # θ ∈ ±7.5 rad on a joint limited to ±2π
-    f = _variant(tmp_path, "alpha_theta = 2.0", "alpha_theta = 0.2")
+    f = variant(tmp_path, "alpha_theta = 2.0", "alpha_theta = 0.2", DEFAULT, 1)
     rc_c, err_c, rc_r, err_r = _both(tmp_path, f, capsys)
     assert rc_c == rc_r == 0
     w = [x for x in _warnings(err_c) if "[orbit]" in x]
@@ -55,7 +50,7 @@ def test_an_orbit_beyond_the_joint_limits_is_warned_by_both(tmp_path, capsys):
 
 
 def test_a_zoh_capped_automatic_gain_is_warned_by_both(tmp_path, capsys):
-    f = _variant(tmp_path, "[constraint_controller]\nK_x = 16.0\nD_x = 4.0\n", "")
+    f = variant(tmp_path, "[constraint_controller]\nK_x = 16.0\nD_x = 4.0\n", "", DEFAULT, 1)
     f.write_text(f.read_text().replace("dt = 0.001", "dt = 0.05"))
     rc_c, err_c, rc_r, err_r = _both(tmp_path, f, capsys)
     assert rc_c == 0 and rc_r in (0, 3)  # at 50 ms the phase law itself diverges, warned first
@@ -64,7 +59,7 @@ def test_a_zoh_capped_automatic_gain_is_warned_by_both(tmp_path, capsys):
 
 
 def test_a_phase_joint_that_is_also_held_is_refused_by_both(tmp_path, capsys):
-    f = _variant(tmp_path, 'joint = "joint2"', 'joint = "joint1"')
+    f = variant(tmp_path, 'joint = "joint2"', 'joint = "joint1"', DEFAULT, 1)
     rc_c, err_c, rc_r, err_r = _both(tmp_path, f, capsys)
     assert rc_c == rc_r == 2
     for err in (err_c, err_r):
@@ -97,10 +92,6 @@ def test_every_example_passes_the_preflight(name):
 def test_an_orbit_through_postures_too_heavy_to_hold_is_refused(capsys):
     """Bravo 7's joint 2 (effort limit 9 N·m) circled ±1 rad about its home: at θ = 2.06 rad
     gravity alone needs 1.14× its limit (the run saturated at 28× and missed the orbit)."""
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).parent))
     from first_try import SCENARIO
 
     sc = scenario.loads(SCENARIO.format(name="bravo7_gripper", joint="joint2", fixed=""), "<b>")

@@ -18,7 +18,7 @@ import umsgpack
 from vddo.model import Robot
 from vddo.sim.trajectory import Trajectory
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 LOAD_KEYS = ("locked_joints", "fixed_base", "base_pose", "ee_frame", "q_default", "mimic")
 NS = "{http://www.collada.org/2005/11/COLLADASchema}"
 

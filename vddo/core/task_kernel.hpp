@@ -1,7 +1,7 @@
 // TaskState's compiled backend (vddo.task.state): a Snapshot on the Python RobotState's own
 // pinocchio.Model and pinocchio.Data, so the Python side sees the M, C, g, frame placements and
 // Jacobians it would have computed itself; the NumPy path in state.py is its twin and its
-// reference (tests/test_core.py).
+// reference (tests/core/test_core.py).
 #pragma once
 
 #include "from_python.hpp"

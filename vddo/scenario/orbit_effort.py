@@ -11,7 +11,7 @@ Run at a speed factor s along the same path (ω → sω, ω̇ → s²ω̇), τ_d
 the default speed is the largest s ≤ 1 with s²|τ_d,i| ≤ share·(τ_max,i − |g_i|) at every
 sample, the motion taking at most ``share`` of what holding the posture leaves.
 q′, q″ are central differences of q(θ) on a grid (a default's estimate, not an identity: 2 %
-on the planar arm against the exact joint-space values, tests/test_orbit_effort.py).
+on the planar arm against the exact joint-space values, tests/scenario/test_orbit_effort.py).
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ parts. Each built-in Python class answers its own ``core_spec()`` (a typed spec 
 continuous; or the per-joint :class:`JointPhaseController`) and the :class:`Plant`. Where both
 answer, the run goes to the core; otherwise :func:`plan` names the part that is not built in,
 in one line, and the Python loop runs. The Python path is the reference:
-``tests/test_core.py`` compares the two.
+``tests/core/test_core.py`` compares the two.
 
 The run goes to the core in chunks (all of it at once unless an observer or a progress bar
 wants to see ticks), with the GIL released, so runs on several threads proceed in parallel.
@@ -25,7 +25,7 @@ from vddo.core import core, unavailable
 from vddo.sim.trajectory import Trajectory
 
 # the log arrays ClosedLoop.run fills, per controller: the core's own names (_core.LOG_NAMES,
-# vddo/core/controller.hpp), which tests/test_core.py checks are the schema's (control/logs.py)
+# vddo/core/controller.hpp), which tests/core/test_core.py checks are the schema's (control/logs.py)
 LOG_NAMES: dict[str, tuple[str, ...]] = dict(core.LOG_NAMES) if core is not None else {}
 CHUNK = 500  # ticks per call when a progress bar is shown
 

@@ -3,7 +3,7 @@ world direction.
 
 Both use the frame's angular Jacobian J_ω ∈ R^{3×n} (LOCAL_WORLD_ALIGNED: ω = J_ω v is the world
 angular velocity) and its time variation J̇_ω; J̇ is the exact time derivative of J along
-q̇ = v (tests/test_orientation.py checks both against central differences).
+q̇ = v (tests/task/test_orientation.py checks both against central differences).
 """
 
 from __future__ import annotations

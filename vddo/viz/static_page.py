@@ -5,7 +5,7 @@ interface (port 7000 and up) for as long as the page is built, whose scene tree 
 replays. :class:`RecordingWindow` stands in for meshcat's ``ViewerWindow``: it keeps the same
 scene tree (``meshcat.servers.tree``) fed with the same msgpack bytes the server would receive,
 with the server's rules, and writes the page the server's ``get_scene`` writes, byte for byte
-(tests/test_page.py compares the two) — but for one thing: each mesh file (and texture) is
+(tests/viz/test_page.py compares the two) — but for one thing: each mesh file (and texture) is
 embedded once (:class:`Blobs`), where the server's page carries it once per geometry that uses
 it (TALOS' 52 visuals draw 40 files; iCub's…).
 """
