@@ -8,6 +8,10 @@ import time
 import numpy as np
 import pinocchio as pin
 
+from vddo.cli.bench_robots import chain_robot, chain_scenario, chain_urdf
+
+__all__ = ["BUDGETS", "chain_robot", "chain_scenario", "chain_urdf", "run_bench", "within_budget"]
+
 
 def _per_call(fn, reps: int) -> float:
     fn()
@@ -30,7 +34,7 @@ def _ratio(fn, ref, reps: int, rounds: int = 7) -> tuple[float, float]:
     return t_fn, t_ref
 
 
-GROUPS = ("rk4", "task", "zda", "monitor", "loop", "studies")
+GROUPS = ("rk4", "task", "zda", "monitor", "loop", "studies", "floor")
 
 # the issues' speed budgets: (figure, "max" or "min", bound)
 BUDGETS = {
@@ -38,8 +42,9 @@ BUDGETS = {
     "task_update_over_computeAllTerms": ("max", 6.0),
     "task_update_over_computeAllTerms_chain20": ("max", 4.0),
     "zda_letter_batch_speedup": ("min", 30.0),
-    "loop_tick_over_pinocchio_floor_planar": ("max", 1.0),
-    "loop_tick_over_pinocchio_floor_panda": ("max", 1.0),
+    "loop_tick_over_cpp_floor_planar": ("max", 1.0),
+    "loop_tick_over_cpp_floor_panda": ("max", 1.0),
+    "loop_tick_over_cpp_floor_chain60": ("max", 1.5),
     "threads2_over_threads1_throughput": ("min", 1.7),
     "summarize_over_run_default": ("max", 0.2),
     "e2e_bare_over_import_pinocchio": ("max", 2.5),
@@ -71,6 +76,7 @@ def run_bench(quick: bool = False, only: tuple[str, ...] = GROUPS) -> dict:
         ("monitor", _monitor_figures),
         ("loop", _loop_figures),
         ("studies", _studies_figures),
+        ("floor", _floor_figures),
     ):
         if group in only:
             fn(figs, reps, quick)
@@ -106,42 +112,6 @@ def _rk4_figures(figs: dict, reps: int, quick: bool) -> None:
         figs[f"rk4_steps_per_second_{name}"] = {"value": 1.0 / t_rk4, "unit": "1/s"}
         figs[f"rk4_step_over_4_aba_{name}"] = {"value": t_rk4 / (4 * t_aba), "unit": "ratio"}
     figs["rk4_step_over_4_aba"] = dict(figs["rk4_step_over_4_aba_panda"])
-
-
-def chain_urdf(n: int, hanging: bool = False) -> str:
-    """A planar chain of n revolute joints j1 … jn about y (links 1/n m, 1 kg each) ending in
-    the frame "tip": the bench's robot of any size. Upright (+z) at q = 0, or ``hanging``
-    (−z: at rest under gravity there)."""
-    L = 1.0 / n
-    z = -L if hanging else L
-    parts = [f'<robot name="chain{n}"><link name="l0"/>']
-    for i in range(1, n + 1):
-        parts.append(
-            f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
-            f'<origin xyz="0 0 {z if i > 1 else 0}"/><axis xyz="0 1 0"/>'
-            '<limit lower="-3" upper="3" effort="100" velocity="10"/></joint>'
-            f'<link name="l{i}"><inertial><origin xyz="0 0 {z / 2}"/><mass value="1"/>'
-            f'<inertia ixx="{L * L / 12}" iyy="{L * L / 12}" izz="1e-4" ixy="0" ixz="0" '
-            'iyz="0"/></inertial></link>'
-        )
-    parts.append(
-        f'<joint name="tip_joint" type="fixed"><parent link="l{n}"/><child link="tip"/>'
-        f'<origin xyz="0 0 {z}"/></joint><link name="tip"/></robot>'
-    )
-    return "".join(parts)
-
-
-def chain_robot(n: int):
-    """:func:`chain_urdf` loaded as a Robot (through a temporary file, removed at once)."""
-    import tempfile
-    from pathlib import Path
-
-    from vddo.model import Robot
-
-    with tempfile.TemporaryDirectory(prefix="vddo-chain-") as tmp:
-        path = Path(tmp) / f"chain{n}.urdf"
-        path.write_text(chain_urdf(n))
-        return Robot.load(path)
 
 
 def _task_figures(figs: dict, reps: int, quick: bool) -> None:
@@ -239,54 +209,20 @@ def _time(fn) -> float:
     return time.perf_counter() - t0
 
 
+def _floor_figures(figs: dict, reps: int, quick: bool) -> None:
+    """The closed-loop tick of the two benchmarked examples and of a 60-link chain over its C++
+    floor (vddo.cli.bench_floor)."""
+    from vddo.cli.bench_floor import floor_figures
+
+    floor_figures(figs, quick)
+
+
 def _loop_figures(figs: dict, reps: int, quick: bool) -> None:
-    """The closed-loop tick (1 ms, 1 substep, logging on, step doubling on one tick in 64) of
-    the two benchmarked examples over the bare Python-called Pinocchio work of one tick: 4 aba
-    (the RK4 stages), computeAllTerms, computeCoriolisMatrix, and the constrained frames'
-    Jacobians and J̇ (computeJointJacobiansTimeVariation + one getFrameJacobian and
-    getFrameJacobianTimeVariation per frame); and the throughput of 8 default-scenario runs on
-    2 threads over 1."""
+    """The throughput of 8 default-scenario runs on 2 threads over 1."""
     from concurrent.futures import ThreadPoolExecutor
 
     from vddo import scenario
 
-    ticks = 2000 if quick else 5000
-    for name, key in (("planar3_joint_spiric", "planar"), ("panda_line_circle", "panda")):
-        sc = scenario.load(name)
-        sim = sc.simulator
-        analysis = sim.analyse(sc.q0, sc.v0)
-        assert analysis.substeps == 1, analysis.substeps
-        m = sim.plant.model
-        d = m.createData()
-        frames = sorted({t.fid for t in sc.cmap.terms if hasattr(t, "fid")})
-        q, v = sc.q0.copy(), np.zeros(m.nv)
-        tau = np.zeros(m.nv)
-        LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-        def floor():
-            for _ in range(4):
-                pin.aba(m, d, q, v, tau)
-            pin.computeAllTerms(m, d, q, v)
-            pin.computeCoriolisMatrix(m, d, q, v)
-            pin.computeJointJacobiansTimeVariation(m, d, q, v)
-            for f in frames:
-                pin.getFrameJacobian(m, d, f, LWA)
-                pin.getFrameJacobianTimeVariation(m, d, f, LWA)
-
-        def run():
-            return sim.run(sc.q0, sc.v0, ticks * sim.dt, analysis=analysis)
-
-        assert run().meta["loop"] == "compiled", sim.loop_note
-        t_tick, t_floor = np.inf, np.inf
-        for _ in range(3 if quick else 5):  # in alternation
-            t_tick = min(t_tick, _time(run) / ticks)
-            t_floor = min(t_floor, _per_call(floor, reps))
-        figs[f"loop_tick_{key}_us"] = {"value": 1e6 * t_tick, "unit": "us"}
-        figs[f"pinocchio_floor_{key}_us"] = {"value": 1e6 * t_floor, "unit": "us"}
-        figs[f"loop_tick_over_pinocchio_floor_{key}"] = {
-            "value": t_tick / t_floor,
-            "unit": "ratio",
-        }
     scs = [scenario.load(None) for _ in range(8)]
     for sc in scs:  # warm: the first run builds what a run builds once
         sc.run(t_final=0.1)

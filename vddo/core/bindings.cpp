@@ -15,6 +15,7 @@
 // Rk4's aba, the task kernel) and loop.cpp (the tick loop and the controllers).
 #include <iterator>
 
+#include "floor.hpp"
 #include "loop.hpp"
 #include "phase_batch.hpp"
 #include "plant_dynamics.hpp"
@@ -77,6 +78,9 @@ PYBIND11_MODULE(_core, mod) {
           py::arg("u_prev"), py::arg("TH"), py::arg("OM"), py::arg("U"), py::arg("inc"),
           py::arg("K"), py::arg("dt"), py::arg("c2"), py::arg("I"), py::arg("I_hat"),
           "the letter's exact-step batch; see the source");
+  mod.def("floor_tick", &floor_tick, py::arg("model"), py::arg("Q"), py::arg("V"), py::arg("TAU"),
+          py::arg("frames"), py::arg("reps"), py::arg("rounds") = 5,
+          "seconds per tick of the bare Pinocchio work of a tick (floor.hpp)");
   py::class_<Rk4>(mod, "Rk4")
       .def(py::init<py::object>(), py::arg("model"))
       .def("step", &Rk4::step, py::arg("q"), py::arg("v"), py::arg("tau"), py::arg("h"),

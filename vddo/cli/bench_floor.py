@@ -1,0 +1,55 @@
+"""``vddo bench``'s loop figures against the C++ floor: the compiled closed loop's tick over the
+bare Pinocchio work of one tick timed in C++ (``_core.floor_tick``, vddo/core/floor.hpp: crba,
+nonLinearEffects, the constrained frames' J and J̇, 4 aba) on the same model and the run's own
+states, the two timed in alternation in one run."""
+
+from __future__ import annotations
+
+import time
+from functools import partial
+
+import numpy as np
+
+from vddo.cli.bench_robots import CHAIN_LINKS, chain_scenario
+
+
+def _time(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def floor_figures(figs: dict, quick: bool) -> None:
+    """``loop_tick_{key}_us``, ``cpp_floor_{key}_us`` and ``loop_tick_over_cpp_floor_{key}``
+    for planar3_joint_spiric, panda_line_circle and the 60-link chain: the best of 3 (quick) or
+    5 alternations of one whole compiled run (1 ms ticks, 1 substep, logging and step doubling
+    on) per tick and of the floor's median per tick over 3 rounds of as many ticks, on the
+    run's states and torques."""
+    from vddo import scenario
+    from vddo.core import core
+
+    ticks = 2000 if quick else 5000
+    cases = (
+        ("planar", lambda: scenario.load("planar3_joint_spiric")),
+        ("panda", lambda: scenario.load("panda_line_circle")),
+        (f"chain{CHAIN_LINKS}", chain_scenario),
+    )
+    for key, make in cases:
+        sc = make()
+        sim = sc.simulator
+        analysis = sim.analyse(sc.q0, sc.v0)
+        assert analysis.substeps == 1, analysis.substeps
+        run = partial(sim.run, sc.q0, sc.v0, ticks * sim.dt, analysis=analysis)
+        tr = run()
+        assert tr.meta["loop"] == "compiled", sim.loop_note
+        k = len(tr.tau)
+        Q, V, TAU = (np.ascontiguousarray(a[:k]) for a in (tr.q, tr.v, tr.tau))
+        frames = sorted({t.fid for t in sc.cmap.terms if hasattr(t, "fid")})
+        model = sim.plant.model
+        t_tick, t_floor = np.inf, np.inf
+        for _ in range(3 if quick else 5):  # in alternation
+            t_tick = min(t_tick, _time(run) / ticks)
+            t_floor = min(t_floor, core.floor_tick(model, Q, V, TAU, frames, k, 3))
+        figs[f"loop_tick_{key}_us"] = {"value": 1e6 * t_tick, "unit": "us"}
+        figs[f"cpp_floor_{key}_us"] = {"value": 1e6 * t_floor, "unit": "us"}
+        figs[f"loop_tick_over_cpp_floor_{key}"] = {"value": t_tick / t_floor, "unit": "ratio"}
