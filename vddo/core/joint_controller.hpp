@@ -7,6 +7,7 @@
 #include "friction.hpp"
 #include "from_python.hpp"
 #include "phase_law.hpp"
+#include "pin_calls.hpp"
 
 namespace vddo_core {
 
@@ -48,10 +49,10 @@ class JointPhaseController : public Controller {
   Outcome compute(const VectorXd &q, const VectorXd &v, VectorXd &tau) override {
     if (!q.allFinite() || !v.allFinite()) return Outcome::refused;
     q_ = q, v_ = v;
-    pin::crba(cm_, cd_, q);
+    lib::crba(cm_, cd_, q);
     cd_.M.template triangularView<Eigen::StrictlyLower>() =
         cd_.M.transpose().template triangularView<Eigen::StrictlyLower>();
-    pin::nonLinearEffects(cm_, cd_, q, v);
+    lib::nonLinearEffects(cm_, cd_, q, v);
     if (!free_.empty()) {
       pin::difference(cm_, q_hold_, q, dq_);
       for (int f : free_) a_[f] = -kp_ * dq_[f] - kd_ * v[f];

@@ -5,6 +5,7 @@
 // (docs/architecture.md).
 #pragma once
 
+#include "pin_calls.hpp"
 #include "plant.hpp"
 
 namespace vddo_core {
@@ -12,12 +13,12 @@ namespace vddo_core {
 // q̈ of the plant under the held actuator torque (+ friction at the stage velocity)
 void Plant::acc(const VectorXd &q, const VectorXd &v, const VectorXd &tau, VectorXd &a) {
   if (quiet_) {
-    a = pin::aba(pm_, pd_, q, v, tau);
+    a = lib::aba(pm_, pd_, q, v, tau);
     return;
   }
   tt_ = tau;
   extras(q, v, tt_);
-  a = pin::aba(pm_, pd_, q, v, tt_);
+  a = lib::aba(pm_, pd_, q, v, tt_);
 }
 
 // what acts besides the actuators (Plant.acceleration): friction, this tick's external

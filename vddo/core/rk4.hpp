@@ -3,6 +3,7 @@
 #pragma once
 
 #include "from_python.hpp"
+#include "pin_calls.hpp"
 
 namespace vddo_core {
 
@@ -70,7 +71,7 @@ class Rk4 {
       throw py::value_error("Rk4.step: q, v, tau sizes");
     VectorXd qn = q, vn = v;
     work_.step(model_, false, qn, vn, h, [&](const VectorXd &qq, const VectorXd &vv, VectorXd &a) {
-      a = pin::aba(model_, data_, qq, vv, tau);
+      a = lib::aba(model_, data_, qq, vv, tau);
     });
     return {qn, vn};
   }

@@ -2,6 +2,7 @@
 // null-space quantities into ten output blocks; the TaskState's workspace or an own buffer.
 #pragma once
 
+#include "pin_calls.hpp"
 #include "terms.hpp"
 
 namespace vddo_core {
@@ -61,24 +62,22 @@ class Snapshot {
   // expressions in Pinocchio's rnea.hxx), so that call is not repeated here.
   template <class Q, class V>
   void robot(const Q &q, const V &v) {
-    pin::crba(model_, data_, q);
+    lib::crba(model_, data_, q);
     data_.M.triangularView<Eigen::StrictlyLower>() =
         data_.M.transpose().triangularView<Eigen::StrictlyLower>();
-    pin::computeCoriolisMatrix(model_, data_, q, v);
+    lib::computeCoriolisMatrix(model_, data_, q, v);
     if (all_frames_)
       pin::updateFramePlacements(model_, data_);
     else
       for (int f : frames_) pin::updateFramePlacement(model_, data_, f);
-    pin::computeGeneralizedGravity(model_, data_, q);
+    lib::computeGeneralizedGravity(model_, data_, q);
   }
 
   void frame_jacobians() {
     for (size_t s = 0; s < frames_.size(); ++s) {
       Jf_[s].setZero();
       Jdf_[s].setZero();
-      pin::getFrameJacobian(model_, data_, frames_[s], pin::LOCAL_WORLD_ALIGNED, Jf_[s]);
-      pin::getFrameJacobianTimeVariation(model_, data_, frames_[s], pin::LOCAL_WORLD_ALIGNED,
-                                         Jdf_[s]);
+      lib::frame_jacobians(model_, data_, frames_[s], Jf_[s], Jdf_[s]);
     }
   }
 
