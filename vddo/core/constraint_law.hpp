@@ -16,19 +16,17 @@ struct ConstraintPD {
 
   // τ_x = Γ_xn ν + J^{+M,T} g − D_x ẋ − K_x x (G20)
   void tau_x(const Snapshot &ts, VectorXd &out) const {
-    const int n = ts.n(), m = ts.m();
+    const int m = ts.m();
     auto x = ts.vec(B_X, m), xd = ts.vec(B_XD, m), Gxn = ts.vec(B_GXN, m);
-    auto Jp = ts.mat(B_JPM, n, m);
-    out.noalias() = Gxn * ts.nu + Jp.transpose() * ts.data().g;
+    out.noalias() = Gxn * ts.nu + ts.JpTg();  // J^{+M,T} g from the snapshot's factors
     out.noalias() -= Dx * xd + Kx * x;
   }
 
   // V_x = ½ẋᵀΛ_xẋ + ½xᵀK_x x
   double V_x(const Snapshot &ts) const {
     const int m = ts.m();
-    auto x = ts.vec(B_X, m), xd = ts.vec(B_XD, m);
-    const auto Lx = ts.mat(B_LX, m, m);
-    return 0.5 * xd.dot(Lx * xd) + 0.5 * x.dot(Kx * x);
+    auto x = ts.vec(B_X, m);
+    return 0.5 * ts.xLx() + 0.5 * x.dot(Kx * x);  // ẋᵀΛ_xẋ from the factors
   }
 };
 

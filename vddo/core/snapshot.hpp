@@ -46,7 +46,9 @@ class Snapshot {
   void bind(double *const ptr[NBLOCKS]) {
     for (int k = 0; k < NBLOCKS; ++k) ptr_[k] = ptr[k];
   }
+  // (the loop's snapshot: Λ_x and J^{+M} only applied, never formed; their blocks stay 0)
   void own() {
+    dense_ = false;
     const int n = n_, m = m_;
     const int size[NBLOCKS] = {m, m, m * n, m * n, n, n, m * m, n * m, n, m};
     int total = 0;
@@ -134,7 +136,7 @@ class Snapshot {
     const int n = n_, m = m_;
     VecMap x(ptr_[B_X], m), xd(ptr_[B_XD], m), Z(ptr_[B_Z], n), Zd(ptr_[B_ZD], n), N(ptr_[B_N], n),
         Gxn(ptr_[B_GXN], m);
-    RowMap J(ptr_[B_J], m, n), Jd(ptr_[B_JD], m, n), Lx(ptr_[B_LX], m, m), Jp(ptr_[B_JPM], n, m);
+    RowMap J(ptr_[B_J], m, n), Jd(ptr_[B_JD], m, n);
     Ln = nu = Gn = std::nan("");
     for (const Term &t : terms_)
       if (!fill(t, q, v, x[t.row], J.row(t.row), Jd.row(t.row))) return 4;
@@ -142,7 +144,6 @@ class Snapshot {
     // det[J; uᵀ] = det R · det Q, so Z = ±u oriented as the generalised cross product z
     // (z_i = (−1)^i det J₋ᵢ, det[J; zᵀ] = (−1)^{n−1}|z|²). A function of J alone.
     qr_.compute(J.transpose());
-    const auto R = qr_.matrixQR().topRows(m).triangularView<Eigen::Upper>();
     double sign = (n % 2) ? 1.0 : -1.0;
     for (int i = 0; i < m; ++i) {
       const double rii = qr_.matrixQR()(i, i);
@@ -153,14 +154,16 @@ class Snapshot {
     Z = VectorXd::Unit(n, n - 1);
     Z.applyOnTheLeft(qr_.householderQ());
     Z *= sign;
-    // ---- condition: cond(J)² = cond(JJᵀ) ≤ ‖J‖_F² · trace((JJᵀ)⁻¹), trace((RᵀR)⁻¹) =
-    // ‖R⁻¹‖_F² (at most m² above the truth: an orthonormal J gives m², not 1)
-    Ri_.setIdentity(m, m);
-    R.solveInPlace(Ri_);
-    const int status = J.squaredNorm() * Ri_.squaredNorm() > cond2_max_ ? 1 : 0;
-    // ---- with M = LLᵀ and W = L⁻¹Jᵀ: J M⁻¹ Jᵀ = WᵀW, M⁻¹Jᵀ = L⁻ᵀW; Λ_x = (WᵀW)⁻¹ through
-    // its Cholesky factor; J^{+M} = M⁻¹ Jᵀ Λ_x (M⁻¹ itself, which no controller uses, is formed
-    // in Python on access)
+    // ---- condition: cond(J)² = cond(JJᵀ) ≤ ‖J‖_F² · trace((JJᵀ)⁻¹) with trace((RᵀR)⁻¹) =
+    // ‖R⁻¹‖_F² ≤ m ‖R⁻¹‖₁², ‖R⁻¹‖₁ estimated in O(m²) (inv_norm1) and taken 3× (the estimate
+    // is a lower bound, rarely below a third of the truth): at most about 9m³ above the
+    // truth; only a bound over cond_max² asks for the exact SVD (accepted()), as in Python
+    const double r1 = 3.0 * inv_norm1();
+    const int status = J.squaredNorm() * m * r1 * r1 > cond2_max_ ? 1 : 0;
+    // ---- with M = LLᵀ and W = L⁻¹Jᵀ: J M⁻¹ Jᵀ = WᵀW = Λ_x⁻¹ = L₀L₀ᵀ, M⁻¹Jᵀ = L⁻ᵀW, so
+    // Λ_x b = L₀⁻ᵀL₀⁻¹b and J^{+M} b = L⁻ᵀW Λ_x b: every product below is a solve with these
+    // two factors (O(n² + m²) per vector); Λ_x and J^{+M} themselves are formed only for the
+    // Python workspace (dense_)
     const auto &M = data_.M;
     const auto &C = data_.C;
     llt_.compute(M);
@@ -176,37 +179,55 @@ class Snapshot {
       A0_.setZero(m, m);
       A0_.selfadjointView<Eigen::Lower>().rankUpdate(W_.transpose());
     }
-    MiJt_ = W_;
-    llt_.matrixU().solveInPlace(MiJt_);
     l0_.compute(A0_);  // reads the lower triangle
     if (l0_.info() != Eigen::Success) return 2;
-    Li0_.setIdentity(m, m);
-    l0_.matrixL().solveInPlace(Li0_);
-    if (small) {  // Λ_x = L₀⁻ᵀL₀⁻¹: its lower triangle, mirrored (exactly symmetric)
-      tmp_m_.noalias() = Li0_.transpose().lazyProduct(Li0_);
-    } else {
-      tmp_m_.setZero(m, m);
-      tmp_m_.selfadjointView<Eigen::Lower>().rankUpdate(Li0_.transpose());
+    if (dense_) {
+      Li0_.setIdentity(m, m);
+      l0_.matrixL().solveInPlace(Li0_);
+      RowMap Lx(ptr_[B_LX], m, m), Jp(ptr_[B_JPM], n, m);
+      if (small) {  // Λ_x = L₀⁻ᵀL₀⁻¹: its lower triangle, mirrored (exactly symmetric)
+        tmp_m_.noalias() = Li0_.transpose().lazyProduct(Li0_);
+      } else {
+        tmp_m_.setZero(m, m);
+        tmp_m_.selfadjointView<Eigen::Lower>().rankUpdate(Li0_.transpose());
+      }
+      Lx = tmp_m_.selfadjointView<Eigen::Lower>();
+      MiJt_ = W_;
+      llt_.matrixU().solveInPlace(MiJt_);
+      if (small)
+        Jp.noalias() = MiJt_.lazyProduct(Lx);
+      else
+        Jp.noalias() = MiJt_ * Lx;
     }
-    Lx = tmp_m_.selfadjointView<Eigen::Lower>();
-    if (small)
-      Jp.noalias() = MiJt_.lazyProduct(Lx);
-    else
-      Jp.noalias() = MiJt_ * Lx;
     // ---- Żᵀ = Z (Z·y) − y, y = J^{+M} J̇ Zᵀ
-    tm_.noalias() = Jd * Z;
-    yv_.noalias() = Jp * tm_;
+    JdZ_.noalias() = Jd * Z;
+    tm_ = JdZ_;
+    l0_.solveInPlace(tm_);
+    yv_.noalias() = W_ * tm_;
+    llt_.matrixU().solveInPlace(yv_);
     Zd = Z * Z.dot(yv_) - yv_;
-    // ---- Λ_n = Z M Zᵀ, N = Z M / Λ_n, ẋ = J v, ν = N v
+    // ---- Λ_n = Z M Zᵀ, N = Z M / Λ_n, ẋ = J v, ν = N v, ẋᵀΛ_xẋ = |L₀⁻¹ẋ|²
     MZ_.noalias() = M * Z;
     Ln = Z.dot(MZ_);
     N = MZ_ / Ln;
     xd = J * v;
     nu = N.dot(v);
-    // ---- Γ_xn = Λ_x (J M⁻¹ C − J̇) Zᵀ (Γ_x, which no controller uses, is formed in Python
-    // on access), Γ_n = Z(C Zᵀ + M Żᵀ)
-    Gxn = Lx * (MiJt_.transpose() * (C * Z) - Jd * Z);
-    Gn = Z.dot(C * Z + M * Zd);
+    tm_ = xd;
+    l0_.matrixL().solveInPlace(tm_);
+    xLx_ = tm_.squaredNorm();
+    // ---- Γ_xn = Λ_x (J M⁻¹ C − J̇) Zᵀ = Λ_x (Wᵀ L⁻¹ C Zᵀ − J̇ Zᵀ) (Γ_x, which no controller
+    // uses, is formed in Python on access), Γ_n = Z(C Zᵀ + M Żᵀ), J^{+M,T} g = Λ_x Wᵀ L⁻¹ g
+    CZ_.noalias() = C * Z;
+    Gn = Z.dot(CZ_) + Zd.dot(MZ_);  // Z M Żᵀ = (M Zᵀ)·Żᵀ, M symmetric
+    llt_.matrixL().solveInPlace(CZ_);
+    tm_.noalias() = W_.transpose() * CZ_;
+    tm_ -= JdZ_;
+    l0_.solveInPlace(tm_);
+    Gxn = tm_;
+    gl_ = data_.g;
+    llt_.matrixL().solveInPlace(gl_);
+    JpTg_.noalias() = W_.transpose() * gl_;
+    l0_.solveInPlace(JpTg_);
     return status;
   }
 
@@ -230,9 +251,44 @@ class Snapshot {
     return sv[sv.size() - 1] > sv[0] / cond_max_;
   }
 
+  // ‖R⁻¹‖₁ of the QR's triangle R (m × m), estimated with Hager's method as refined by Higham
+  // (LAPACK's xLACN2, as in xTRCON): a few solves with R and Rᵀ, O(m²); a lower bound, in
+  // practice the exact value or close to it. Non-finite where R is singular.
+  double inv_norm1() {
+    const int m = m_;
+    const auto R = qr_.matrixQR().topLeftCorner(m, m).triangularView<Eigen::Upper>();
+    est_x_.setConstant(m, 1.0 / m);
+    double est = 0;
+    int j_prev = -1;
+    for (int it = 0; it < 5; ++it) {
+      est_y_ = est_x_;
+      R.solveInPlace(est_y_);
+      const double e = est_y_.lpNorm<1>();
+      if (!std::isfinite(e)) return e;
+      if (it > 0 && e <= est) break;
+      est = e;
+      for (int i = 0; i < m; ++i) est_y_[i] = est_y_[i] >= 0 ? 1.0 : -1.0;
+      R.transpose().solveInPlace(est_y_);  // z = R⁻ᵀ sign(y)
+      int j = 0;
+      est_y_.cwiseAbs().maxCoeff(&j);
+      if (it > 0 && (j == j_prev || std::abs(est_y_[j]) <= est_y_.dot(est_x_))) break;
+      j_prev = j;
+      est_x_.setZero();
+      est_x_[j] = 1.0;
+    }
+    // Higham's alternating vector, which catches the cases the iteration misses
+    for (int i = 0; i < m; ++i)
+      est_x_[i] = (i % 2 ? -1.0 : 1.0) * (1.0 + (m > 1 ? double(i) / (m - 1) : 0.0));
+    R.solveInPlace(est_x_);
+    return std::max(est, 2.0 * est_x_.lpNorm<1>() / (3.0 * m));
+  }
+
   int n() const { return n_; }
   int m() const { return m_; }
   const pin::Data &data() const { return data_; }
+  // J^{+M,T} g (m) and ẋᵀΛ_xẋ of the last update
+  const VectorXd &JpTg() const { return JpTg_; }
+  double xLx() const { return xLx_; }
   VecMap vec(Block b, int size) const { return VecMap(ptr_[b], size); }
   RowMap mat(Block b, int rows, int cols) const { return RowMap(ptr_[b], rows, cols); }
 
@@ -251,8 +307,10 @@ class Snapshot {
   std::vector<Matrix6x> Jf_, Jdf_;
   Eigen::HouseholderQR<MatrixXd> qr_;
   Eigen::LLT<MatrixXd> llt_, l0_;
-  MatrixXd Ri_, W_, Li0_, MiJt_, A0_, tmp_m_;
-  VectorXd tm_, yv_, MZ_;
+  bool dense_ = true;  // Λ_x and J^{+M} formed (the Python workspace reads them)
+  MatrixXd W_, Li0_, MiJt_, A0_, tmp_m_;
+  VectorXd tm_, yv_, MZ_, JdZ_, CZ_, gl_, JpTg_, est_x_, est_y_;
+  double xLx_ = 0;
 };
 
 }  // namespace vddo_core
