@@ -3,6 +3,7 @@
 #pragma once
 
 #include "pin_calls.hpp"
+#include "task_algebra.hpp"
 #include "terms.hpp"
 
 namespace vddo_core {
@@ -29,7 +30,12 @@ class Snapshot {
       if (tm.kind >= 2) tm.frame = slot(tm.frame);
       terms_.push_back(tm);
     }
-    qr_ = Eigen::HouseholderQR<MatrixXd>(n_, m_);
+    std::vector<int> unit(m_, -1);  // a joint term's row is e_ivᵀ (Snapshot::fill)
+    for (const Term &tm : terms_)
+      if (tm.kind == 1) unit[tm.row] = tm.i[1];
+    alg_.setup(n_, unit);
+    for (VectorXd *w : {&tn_, &yv_, &MZ_, &Mw_, &CZ_}) w->setZero(n_);
+    for (VectorXd *w : {&tm_, &JdZ_, &JpTg_}) w->setZero(m_);
   }
 
   // a frame's place among the Jacobians computed per update (added once)
@@ -140,94 +146,53 @@ class Snapshot {
     Ln = nu = Gn = std::nan("");
     for (const Term &t : terms_)
       if (!fill(t, q, v, x[t.row], J.row(t.row), Jd.row(t.row))) return 4;
-    // ---- Z from a Householder QR of Jᵀ = Q [R; 0]: u = Q e_n spans J's null space and
-    // det[J; uᵀ] = det R · det Q, so Z = ±u oriented as the generalised cross product z
-    // (z_i = (−1)^i det J₋ᵢ, det[J; zᵀ] = (−1)^{n−1}|z|²). A function of J alone.
-    qr_.compute(J.transpose());
-    double sign = (n % 2) ? 1.0 : -1.0;
-    for (int i = 0; i < m; ++i) {
-      const double rii = qr_.matrixQR()(i, i);
-      if (!(std::abs(rii) > 0.0) || !std::isfinite(rii)) return 2;
-      if (rii < 0) sign = -sign;
-      if (qr_.hCoeffs()[i] != 0.0) sign = -sign;  // a reflection: det −1
-    }
-    Z = VectorXd::Unit(n, n - 1);
-    Z.applyOnTheLeft(qr_.householderQ());
-    Z *= sign;
-    // ---- condition: cond(J)² = cond(JJᵀ) ≤ ‖J‖_F² · trace((JJᵀ)⁻¹) with trace((RᵀR)⁻¹) =
-    // ‖R⁻¹‖_F² ≤ m ‖R⁻¹‖₁², ‖R⁻¹‖₁ estimated in O(m²) (inv_norm1) and taken 3× (the estimate
-    // is a lower bound, rarely below a third of the truth): at most about 9m³ above the
-    // truth; only a bound over cond_max² asks for the exact SVD (accepted()), as in Python
-    const double r1 = 3.0 * inv_norm1();
-    const int status = J.squaredNorm() * m * r1 * r1 > cond2_max_ ? 1 : 0;
-    // ---- with M = LLᵀ and W = L⁻¹Jᵀ: J M⁻¹ Jᵀ = WᵀW = Λ_x⁻¹ = L₀L₀ᵀ, M⁻¹Jᵀ = L⁻ᵀW, so
-    // Λ_x b = L₀⁻ᵀL₀⁻¹b and J^{+M} b = L⁻ᵀW Λ_x b: every product below is a solve with these
-    // two factors (O(n² + m²) per vector); Λ_x and J^{+M} themselves are formed only for the
-    // Python workspace (dense_)
+    // ---- Z, the condition bound's trace and J^{+M} from J's block structure (unit rows of
+    // the joint terms, general rows; task_algebra.hpp): f × f and g × g factors, no m × m one
+    double trace = 0;
+    if (!alg_.null_space(J, Z, trace)) return 2;
+    // ---- condition: cond(J)² = cond(JJᵀ) ≤ ‖J‖_F² · trace((JJᵀ)⁻¹) (trace as bounded there,
+    // exact for the unit rows); only a bound over cond_max² asks for the exact SVD
+    // (accepted()), as in Python, so the fast path decides nothing the SVD would not
+    const int status = J.squaredNorm() * trace > cond2_max_ ? 1 : 0;
+    // ---- M = LLᵀ: M positive definite, and forward()'s q̈; Λ_n = Z M Zᵀ, N = Z M / Λ_n
     const auto &M = data_.M;
     const auto &C = data_.C;
     llt_.compute(M);
     if (llt_.info() != Eigen::Success) return 3;
-    W_ = J.transpose();
-    llt_.matrixL().solveInPlace(W_);
-    // small matrices: lazy products (the blocked kernels' set-up costs more than they save);
-    // larger: the symmetric rank update, half the work
-    const bool small = m <= 8;
-    if (small) {
-      A0_.noalias() = W_.transpose().lazyProduct(W_);
-    } else {
-      A0_.setZero(m, m);
-      A0_.selfadjointView<Eigen::Lower>().rankUpdate(W_.transpose());
-    }
-    l0_.compute(A0_);  // reads the lower triangle
-    if (l0_.info() != Eigen::Success) return 2;
-    if (dense_) {
-      Li0_.setIdentity(m, m);
-      l0_.matrixL().solveInPlace(Li0_);
-      RowMap Lx(ptr_[B_LX], m, m), Jp(ptr_[B_JPM], n, m);
-      if (small) {  // Λ_x = L₀⁻ᵀL₀⁻¹: its lower triangle, mirrored (exactly symmetric)
-        tmp_m_.noalias() = Li0_.transpose().lazyProduct(Li0_);
-      } else {
-        tmp_m_.setZero(m, m);
-        tmp_m_.selfadjointView<Eigen::Lower>().rankUpdate(Li0_.transpose());
-      }
-      Lx = tmp_m_.selfadjointView<Eigen::Lower>();
-      MiJt_ = W_;
-      llt_.matrixU().solveInPlace(MiJt_);
-      if (small)
-        Jp.noalias() = MiJt_.lazyProduct(Lx);
-      else
-        Jp.noalias() = MiJt_ * Lx;
-    }
-    // ---- Żᵀ = Z (Z·y) − y, y = J^{+M} J̇ Zᵀ
-    JdZ_.noalias() = Jd * Z;
-    tm_ = JdZ_;
-    l0_.solveInPlace(tm_);
-    yv_.noalias() = W_ * tm_;
-    llt_.matrixU().solveInPlace(yv_);
-    Zd = Z * Z.dot(yv_) - yv_;
-    // ---- Λ_n = Z M Zᵀ, N = Z M / Λ_n, ẋ = J v, ν = N v, ẋᵀΛ_xẋ = |L₀⁻¹ẋ|²
     MZ_.noalias() = M * Z;
     Ln = Z.dot(MZ_);
+    if (!alg_.factor(MZ_)) return 2;
     N = MZ_ / Ln;
-    xd = J * v;
+    xd.noalias() = J * v;
     nu = N.dot(v);
-    tm_ = xd;
-    l0_.matrixL().solveInPlace(tm_);
-    xLx_ = tm_.squaredNorm();
-    // ---- Γ_xn = Λ_x (J M⁻¹ C − J̇) Zᵀ = Λ_x (Wᵀ L⁻¹ C Zᵀ − J̇ Zᵀ) (Γ_x, which no controller
-    // uses, is formed in Python on access), Γ_n = Z(C Zᵀ + M Żᵀ), J^{+M,T} g = Λ_x Wᵀ L⁻¹ g
+    // ---- Żᵀ = Z (Z·y) − y, y = J^{+M} J̇ Zᵀ
+    JdZ_.noalias() = Jd * Z;
+    alg_.jpm(JdZ_, yv_);
+    Zd = Z * Z.dot(yv_) - yv_;
+    // ---- ẋᵀΛ_xẋ = wᵀ M w with w = J^{+M} ẋ (Λ_x = J^{+M,T} M J^{+M})
+    alg_.jpm(xd, tn_);
+    Mw_.noalias() = M * tn_;
+    xLx_ = tn_.dot(Mw_);
+    // ---- Γ_xn = Λ_x (J M⁻¹ C − J̇) Zᵀ = J^{+M,T}(C Zᵀ − M y) (Λ_x J M⁻¹ = J^{+M,T}), Γ_n =
+    // Z(C Zᵀ + M Żᵀ), J^{+M,T} g (Γ_x, which no controller uses, is formed in Python on access)
     CZ_.noalias() = C * Z;
     Gn = Z.dot(CZ_) + Zd.dot(MZ_);  // Z M Żᵀ = (M Zᵀ)·Żᵀ, M symmetric
-    llt_.matrixL().solveInPlace(CZ_);
-    tm_.noalias() = W_.transpose() * CZ_;
-    tm_ -= JdZ_;
-    l0_.solveInPlace(tm_);
-    Gxn = tm_;
-    gl_ = data_.g;
-    llt_.matrixL().solveInPlace(gl_);
-    JpTg_.noalias() = W_.transpose() * gl_;
-    l0_.solveInPlace(JpTg_);
+    Mw_.noalias() = M * yv_;
+    CZ_ -= Mw_;
+    alg_.jpmt(CZ_, Gxn);
+    alg_.jpmt(data_.g, JpTg_);
+    if (dense_) {  // the Python workspace's views: J^{+M} column by column, Λ_x = J^{+M,T}MJ^{+M}
+      RowMap Lx(ptr_[B_LX], m, m), Jp(ptr_[B_JPM], n, m);
+      for (int j = 0; j < m; ++j) {
+        tm_.setZero(m);
+        tm_[j] = 1.0;
+        alg_.jpm(tm_, tn_);
+        Jp.col(j) = tn_;
+      }
+      MJp_.noalias() = M * Jp;
+      tmp_m_.noalias() = Jp.transpose() * MJp_;
+      Lx = 0.5 * (tmp_m_ + tmp_m_.transpose());
+    }
     return status;
   }
 
@@ -249,38 +214,6 @@ class Snapshot {
     Eigen::JacobiSVD<MatrixXd> svd(J);
     const auto &sv = svd.singularValues();
     return sv[sv.size() - 1] > sv[0] / cond_max_;
-  }
-
-  // ‖R⁻¹‖₁ of the QR's triangle R (m × m), estimated with Hager's method as refined by Higham
-  // (LAPACK's xLACN2, as in xTRCON): a few solves with R and Rᵀ, O(m²); a lower bound, in
-  // practice the exact value or close to it. Non-finite where R is singular.
-  double inv_norm1() {
-    const int m = m_;
-    const auto R = qr_.matrixQR().topLeftCorner(m, m).triangularView<Eigen::Upper>();
-    est_x_.setConstant(m, 1.0 / m);
-    double est = 0;
-    int j_prev = -1;
-    for (int it = 0; it < 5; ++it) {
-      est_y_ = est_x_;
-      R.solveInPlace(est_y_);
-      const double e = est_y_.lpNorm<1>();
-      if (!std::isfinite(e)) return e;
-      if (it > 0 && e <= est) break;
-      est = e;
-      for (int i = 0; i < m; ++i) est_y_[i] = est_y_[i] >= 0 ? 1.0 : -1.0;
-      R.transpose().solveInPlace(est_y_);  // z = R⁻ᵀ sign(y)
-      int j = 0;
-      est_y_.cwiseAbs().maxCoeff(&j);
-      if (it > 0 && (j == j_prev || std::abs(est_y_[j]) <= est_y_.dot(est_x_))) break;
-      j_prev = j;
-      est_x_.setZero();
-      est_x_[j] = 1.0;
-    }
-    // Higham's alternating vector, which catches the cases the iteration misses
-    for (int i = 0; i < m; ++i)
-      est_x_[i] = (i % 2 ? -1.0 : 1.0) * (1.0 + (m > 1 ? double(i) / (m - 1) : 0.0));
-    R.solveInPlace(est_x_);
-    return std::max(est, 2.0 * est_x_.lpNorm<1>() / (3.0 * m));
   }
 
   int n() const { return n_; }
@@ -305,11 +238,11 @@ class Snapshot {
   std::vector<Term> terms_;
   std::vector<int> frames_;
   std::vector<Matrix6x> Jf_, Jdf_;
-  Eigen::HouseholderQR<MatrixXd> qr_;
-  Eigen::LLT<MatrixXd> llt_, l0_;
+  TaskAlgebra alg_;
+  Eigen::LLT<MatrixXd> llt_;
   bool dense_ = true;  // Λ_x and J^{+M} formed (the Python workspace reads them)
-  MatrixXd W_, Li0_, MiJt_, A0_, tmp_m_;
-  VectorXd tm_, yv_, MZ_, JdZ_, CZ_, gl_, JpTg_, est_x_, est_y_;
+  MatrixXd MJp_, tmp_m_;
+  VectorXd tm_, tn_, yv_, MZ_, Mw_, JdZ_, CZ_, JpTg_;
   double xLx_ = 0;
 };
 
