@@ -2,6 +2,8 @@
 // null-space quantities into ten output blocks; the TaskState's workspace or an own buffer.
 #pragma once
 
+#include "pin_calls.hpp"
+#include "task_algebra.hpp"
 #include "terms.hpp"
 
 namespace vddo_core {
@@ -28,7 +30,12 @@ class Snapshot {
       if (tm.kind >= 2) tm.frame = slot(tm.frame);
       terms_.push_back(tm);
     }
-    qr_ = Eigen::HouseholderQR<MatrixXd>(n_, m_);
+    std::vector<int> unit(m_, -1);  // a joint term's row is e_ivᵀ (Snapshot::fill)
+    for (const Term &tm : terms_)
+      if (tm.kind == 1) unit[tm.row] = tm.i[1];
+    alg_.setup(n_, unit);
+    for (VectorXd *w : {&tn_, &yv_, &MZ_, &Mw_, &CZ_}) w->setZero(n_);
+    for (VectorXd *w : {&tm_, &JdZ_, &JpTg_}) w->setZero(m_);
   }
 
   // a frame's place among the Jacobians computed per update (added once)
@@ -45,7 +52,9 @@ class Snapshot {
   void bind(double *const ptr[NBLOCKS]) {
     for (int k = 0; k < NBLOCKS; ++k) ptr_[k] = ptr[k];
   }
+  // (the loop's snapshot: Λ_x and J^{+M} only applied, never formed; their blocks stay 0)
   void own() {
+    dense_ = false;
     const int n = n_, m = m_;
     const int size[NBLOCKS] = {m, m, m * n, m * n, n, n, m * m, n * m, n, m};
     int total = 0;
@@ -61,24 +70,22 @@ class Snapshot {
   // expressions in Pinocchio's rnea.hxx), so that call is not repeated here.
   template <class Q, class V>
   void robot(const Q &q, const V &v) {
-    pin::crba(model_, data_, q);
+    lib::crba(model_, data_, q);
     data_.M.triangularView<Eigen::StrictlyLower>() =
         data_.M.transpose().triangularView<Eigen::StrictlyLower>();
-    pin::computeCoriolisMatrix(model_, data_, q, v);
+    lib::computeCoriolisMatrix(model_, data_, q, v);
     if (all_frames_)
       pin::updateFramePlacements(model_, data_);
     else
       for (int f : frames_) pin::updateFramePlacement(model_, data_, f);
-    pin::computeGeneralizedGravity(model_, data_, q);
+    lib::computeGeneralizedGravity(model_, data_, q);
   }
 
   void frame_jacobians() {
     for (size_t s = 0; s < frames_.size(); ++s) {
       Jf_[s].setZero();
       Jdf_[s].setZero();
-      pin::getFrameJacobian(model_, data_, frames_[s], pin::LOCAL_WORLD_ALIGNED, Jf_[s]);
-      pin::getFrameJacobianTimeVariation(model_, data_, frames_[s], pin::LOCAL_WORLD_ALIGNED,
-                                         Jdf_[s]);
+      lib::frame_jacobians(model_, data_, frames_[s], Jf_[s], Jdf_[s]);
     }
   }
 
@@ -135,79 +142,57 @@ class Snapshot {
     const int n = n_, m = m_;
     VecMap x(ptr_[B_X], m), xd(ptr_[B_XD], m), Z(ptr_[B_Z], n), Zd(ptr_[B_ZD], n), N(ptr_[B_N], n),
         Gxn(ptr_[B_GXN], m);
-    RowMap J(ptr_[B_J], m, n), Jd(ptr_[B_JD], m, n), Lx(ptr_[B_LX], m, m), Jp(ptr_[B_JPM], n, m);
+    RowMap J(ptr_[B_J], m, n), Jd(ptr_[B_JD], m, n);
     Ln = nu = Gn = std::nan("");
     for (const Term &t : terms_)
       if (!fill(t, q, v, x[t.row], J.row(t.row), Jd.row(t.row))) return 4;
-    // ---- Z from a Householder QR of Jᵀ = Q [R; 0]: u = Q e_n spans J's null space and
-    // det[J; uᵀ] = det R · det Q, so Z = ±u oriented as the generalised cross product z
-    // (z_i = (−1)^i det J₋ᵢ, det[J; zᵀ] = (−1)^{n−1}|z|²). A function of J alone.
-    qr_.compute(J.transpose());
-    const auto R = qr_.matrixQR().topRows(m).triangularView<Eigen::Upper>();
-    double sign = (n % 2) ? 1.0 : -1.0;
-    for (int i = 0; i < m; ++i) {
-      const double rii = qr_.matrixQR()(i, i);
-      if (!(std::abs(rii) > 0.0) || !std::isfinite(rii)) return 2;
-      if (rii < 0) sign = -sign;
-      if (qr_.hCoeffs()[i] != 0.0) sign = -sign;  // a reflection: det −1
-    }
-    Z = VectorXd::Unit(n, n - 1);
-    Z.applyOnTheLeft(qr_.householderQ());
-    Z *= sign;
-    // ---- condition: cond(J)² = cond(JJᵀ) ≤ ‖J‖_F² · trace((JJᵀ)⁻¹), trace((RᵀR)⁻¹) =
-    // ‖R⁻¹‖_F² (at most m² above the truth: an orthonormal J gives m², not 1)
-    Ri_.setIdentity(m, m);
-    R.solveInPlace(Ri_);
-    const int status = J.squaredNorm() * Ri_.squaredNorm() > cond2_max_ ? 1 : 0;
-    // ---- with M = LLᵀ and W = L⁻¹Jᵀ: J M⁻¹ Jᵀ = WᵀW, M⁻¹Jᵀ = L⁻ᵀW; Λ_x = (WᵀW)⁻¹ through
-    // its Cholesky factor; J^{+M} = M⁻¹ Jᵀ Λ_x (M⁻¹ itself, which no controller uses, is formed
-    // in Python on access)
+    // ---- Z, the condition bound's trace and J^{+M} from J's block structure (unit rows of
+    // the joint terms, general rows; task_algebra.hpp): f × f and g × g factors, no m × m one
+    double trace = 0;
+    if (!alg_.null_space(J, Z, trace)) return 2;
+    // ---- condition: cond(J)² = cond(JJᵀ) ≤ ‖J‖_F² · trace((JJᵀ)⁻¹) (trace as bounded there,
+    // exact for the unit rows); only a bound over cond_max² asks for the exact SVD
+    // (accepted()), as in Python, so the fast path decides nothing the SVD would not
+    const int status = J.squaredNorm() * trace > cond2_max_ ? 1 : 0;
+    // ---- M = LLᵀ: M positive definite, and forward()'s q̈; Λ_n = Z M Zᵀ, N = Z M / Λ_n
     const auto &M = data_.M;
     const auto &C = data_.C;
     llt_.compute(M);
     if (llt_.info() != Eigen::Success) return 3;
-    W_ = J.transpose();
-    llt_.matrixL().solveInPlace(W_);
-    // small matrices: lazy products (the blocked kernels' set-up costs more than they save);
-    // larger: the symmetric rank update, half the work
-    const bool small = m <= 8;
-    if (small) {
-      A0_.noalias() = W_.transpose().lazyProduct(W_);
-    } else {
-      A0_.setZero(m, m);
-      A0_.selfadjointView<Eigen::Lower>().rankUpdate(W_.transpose());
-    }
-    MiJt_ = W_;
-    llt_.matrixU().solveInPlace(MiJt_);
-    l0_.compute(A0_);  // reads the lower triangle
-    if (l0_.info() != Eigen::Success) return 2;
-    Li0_.setIdentity(m, m);
-    l0_.matrixL().solveInPlace(Li0_);
-    if (small) {  // Λ_x = L₀⁻ᵀL₀⁻¹: its lower triangle, mirrored (exactly symmetric)
-      tmp_m_.noalias() = Li0_.transpose().lazyProduct(Li0_);
-    } else {
-      tmp_m_.setZero(m, m);
-      tmp_m_.selfadjointView<Eigen::Lower>().rankUpdate(Li0_.transpose());
-    }
-    Lx = tmp_m_.selfadjointView<Eigen::Lower>();
-    if (small)
-      Jp.noalias() = MiJt_.lazyProduct(Lx);
-    else
-      Jp.noalias() = MiJt_ * Lx;
-    // ---- Żᵀ = Z (Z·y) − y, y = J^{+M} J̇ Zᵀ
-    tm_.noalias() = Jd * Z;
-    yv_.noalias() = Jp * tm_;
-    Zd = Z * Z.dot(yv_) - yv_;
-    // ---- Λ_n = Z M Zᵀ, N = Z M / Λ_n, ẋ = J v, ν = N v
     MZ_.noalias() = M * Z;
     Ln = Z.dot(MZ_);
+    if (!alg_.factor(MZ_)) return 2;
     N = MZ_ / Ln;
-    xd = J * v;
+    xd.noalias() = J * v;
     nu = N.dot(v);
-    // ---- Γ_xn = Λ_x (J M⁻¹ C − J̇) Zᵀ (Γ_x, which no controller uses, is formed in Python
-    // on access), Γ_n = Z(C Zᵀ + M Żᵀ)
-    Gxn = Lx * (MiJt_.transpose() * (C * Z) - Jd * Z);
-    Gn = Z.dot(C * Z + M * Zd);
+    // ---- Żᵀ = Z (Z·y) − y, y = J^{+M} J̇ Zᵀ
+    JdZ_.noalias() = Jd * Z;
+    alg_.jpm(JdZ_, yv_);
+    Zd = Z * Z.dot(yv_) - yv_;
+    // ---- ẋᵀΛ_xẋ = wᵀ M w with w = J^{+M} ẋ (Λ_x = J^{+M,T} M J^{+M})
+    alg_.jpm(xd, tn_);
+    Mw_.noalias() = M * tn_;
+    xLx_ = tn_.dot(Mw_);
+    // ---- Γ_xn = Λ_x (J M⁻¹ C − J̇) Zᵀ = J^{+M,T}(C Zᵀ − M y) (Λ_x J M⁻¹ = J^{+M,T}), Γ_n =
+    // Z(C Zᵀ + M Żᵀ), J^{+M,T} g (Γ_x, which no controller uses, is formed in Python on access)
+    CZ_.noalias() = C * Z;
+    Gn = Z.dot(CZ_) + Zd.dot(MZ_);  // Z M Żᵀ = (M Zᵀ)·Żᵀ, M symmetric
+    Mw_.noalias() = M * yv_;
+    CZ_ -= Mw_;
+    alg_.jpmt(CZ_, Gxn);
+    alg_.jpmt(data_.g, JpTg_);
+    if (dense_) {  // the Python workspace's views: J^{+M} column by column, Λ_x = J^{+M,T}MJ^{+M}
+      RowMap Lx(ptr_[B_LX], m, m), Jp(ptr_[B_JPM], n, m);
+      for (int j = 0; j < m; ++j) {
+        tm_.setZero(m);
+        tm_[j] = 1.0;
+        alg_.jpm(tm_, tn_);
+        Jp.col(j) = tn_;
+      }
+      MJp_.noalias() = M * Jp;
+      tmp_m_.noalias() = Jp.transpose() * MJp_;
+      Lx = 0.5 * (tmp_m_ + tmp_m_.transpose());
+    }
     return status;
   }
 
@@ -234,6 +219,9 @@ class Snapshot {
   int n() const { return n_; }
   int m() const { return m_; }
   const pin::Data &data() const { return data_; }
+  // J^{+M,T} g (m) and ẋᵀΛ_xẋ of the last update
+  const VectorXd &JpTg() const { return JpTg_; }
+  double xLx() const { return xLx_; }
   VecMap vec(Block b, int size) const { return VecMap(ptr_[b], size); }
   RowMap mat(Block b, int rows, int cols) const { return RowMap(ptr_[b], rows, cols); }
 
@@ -250,10 +238,12 @@ class Snapshot {
   std::vector<Term> terms_;
   std::vector<int> frames_;
   std::vector<Matrix6x> Jf_, Jdf_;
-  Eigen::HouseholderQR<MatrixXd> qr_;
-  Eigen::LLT<MatrixXd> llt_, l0_;
-  MatrixXd Ri_, W_, Li0_, MiJt_, A0_, tmp_m_;
-  VectorXd tm_, yv_, MZ_;
+  TaskAlgebra alg_;
+  Eigen::LLT<MatrixXd> llt_;
+  bool dense_ = true;  // Λ_x and J^{+M} formed (the Python workspace reads them)
+  MatrixXd MJp_, tmp_m_;
+  VectorXd tm_, tn_, yv_, MZ_, Mw_, JdZ_, CZ_, JpTg_;
+  double xLx_ = 0;
 };
 
 }  // namespace vddo_core
