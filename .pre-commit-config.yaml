@@ -1,4 +1,5 @@
-# The same checks as .ci/run: `pip install pre-commit && pre-commit install`
+# The same checks as .ci/run (ruff, ruff format, clang-format, mypy):
+# `pip install pre-commit && pre-commit install`
 repos:
   - repo: local
     hooks:
@@ -17,3 +18,9 @@ repos:
         entry: clang-format --dry-run -Werror
         language: system
         files: ^vddo/core/.*\.(cpp|hpp)$
+      - id: mypy
+        name: mypy (the public API, [tool.mypy] in pyproject.toml)
+        entry: mypy
+        language: system
+        types: [python]
+        pass_filenames: false
