@@ -73,6 +73,7 @@ def test_whole_contact_free_runs_equal_the_pinocchio_engine(name):
     assert np.abs(tm.q - tp.q).max() <= 1e-6, np.abs(tm.q - tp.q).max()
 
 
+@pytest.mark.core  # with the core off, plan() says that first
 def test_the_compiled_loop_refuses_the_mujoco_plant():
     sc = scenario.load("planar3_table_near")
     assert isinstance(sc.simulator.plant, MujocoPlant)
