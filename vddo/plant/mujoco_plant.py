@@ -136,16 +136,7 @@ class MujocoPlant(Plant):
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """q̈ ∈ R^n from MuJoCo under the actuator torque ``tau`` (already saturated) plus
         vddo's friction, external torques and holds of this tick, and MuJoCo's contacts."""
-        tt = self._tau
-        np.copyto(tt, tau)
-        if self.friction.active:
-            tt += self.friction.torque(v, self._tf)
-        if self._ext_now is not None:
-            tt += self._ext_now
-        for sel, q_a, K, D in self._holds_now:
-            dq = pin.difference(self.model, q_a, q)[sel]
-            tt[sel] -= K @ dq + D @ v[sel]
-        self._set(q, v, tt)
+        self._set(q, v, self._applied(q, v, tau))
         self._mujoco.mj_forward(self.mj.model, self.mjdata)
         if self._pending:
             self._pending = False

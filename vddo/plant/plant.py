@@ -131,6 +131,11 @@ class Plant(ModelDynamics):
         :meth:`saturated`) plus friction, and the external torques and holds of this tick."""
         if self._quiet:
             return pin.aba(self.model, self.data, q, v, tau)
+        return pin.aba(self.model, self.data, q, v, self._applied(q, v, tau))
+
+    def _applied(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """τ + friction + external torques − holds' PD of this tick ∈ R^n (a buffer of the
+        plant's, valid until the next call)."""
         tt = self._tau
         np.copyto(tt, tau)
         if self.friction.active:
@@ -140,4 +145,4 @@ class Plant(ModelDynamics):
         for sel, q_a, K, D in self._holds_now:
             dq = pin.difference(self.model, q_a, q)[sel]
             tt[sel] -= K @ dq + D @ v[sel]
-        return pin.aba(self.model, self.data, q, v, tt)
+        return tt
