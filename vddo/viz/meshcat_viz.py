@@ -30,6 +30,7 @@ from vddo.viz.overlays import (
     draw_orbit_image,
     draw_trace,
     draw_trail,
+    draw_triads,
     frame_path,
     geometric_set,
     last_period,
@@ -62,6 +63,9 @@ def _aim(vis, view) -> None:
     # the camera object lives in a y-up frame: (x, y, z) there is (x, −z, y) in the world
     x, y, z = view.distance * view.direction
     vis["/Cameras/default/rotated/<object>"].set_property("position", [x, z, -y])
+
+
+TRIAD = 25.0  # a frame triad's length over the tubes' radius: about 9 % of the swept box
 
 
 def _radius(points: np.ndarray) -> float:
@@ -131,6 +135,7 @@ def draw_recording(
     viz, geom, r = _scene(robot, vis, light, tr.q[idx], cmap, trace, orbit_image(robot, tr, frame))
     tracks = Tracks(fps)
     draw_trail(vis, trace, np.arange(len(idx)), r, tracks)
+    draw_triads(vis, robot, cmap, tr.q[idx], range(len(idx)), TRIAD * r, r, tracks)
     Ts = {}
     for k in idx:
         for name, T in poses(robot, viz, geom, tr.q[k]):

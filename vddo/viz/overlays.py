@@ -11,11 +11,13 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from vddo.task.orientation import FrameAxis, FrameOrientation
 from vddo.task.terms import FramePosition
 
 TRACE = 0x1F77B4  # the actual motion: blue
 ORBIT = 0xD62728  # the desired orbit's image: red dashes, wider than the trail
 CONSTRAINT = 0x2CA02C  # the constraint set: green
+AXES = (0xE41A1C, 0x4DAF4A, 0x377EB8)  # a frame triad's x, y, z: red, green, blue
 
 
 def traced_frame(robot) -> str | None:
@@ -212,3 +214,65 @@ def draw_constraint(vis, gset, span: tuple[np.ndarray, np.ndarray], radius: floa
             g.Sphere(4 * radius), g.MeshLambertMaterial(color=CONSTRAINT)
         )
         vis["overlay/constraint"].set_transform(pin.SE3(np.eye(3), gset[1]).homogeneous)
+
+
+def oriented_frames(cmap) -> list[tuple[int, str, np.ndarray | None, np.ndarray | None]]:
+    """The frames an ``orientation`` or ``axis`` term constrains: (frame id, node name, target
+    rotation (3×3) or None, (frame axis b, world direction u) or None), one per term."""
+    out: list[tuple[int, str, np.ndarray | None, np.ndarray | None]] = []
+    for k, t in enumerate(cmap.terms if cmap is not None else ()):
+        if isinstance(t, FrameOrientation):
+            out.append((t.fid, f"{k:02d}", t.target, None))
+        elif isinstance(t, FrameAxis):
+            out.append((t.fid, f"{k:02d}", None, np.stack([t.b, t.direction])))
+    return out
+
+
+def _triad(node, length: float, radius: float, opacity: float = 1.0) -> None:
+    for i, c in enumerate(AXES):
+        pts = np.stack([np.zeros(3), length * np.eye(3)[i]])
+        node["xyz"[i]].set_object(*_tube_object(pts, radius, c, opacity))
+
+
+def draw_triads(vis, robot, cmap, qs: np.ndarray, frames, length: float, radius: float, tracks):
+    """For each orientation or axis term, the constrained frame's triad (x red, y green, z blue,
+    ``length`` [m]) riding with the frame through the animation (``frames``: the animation frame
+    of each configuration of ``qs``), and what it is held to, faint, at the frame's origin: the
+    target triad (``orientation``), or the world direction its axis keeps (``axis``). Where the
+    constraint holds, the two coincide."""
+    terms = oriented_frames(cmap)
+    if not terms:
+        return
+    m, d = robot.model, robot.model.createData()
+    poses: dict[int, np.ndarray] = {}
+    for fid in {t[0] for t in terms}:
+        Ts = np.empty((len(qs), 4, 4))
+        for k, q in enumerate(qs):
+            pin.framesForwardKinematics(m, d, q)
+            Ts[k] = d.oMf[fid].homogeneous
+        poses[fid] = Ts
+    for fid, name, R_t, axis in terms:
+        Ts = poses[fid]
+        node = vis[f"overlay/triad/{name}/frame"]
+        _triad(node, length, radius)
+        held = vis[f"overlay/triad/{name}/held"]
+        Th = Ts.copy()
+        if R_t is not None:
+            _triad(held, length, 1.6 * radius, opacity=0.35)
+            Th[:, :3, :3] = R_t
+        else:
+            u = axis[1]
+            pts = np.stack([np.zeros(3), 1.4 * length * u])
+            held.set_object(
+                *_tube_object(pts, 1.6 * radius, AXES["xyz".index(_axis_name(axis[0]))], 0.35)
+            )
+            Th[:, :3, :3] = np.eye(3)
+        for n, T in ((node, Ts), (held, Th)):
+            n.set_transform(T[0])
+            if tracks is not None:
+                tracks.pose(n.path.lower(), frames, T)
+
+
+def _axis_name(b: np.ndarray) -> str:
+    """'x', 'y' or 'z': the frame axis a unit vector b is (the nearest one)."""
+    return "xyz"[int(np.argmax(np.abs(b)))]
