@@ -150,3 +150,34 @@ def test_an_axis_along_the_direction_converges_and_against_it_is_refused():
     up = down.replace("[0.0, 0.0, -1.0]", "[0.0, 0.0, 1.0]")
     blocking = preflight(_ur5(up)).blocking
     assert blocking and "against the direction" in blocking[0], blocking
+
+
+@pytest.mark.core
+@pytest.mark.parametrize("angle", [0.0, 1e-9, 2e-3, 9.9e-3, 1.01e-2, 0.7, 3.0])
+def test_the_core_rows_equal_pythons(angle):
+    """The compiled snapshot's orientation and axis rows (vddo/core/snapshot.hpp) against the
+    Python terms at the same state, on target, across the series' switch and far from it."""
+    from vddo.task import ConstraintMap, TaskState
+    from vddo.task.terms import FramePosition
+
+    robot = Robot.load("panda")
+    frame = "panda_hand"
+    rng = np.random.default_rng(5)
+    q, v = robot.random_state(rng)
+    oMf = robot.update(q, 0 * v).data.oMf
+    R, R4 = (oMf[robot.frame_id(f)].rotation.copy() for f in (frame, "panda_link4"))
+    u = np.array([0.0, 0.6, 0.8])
+    terms = [
+        FrameOrientation(robot, frame, R @ pin.exp3(-angle * u)),
+        FrameAxis(robot, "panda_link4", R4 @ pin.exp3(-angle * u) @ [0.0, 0.0, 1.0], "z"),
+        FramePosition(robot, frame, "z", 0.3),
+    ]
+    cm = ConstraintMap(robot, terms)
+    a, b = TaskState(cm, backend="compiled"), TaskState(cm, backend="numpy")
+    assert a.backend == "compiled" and not a._python_terms
+    a.update(q, v), b.update(q, v)
+    assert abs(np.linalg.norm(a.x[:3]) - angle) < 1e-12
+    for k in ("x", "J", "Jd", "Z", "Zd", "Lambda_n", "Gamma_n"):
+        ref = np.asarray(getattr(b, k))
+        err = np.abs(np.asarray(getattr(a, k)) - ref).max() / (1 + np.abs(ref).max())
+        assert err < 1e-12, f"{k}: {err:.2e}"

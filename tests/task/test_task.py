@@ -8,6 +8,8 @@ import pytest
 from vddo import ConfigError, NotSupportedError, Robot, RobotError, SingularityError, scenario
 from vddo.task import (
     ConstraintMap,
+    FrameAxis,
+    FrameOrientation,
     FramePlanarAngle,
     FramePosition,
     JointOffset,
@@ -41,6 +43,22 @@ CASES = {
         ],
     ),
     "panda": ("panda", _panda_terms),
+    "ur5_orientation": (
+        "ur5",
+        lambda r: [
+            FramePosition(r, "tool0", "x", 0.3),
+            FramePosition(r, "tool0", "y", 0.1),
+            FrameOrientation(r, "tool0", pin.exp3(np.array([0.3, -1.1, 0.7]))),
+        ],
+    ),
+    "panda_axis": (
+        "panda",
+        lambda r: [
+            *(FramePosition(r, "panda_hand", k, 0.2) for k in ("x", "y", "z")),
+            FrameAxis(r, "panda_hand", (0.0, 0.6, -0.8), "z"),
+            JointOffset(r, "panda_joint1", 0.1),
+        ],
+    ),
     "continuous": ("double_pendulum_continuous", lambda r: [JointOffset(r, "joint2", 0.3)]),
 }
 

@@ -34,6 +34,7 @@ inline double sign(double x) { return x > 0 ? 1.0 : x < 0 ? -1.0 : x == 0 ? 0.0 
 struct PhaseLaw {
   OrbitKind orbit = OrbitKind::ellipse;
   double oc[3] = {};  // the orbit's constants: ellipse a, b; super-ellipse n; spiric C1, C2, C3
+  std::vector<double> fc, fs;  // Fourier: g's cosine [c0, a1 … aN] and sine [b1 … bN] terms
   double at = 1, aw = 1, thc = 0, omc = 0;  // Normalisation
   GainKind gain = GainKind::omega_squared;  // K_ω(α_ω ω)² or K_ω
   double Kw = 1;
@@ -56,7 +57,13 @@ struct PhaseLaw {
         cancelled(s.kind == LawKind::vddo && s.cancelled) {
     const OrbitSpec &o = s.orbit;
     const double c[3][3] = {{o.a, o.b, 0}, {o.n, 0, 0}, {o.C1, o.C2, o.C3}};
-    for (int k = 0; k < 3; ++k) oc[k] = c[static_cast<int>(orbit)][k];
+    if (orbit == OrbitKind::fourier) {
+      if (o.cosine.empty() || o.sine.size() + 1 != o.cosine.size())
+        throw py::value_error("PhaseLaw: a Fourier orbit needs N + 1 cosine and N sine terms");
+      fc = o.cosine, fs = o.sine;
+    } else {
+      for (int k = 0; k < 3; ++k) oc[k] = c[static_cast<int>(orbit)][k];
+    }
   }
   bool has_memory() const { return law == LawKind::zda_vddo; }
 
@@ -80,11 +87,32 @@ struct PhaseLaw {
       dsq = 0.5 * n * power(w_, n - 2.0);
       return power(a_, n) + power(w_, n) - 1.0;
     }
+    if (orbit == OrbitKind::fourier) return fourier(tb, wb, gt, gw, dsq);
     const double r2 = tb * tb + wb * wb;
     gt = 4 * tb * (r2 - oc[0]);
     gw = 4 * wb * (r2 - oc[1]);
     dsq = 2.0 * (tb * tb + wb * wb - oc[1]);
     return r2 * r2 - 2.0 * oc[0] * tb * tb - 2.0 * oc[1] * wb * wb + oc[2];
+  }
+
+  // ξ̄ = ρ̄² g(φ) − 1, ∇ξ̄ = (2θ̄g − ω̄g′, 2ω̄g + θ̄g′) with g(φ) = c₀ + Σ a_k cos kφ + b_k sin kφ,
+  // the powers e^{ikφ} by repeated complex products, as FourierOrbit._scalar_terms
+  double fourier(double tb, double wb, double &gt, double &gw, double &dsq) const {
+    const double rho = std::sqrt(tb * tb + wb * wb);
+    double zr = 1.0, zi = 0.0;
+    if (rho > 0) zr = tb / rho, zi = wb / rho;
+    double g = fc[0], dg = 0.0, kr = 1.0, ki = 0.0;
+    for (size_t k = 1; k < fc.size(); ++k) {
+      const double r = kr * zr - ki * zi, i = kr * zi + ki * zr;
+      kr = r, ki = i;
+      const double a = fc[k], b = fs[k - 1];
+      g += a * kr + b * ki;
+      dg += static_cast<double>(k) * (b * kr - a * ki);
+    }
+    gt = 2.0 * tb * g - wb * dg;
+    gw = 2.0 * wb * g + tb * dg;
+    dsq = 0.0;  // not even in ω̄: the cancelled form never applies
+    return (tb * tb + wb * wb) * g - 1.0;
   }
 
   // u [rad/s²]; not finite where the law is incomputable

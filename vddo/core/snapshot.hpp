@@ -2,6 +2,8 @@
 // null-space quantities into ten output blocks; the TaskState's workspace or an own buffer.
 #pragma once
 
+#include <pinocchio/spatial.hpp>
+
 #include "pin_calls.hpp"
 #include "task_algebra.hpp"
 #include "terms.hpp"
@@ -36,6 +38,8 @@ class Snapshot {
     alg_.setup(n_, unit);
     for (VectorXd *w : {&tn_, &yv_, &MZ_, &Mw_, &CZ_}) w->setZero(n_);
     for (VectorXd *w : {&tm_, &JdZ_, &JpTg_}) w->setZero(m_);
+    JwL_.setZero(3, n_);
+    JdwL_.setZero(3, n_);
   }
 
   // a frame's place among the Jacobians computed per update (added once)
@@ -132,6 +136,59 @@ class Snapshot {
     return true;
   }
 
+  // the rows of an orientation (kind 4) or axis (kind 5) term (vddo.task.orientation), from the
+  // frame's angular Jacobian J_ω (LOCAL_WORLD_ALIGNED, rows 3–5) and J̇_ω. `t.frame` is a slot.
+  template <class V>
+  void fill_rotation(const Term &t, const V &v, VecMap &x, RowMap &J, RowMap &Jd) const {
+    using Eigen::Matrix3d;
+    using Eigen::Vector3d;
+    const Matrix3d &R = data_.oMf[frames_[t.frame]].rotation();
+    const auto Jw = Jf_[t.frame].bottomRows<3>();
+    const auto Jdw = Jdf_[t.frame].bottomRows<3>();
+    if (t.kind == 5) {  // x = E d, d = R b; J = −E[d]× J_ω, J̇ = −E[ḋ]× J_ω − E[d]× J̇_ω
+      const Vector3d d = R * t.b, dd = (Jw * v).cross(d);
+      const Eigen::Matrix<double, 2, 3> Ed = t.E * pin::skew(d), Edd = t.E * pin::skew(dd);
+      x.segment<2>(t.row) = t.E * d;
+      J.middleRows<2>(t.row).noalias() = -Ed * Jw;
+      Jd.middleRows<2>(t.row).noalias() = -Edd * Jw - Ed * Jdw;
+      return;
+    }
+    // x = log₃(R_e), R_e = R_tᵀR; J = Jlog₃ J_ω^L, J̇ = Hlog₃ J_ω^L + Jlog₃ J̇_ω^L with
+    // J_ω^L = Rᵀ J_ω, J̇_ω^L = Rᵀ J̇_ω − [ω_b]× J_ω^L, ω_b = J_ω^L v
+    const Matrix3d Re = t.R.transpose() * R;
+    double th = 0;
+    const Vector3d e = pin::log3(Re, th);
+    JwL_.noalias() = R.transpose() * Jw;
+    const Vector3d wb = JwL_ * v;
+    JdwL_.noalias() = R.transpose() * Jdw;
+    JdwL_.noalias() -= pin::skew(wb) * JwL_;
+    Matrix3d Jl, Hl;
+    jlog3(e, th, wb, Jl, Hl);
+    x.segment<3>(t.row) = e;
+    J.middleRows<3>(t.row).noalias() = Jl * JwL_;
+    Jd.middleRows<3>(t.row).noalias() = Hl * JwL_;
+    Jd.middleRows<3>(t.row).noalias() += Jl * JdwL_;
+  }
+
+  // (Jlog₃(R_e), d/dt Jlog₃ along ω_b): Pinocchio's above SMALL_ANGLE, the series below it
+  // (vddo.task.orientation._jlog3: Pinocchio's closed forms cancel near the identity)
+  static void jlog3(const Eigen::Vector3d &e, double th, const Eigen::Vector3d &wb,
+                    Eigen::Matrix3d &Jl, Eigen::Matrix3d &Hl) {
+    const double th2 = e.dot(e);
+    if (th2 >= SMALL_ANGLE * SMALL_ANGLE) {
+      pin::Jlog3(th, e, Jl);
+      pin::Hlog3(th, e, wb, Hl);
+      return;
+    }
+    const Eigen::Matrix3d X = pin::skew(e), X2 = X * X;
+    const double c = 1.0 / 12.0 + th2 / 720.0 + th2 * th2 / 30240.0;
+    Jl = Eigen::Matrix3d::Identity() + 0.5 * X + c * X2;
+    const Eigen::Vector3d ed = Jl * wb;
+    const Eigen::Matrix3d Xd = pin::skew(ed);
+    const double cd = e.dot(ed) * (1.0 / 360.0 + th2 / 7560.0);
+    Hl = 0.5 * Xd + c * (Xd * X + X * Xd) + cd * X2;
+  }
+
   // status 0 ok, 1 the condition bound exceeded cond_max (all computed; the caller decides
   // with an SVD), 2 J rank-deficient, 3 M not positive definite, 4 a planar angle undefined.
   // robot = false: Pinocchio's pass ran already and Python-defined rows are in place.
@@ -144,8 +201,12 @@ class Snapshot {
         Gxn(ptr_[B_GXN], m);
     RowMap J(ptr_[B_J], m, n), Jd(ptr_[B_JD], m, n);
     Ln = nu = Gn = std::nan("");
-    for (const Term &t : terms_)
-      if (!fill(t, q, v, x[t.row], J.row(t.row), Jd.row(t.row))) return 4;
+    for (const Term &t : terms_) {
+      if (t.kind >= 4)
+        fill_rotation(t, v, x, J, Jd);
+      else if (!fill(t, q, v, x[t.row], J.row(t.row), Jd.row(t.row)))
+        return 4;
+    }
     // ---- Z, the condition bound's trace and J^{+M} from J's block structure (unit rows of
     // the joint terms, general rows; task_algebra.hpp): f × f and g × g factors, no m × m one
     double trace = 0;
@@ -242,6 +303,7 @@ class Snapshot {
   Eigen::LLT<MatrixXd> llt_;
   bool dense_ = true;  // Λ_x and J^{+M} formed (the Python workspace reads them)
   MatrixXd MJp_, tmp_m_;
+  mutable Eigen::Matrix<double, 3, Eigen::Dynamic> JwL_, JdwL_;  // orientation rows' scratch
   VectorXd tm_, tn_, yv_, MZ_, Mw_, JdZ_, CZ_, JpTg_;
   double xLx_ = 0;
 };

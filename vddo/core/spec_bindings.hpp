@@ -24,11 +24,14 @@ inline void bind_specs(py::module_ &m) {
   py::enum_<TermKind>(m, "TermKind")
       .value("joint", TermKind::joint)
       .value("position", TermKind::position)
-      .value("planar_angle", TermKind::planar_angle);
+      .value("planar_angle", TermKind::planar_angle)
+      .value("orientation", TermKind::orientation)
+      .value("axis", TermKind::axis);
   py::enum_<OrbitKind>(m, "OrbitKind")
       .value("ellipse", OrbitKind::ellipse)
       .value("super_ellipse", OrbitKind::super_ellipse)
-      .value("spiric", OrbitKind::spiric);
+      .value("spiric", OrbitKind::spiric)
+      .value("fourier", OrbitKind::fourier);
   py::enum_<LawKind>(m, "LawKind")
       .value("zda_vddo", LawKind::zda_vddo)
       .value("vddo_ir", LawKind::vddo_ir)
@@ -68,7 +71,10 @@ inline void bind_specs(py::module_ &m) {
       .def_readwrite("ib", &TermSpec::ib)
       .def_readwrite("s_r", &TermSpec::s_r)
       .def_readwrite("s_sin", &TermSpec::s_sin)
-      .def_readwrite("s_b", &TermSpec::s_b);
+      .def_readwrite("s_b", &TermSpec::s_b)
+      .def_readwrite("rotation", &TermSpec::rotation)
+      .def_readwrite("frame_axis", &TermSpec::frame_axis)
+      .def_readwrite("across", &TermSpec::across);
   spec_class<OrbitSpec>(m, "OrbitSpec", "a built-in orbit with its Normalisation")
       .def_readwrite("kind", &OrbitSpec::kind)
       .def_readwrite("a", &OrbitSpec::a)
@@ -77,6 +83,8 @@ inline void bind_specs(py::module_ &m) {
       .def_readwrite("C1", &OrbitSpec::C1)
       .def_readwrite("C2", &OrbitSpec::C2)
       .def_readwrite("C3", &OrbitSpec::C3)
+      .def_readwrite("cosine", &OrbitSpec::cosine)
+      .def_readwrite("sine", &OrbitSpec::sine)
       .def_readwrite("alpha_theta", &OrbitSpec::alpha_theta)
       .def_readwrite("alpha_omega", &OrbitSpec::alpha_omega)
       .def_readwrite("theta_c", &OrbitSpec::theta_c)

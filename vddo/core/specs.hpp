@@ -11,7 +11,7 @@
 namespace vddo_core {
 
 // ---- the constraint terms (vddo.task.terms)
-enum class TermKind { joint = 1, position = 2, planar_angle = 3 };
+enum class TermKind { joint = 1, position = 2, planar_angle = 3, orientation = 4, axis = 5 };
 
 struct TermSpec {
   TermKind kind = TermKind::joint;
@@ -25,18 +25,24 @@ struct TermSpec {
   // planar angle: rotation axis, zero axis, the third axis, the frame axis; their signs
   int ia = 0, ir = 0, j = 0, ib = 0;
   double s_r = 1, s_sin = 1, s_b = 1;
+  // orientation (3 rows): the target rotation R_t (vddo.task.orientation.FrameOrientation)
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
+  // axis (2 rows): the frame axis b and E (2×3), an orthonormal basis across the direction u
+  Eigen::Vector3d frame_axis = Eigen::Vector3d::UnitZ();
+  Eigen::Matrix<double, 2, 3> across = Eigen::Matrix<double, 2, 3>::Zero();
 };
 
 // ---- the phase orbits and laws (vddo.phase.orbits, vddo.phase.laws)
-enum class OrbitKind { ellipse, super_ellipse, spiric };
+enum class OrbitKind { ellipse, super_ellipse, spiric, fourier };
 enum class LawKind { zda_vddo, vddo_ir, vddo };
 enum class GainKind { omega_squared, constant };
 
 struct OrbitSpec {
   OrbitKind kind = OrbitKind::ellipse;
-  double a = 1, b = 1;                                                // ellipse
-  double n = 4;                                                       // super-ellipse
-  double C1 = 0, C2 = 0, C3 = 0;                                      // spiric section
+  double a = 1, b = 1;               // ellipse
+  double n = 4;                      // super-ellipse
+  double C1 = 0, C2 = 0, C3 = 0;     // spiric section
+  std::vector<double> cosine, sine;  // Fourier: [c0, a1 … aN], [b1 … bN] (vddo.phase.fourier)
   double alpha_theta = 1, alpha_omega = 1, theta_c = 0, omega_c = 0;  // Normalisation
 };
 

@@ -6,12 +6,17 @@
 
 namespace vddo_core {
 
-constexpr double RHO_MIN = 1e-12;  // vddo.task.terms.RHO_MIN
+constexpr double RHO_MIN = 1e-12;     // vddo.task.terms.RHO_MIN
+constexpr double SMALL_ANGLE = 1e-2;  // vddo.task.orientation.SMALL_ANGLE [rad]
 
 struct Term {
-  int kind, row, frame;  // kind: TermKind (1 joint, 2 position, 3 planar angle)
-  int i[4];
+  int kind, row, frame;  // kind: TermKind (1 joint, 2 position, 3 planar angle, 4 orientation,
+  int i[4];              // 5 axis)
   double f[4];
+  Eigen::Matrix3d R;              // orientation: the target R_t
+  Eigen::Vector3d b;              // axis: the frame axis
+  Eigen::Matrix<double, 2, 3> E;  // axis: the basis across the world direction
+  int rows() const { return kind == 4 ? 3 : kind == 5 ? 2 : 1; }
 };
 
 // a TermSpec (a built-in term's core_spec, its row set by the constraint map) as Snapshot::fill
@@ -21,10 +26,12 @@ inline Term parse_term(const TermSpec &s, int rows, int nframes) {
   tm.kind = static_cast<int>(s.kind);
   tm.row = s.row;
   tm.frame = s.frame;
-  if (tm.kind < 1 || tm.kind > 3 || tm.row < 0 || tm.row >= rows)
+  if (tm.kind < 1 || tm.kind > 5 || tm.row < 0 || tm.row + tm.rows() > rows)
     throw py::value_error("TaskKernel: bad term spec");
   if (tm.kind >= 2 && (tm.frame < 0 || tm.frame >= nframes))
     throw py::value_error("TaskKernel: bad frame id");
+  tm.R = s.rotation, tm.b = s.frame_axis, tm.E = s.across;
+  if (tm.kind >= 4) return tm;  // i[], f[] unused
   const int ints[3][4] = {
       {s.iq, s.iv, s.continuous ? 1 : 0, 0}, {s.axis, 0, 0, 0}, {s.ia, s.ir, s.j, s.ib}};
   const double floats[3][4] = {

@@ -25,6 +25,7 @@ one-standard-error rule).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -109,6 +110,14 @@ class FourierOrbit(Orbit):
                 "Fourier orbit's curve does not close in that direction"
             )
         self._extent = float(g.min() ** -0.5)
+
+    def core_spec(self) -> Any:
+        return self._spec(
+            FourierOrbit,
+            "fourier",
+            cosine=[float(x) for x in self.cosine],
+            sine=[float(x) for x in self.sine],
+        )
 
     @property
     def order(self) -> int:

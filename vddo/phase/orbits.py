@@ -118,7 +118,7 @@ class Orbit(ABC):
         ``vddo/core/phase_law.hpp``), or None (a formula orbit, a subclass): Python runs it."""
         return None
 
-    def _spec(self, cls: Any, kind: str, **constants: float) -> Any:
+    def _spec(self, cls: Any, kind: str, **constants: Any) -> Any:
         if type(self) is not cls or _core is None or type(self.norm) is not Normalisation:
             return None
         n = self.norm

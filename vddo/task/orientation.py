@@ -8,13 +8,19 @@ q̇ = v (tests/task/test_orientation.py checks both against central differences)
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from vddo.core import core as _core
 from vddo.exceptions import ConfigError
 from vddo.model import Robot, RobotState
 from vddo.task.terms import ConstraintTerm, axis_vector
+
+if TYPE_CHECKING:
+    from typing import Any
 
 
 def skew(w: np.ndarray) -> np.ndarray:
@@ -82,6 +88,13 @@ class FrameOrientation(ConstraintTerm):
         self.target = R
         self.name = f"{frame}.orientation"
 
+    def core_spec(self) -> Any:
+        if type(self) is not FrameOrientation or _core is None:
+            return None
+        return _core.TermSpec(
+            kind=_core.TermKind.orientation, frame=int(self.fid), rotation=self.target
+        )
+
     def fill(self, s: RobotState, x: np.ndarray, J: np.ndarray, Jd: np.ndarray) -> None:
         R = s.frame_rotation(self.fid)
         Re = self.target.T @ R
@@ -126,6 +139,13 @@ class FrameAxis(ConstraintTerm):
         e1 /= np.linalg.norm(e1)
         self.E = np.vstack([e1, np.cross(self.direction, e1)])
         self.name = f"{frame}.{frame_axis} along {np.round(self.direction, 3).tolist()}"
+
+    def core_spec(self) -> Any:
+        if type(self) is not FrameAxis or _core is None:
+            return None
+        return _core.TermSpec(
+            kind=_core.TermKind.axis, frame=int(self.fid), frame_axis=self.b, across=self.E
+        )
 
     def aligned(self, s: RobotState) -> float:
         """d·u ∈ [−1, 1] at ``s``: +1 along the direction, −1 against it."""
