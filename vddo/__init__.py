@@ -61,6 +61,7 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and readers
     from vddo.scenario import load as load_scenario
     from vddo.sim import Simulator, Trajectory
     from vddo.sim.metrics import Criteria, summarize
+    from vddo.sim.run_folder import load_run
     from vddo.task import (
         ConstraintMap,
         ConstraintTerm,
@@ -112,6 +113,7 @@ _LAZY = {
     "Scenario": "vddo.scenario",
     "load_scenario": "vddo.scenario",
     **dict.fromkeys(("Simulator", "Trajectory"), "vddo.sim"),
+    "load_run": "vddo.sim.run_folder",
     **dict.fromkeys(("Criteria", "summarize"), "vddo.sim.metrics"),
     **dict.fromkeys(
         (
@@ -219,6 +221,7 @@ __all__ = [
     "UserPotential",
     "UserTerm",
     "VddoError",
+    "load_run",
     "load_scenario",
     "rk4_step",
     "summarize",

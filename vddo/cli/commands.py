@@ -1,4 +1,4 @@
-"""The ``vddo`` command: run, list, reproduce, view, bench.
+"""The ``vddo`` command: run, list, reproduce, view, video, bench.
 
 Errors print one line on stderr and exit 2 (no traceback unless ``--debug``); every option and
 output path is checked before any work; outputs are written into a staging folder renamed in
@@ -29,6 +29,7 @@ from vddo.cli.listing import VersionAction, cmd_list
 from vddo.cli.orbit import add_orbit_parser
 from vddo.cli.signals import Terminated, install_signals, quiet_stdout
 from vddo.cli.study import cmd_analyze, cmd_check, cmd_inspect, cmd_sweep, letter_sweep
+from vddo.cli.video import add_video_parser
 from vddo.cli.view import cmd_view
 from vddo.exceptions import ConfigError, DivergenceError, VddoError
 from vddo.outputs import GENERATOR, dumps, write_json
@@ -341,6 +342,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--check", action="store_true", help="exit 1 if a budget is missed")
     b.set_defaults(fn=cmd_bench)
     add_orbit_parser(sub)
+    add_video_parser(sub)
     return p
 
 

@@ -21,6 +21,11 @@ class Trajectory:
     quantities at t[k]). ``incomputable_ticks`` counts ticks the law could not compute;
     ``stopped_incomputable_at`` is the time the run stopped because of one (None if it did not).
     ``step_errors`` ∈ R^{C×3}: (t [s], |δq|∞, |δv|∞) of the simulator's step-doubling checks.
+    ``path``: the .npz it was read from (:meth:`load`; None for a run made in this process).
+
+    In a notebook it shows itself (``_repr_mimebundle_``): its length and sizes, and, read from
+    its run folder, the verdict, the recorded page and the figures (:mod:`vddo.sim.display`,
+    which reads files and imports no viz: this layer may not).
     """
 
     t: np.ndarray
@@ -33,6 +38,7 @@ class Trajectory:
     stopped_incomputable_at: float | None = None
     wall_seconds: float = 0.0
     step_errors: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    path: Path | None = field(default=None, compare=False, repr=False)
 
     @property
     def t_ticks(self) -> np.ndarray:
@@ -73,6 +79,7 @@ class Trajectory:
         """
         try:
             tr = cls._load(path)
+            tr.path = Path(path).resolve()
         except ConfigError as e:
             raise ConfigError(f"cannot read trajectory {str(path)!r}: {e}") from None
         except Exception as e:  # zipfile, zlib, json and numpy all have their own errors
@@ -82,6 +89,30 @@ class Trajectory:
                 "by vddo run)"
             ) from None
         return tr
+
+    def describe(self) -> str:
+        """One line: its length, ticks, sizes, robot and the file it came from."""
+        robot = self.meta.get("robot")
+        dur = float(self.t[-1] - self.t[0]) if len(self.t) else 0.0
+        return (
+            f"Trajectory: {dur:.3f} s, {len(self.tau)} ticks, nq = {self.q.shape[1]}, "
+            f"nv = {self.v.shape[1]}"
+            + (f", robot {robot}" if robot else "")
+            + (f", {self.path}" if self.path else "")
+        )
+
+    def _repr_mimebundle_(self, include: Any = None, exclude: Any = None) -> dict[str, str]:
+        """What Jupyter shows: :meth:`describe`, and the run folder's verdict, page (in an
+        iframe) and figures where it was loaded from one (:func:`vddo.sim.display.run_files`)."""
+        from vddo.sim import display
+
+        page: Path | None = None
+        figures: list[Path] = []
+        summary: dict | None = None
+        if self.path is not None:
+            page, figures = display.run_files(self.path)
+            summary = display.read_summary(self.path.parent) if page or figures else None
+        return display.bundle(self.describe(), self.describe(), summary, page, figures)
 
     def check_against(self, nq: int, nv: int, path: str | Path = "the trajectory") -> None:
         """Raise :class:`ConfigError` unless q has nq columns and v nv (the robot's sizes)."""
