@@ -465,3 +465,32 @@ def test_a_python_part_keeps_the_run_in_python_and_is_named():
 
     ctrl = TaskController(r, c.cmap, c.constraint, c.nullspace, additive=[push])
     assert "push" in compiled.plan(Simulator(sc.simulator.plant, ctrl, 0.001))[1]
+
+
+# every operation and function of the formula language, on a perturbed circle (closed, around
+# its centre): the compiled tape (vddo/core/tape.hpp) evaluates each as the NumPy tree does
+EVERY_FUNCTION = (
+    "tb**2 + wb**2 - 1 + 0.05*sin(tb)*cos(wb) + 0.01*tanh(tb*wb) + 0.01*(exp(0.1*tb) - "
+    "cosh(0.1*wb)) + 0.001*atan(wb) + 0.001*abs(tb)*sign(wb) + 0.001*log(2 + tb**2) + "
+    "0.001*sqrt(1 + wb**2) + 0.001*sinh(0.1*tb) + 0.001*tan(0.1*wb) - 0.001*tb/(2 + wb**2) - "
+    "(-0.002)*arctan(tb)**3"
+)
+
+
+@pytest.mark.parametrize(
+    "formula",
+    [EVERY_FUNCTION, "(tb**2 + wb**2)**2 - 2*1.21*tb**2 - 2*wb**2 + 1"],
+    ids=["every_function", "spiric"],
+)
+def test_a_formula_orbit_runs_compiled_and_equal(formula, tmp_path):
+    text = (scenario.examples_dir() / "planar3_joint_spiric.toml").read_text()
+    orbit = text[text.index("[orbit]") : text.index("alpha_theta")]
+    path = tmp_path / "formula.toml"
+    path.write_text(text.replace(orbit, f'[orbit]\ntype = "formula"\nformula = "{formula}"\n'))
+    sc = scenario.load(path)
+    assert compiled.plan(sc.simulator)[0] is not None
+    ta = sc.run(t_final=2.0)
+    sc.simulator.loop = "python"
+    tb = sc.run(t_final=2.0)
+    _same(ta, tb)
+    assert np.ptp(ta.q[:, 0]) > 0.3  # it moved round the orbit: the law's terms were used

@@ -3,6 +3,7 @@
 #pragma once
 
 #include "specs.hpp"
+#include "tape.hpp"
 
 namespace vddo_core {
 
@@ -26,8 +27,6 @@ inline double power(double x, double e) {
                                                    : std::pow(x, e);
 }
 
-inline double sign(double x) { return x > 0 ? 1.0 : x < 0 ? -1.0 : x == 0 ? 0.0 : x; }  // np.sign
-
 // A VDDO-family law on a built-in orbit (vddo.phase.laws / orbits): ξ, a = ξ_ω, b = ξ_θ ω + Kξ;
 // u = (w_m u₋ − a b)/(w + a²) (ZDA-VDDO: w = w_m = w_F; VDDO-IR: w = w_u, w_m = 0) or −b/a
 // (VDDO; in the cancelled form a = ω̄Â, b = ω̄B̂ where it applies).
@@ -35,6 +34,7 @@ struct PhaseLaw {
   OrbitKind orbit = OrbitKind::ellipse;
   double oc[3] = {};  // the orbit's constants: ellipse a, b; super-ellipse n; spiric C1, C2, C3
   std::vector<double> fc, fs;  // Fourier: g's cosine [c0, a1 … aN] and sine [b1 … bN] terms
+  Tape fx, ft, fw;             // formula: ξ̄, ∂ξ̄/∂θ̄, ∂ξ̄/∂ω̄
   double at = 1, aw = 1, thc = 0, omc = 0;  // Normalisation
   GainKind gain = GainKind::omega_squared;  // K_ω(α_ω ω)² or K_ω
   double Kw = 1;
@@ -61,6 +61,8 @@ struct PhaseLaw {
       if (o.cosine.empty() || o.sine.size() + 1 != o.cosine.size())
         throw py::value_error("PhaseLaw: a Fourier orbit needs N + 1 cosine and N sine terms");
       fc = o.cosine, fs = o.sine;
+    } else if (orbit == OrbitKind::formula) {
+      fx = Tape(o.xi), ft = Tape(o.d_theta), fw = Tape(o.d_omega);
     } else {
       for (int k = 0; k < 3; ++k) oc[k] = c[static_cast<int>(orbit)][k];
     }
@@ -88,6 +90,10 @@ struct PhaseLaw {
       return power(a_, n) + power(w_, n) - 1.0;
     }
     if (orbit == OrbitKind::fourier) return fourier(tb, wb, gt, gw, dsq);
+    if (orbit == OrbitKind::formula) {
+      gt = ft(tb, wb), gw = fw(tb, wb), dsq = 0.0;  // not even in ω̄: no cancelled form
+      return fx(tb, wb);
+    }
     const double r2 = tb * tb + wb * wb;
     gt = 4 * tb * (r2 - oc[0]);
     gw = 4 * wb * (r2 - oc[1]);

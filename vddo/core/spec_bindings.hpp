@@ -31,7 +31,16 @@ inline void bind_specs(py::module_ &m) {
       .value("ellipse", OrbitKind::ellipse)
       .value("super_ellipse", OrbitKind::super_ellipse)
       .value("spiric", OrbitKind::spiric)
-      .value("fourier", OrbitKind::fourier);
+      .value("fourier", OrbitKind::fourier)
+      .value("formula", OrbitKind::formula);
+  {
+    py::enum_<TapeOp> op(m, "TapeOp");
+    const char *names[] = {"num",  "theta", "omega", "neg",  "add",  "sub",  "mul",
+                           "div",  "pow",   "sin",   "cos",  "tan",  "exp",  "log",
+                           "sqrt", "abs",   "sign",  "tanh", "sinh", "cosh", "arctan"};
+    for (int k = 0; k <= static_cast<int>(TapeOp::arctan); ++k)
+      op.value(names[k], static_cast<TapeOp>(k));
+  }
   py::enum_<LawKind>(m, "LawKind")
       .value("zda_vddo", LawKind::zda_vddo)
       .value("vddo_ir", LawKind::vddo_ir)
@@ -75,6 +84,9 @@ inline void bind_specs(py::module_ &m) {
       .def_readwrite("rotation", &TermSpec::rotation)
       .def_readwrite("frame_axis", &TermSpec::frame_axis)
       .def_readwrite("across", &TermSpec::across);
+  spec_class<TapeSpec>(m, "TapeSpec", "a formula's postfix tape (vddo/core/tape.hpp)")
+      .def_readwrite("ops", &TapeSpec::ops)
+      .def_readwrite("values", &TapeSpec::values);
   spec_class<OrbitSpec>(m, "OrbitSpec", "a built-in orbit with its Normalisation")
       .def_readwrite("kind", &OrbitSpec::kind)
       .def_readwrite("a", &OrbitSpec::a)
@@ -85,6 +97,9 @@ inline void bind_specs(py::module_ &m) {
       .def_readwrite("C3", &OrbitSpec::C3)
       .def_readwrite("cosine", &OrbitSpec::cosine)
       .def_readwrite("sine", &OrbitSpec::sine)
+      .def_readwrite("xi", &OrbitSpec::xi)
+      .def_readwrite("d_theta", &OrbitSpec::d_theta)
+      .def_readwrite("d_omega", &OrbitSpec::d_omega)
       .def_readwrite("alpha_theta", &OrbitSpec::alpha_theta)
       .def_readwrite("alpha_omega", &OrbitSpec::alpha_omega)
       .def_readwrite("theta_c", &OrbitSpec::theta_c)

@@ -33,7 +33,38 @@ struct TermSpec {
 };
 
 // ---- the phase orbits and laws (vddo.phase.orbits, vddo.phase.laws)
-enum class OrbitKind { ellipse, super_ellipse, spiric, fourier };
+enum class OrbitKind { ellipse, super_ellipse, spiric, fourier, formula };
+
+// a formula orbit's postfix tape (tape.hpp): operands pushed (num takes the next value), the
+// operators and functions applied to the top of the stack
+enum class TapeOp {
+  num,
+  theta,
+  omega,
+  neg,
+  add,
+  sub,
+  mul,
+  div,
+  pow,  // (keep add … pow contiguous: the arity)
+  sin,
+  cos,
+  tan,
+  exp,
+  log,
+  sqrt,
+  abs,
+  sign,
+  tanh,
+  sinh,
+  cosh,
+  arctan
+};
+
+struct TapeSpec {
+  std::vector<int> ops;        // TapeOp values
+  std::vector<double> values;  // the numbers, in order
+};
 enum class LawKind { zda_vddo, vddo_ir, vddo };
 enum class GainKind { omega_squared, constant };
 
@@ -43,6 +74,7 @@ struct OrbitSpec {
   double n = 4;                      // super-ellipse
   double C1 = 0, C2 = 0, C3 = 0;     // spiric section
   std::vector<double> cosine, sine;  // Fourier: [c0, a1 … aN], [b1 … bN] (vddo.phase.fourier)
+  TapeSpec xi, d_theta, d_omega;     // formula: ξ̄, ∂ξ̄/∂θ̄, ∂ξ̄/∂ω̄ (vddo.phase.formula)
   double alpha_theta = 1, alpha_omega = 1, theta_c = 0, omega_c = 0;  // Normalisation
 };
 

@@ -238,3 +238,34 @@ def evaluate(e, tb, wb):
         if k == "/":
             return a / b
         return np.power(a, b)
+
+
+def tape(e, ops: dict[str, int]) -> tuple[list[int], list[float]]:
+    """The expression tree ``e`` as a postfix tape for the compiled core
+    (``vddo/core/tape.hpp``): (operation codes, the numbers in the order the ``num`` codes take
+    them); ``ops`` maps the operation names (``_core.TapeOp``'s: num, theta, omega, neg, add,
+    sub, mul, div, pow and the functions of the trees) to their codes."""
+    names = {"+": "add", "-": "sub", "*": "mul", "/": "div", "**": "pow"}
+    code: list[int] = []
+    values: list[float] = []
+
+    def emit(n) -> None:
+        k = n[0]
+        if k == "num":
+            code.append(ops["num"])
+            values.append(float(n[1]))
+        elif k == "var":
+            code.append(ops["theta" if n[1] == "tb" else "omega"])
+        elif k == "neg":
+            emit(n[1])
+            code.append(ops["neg"])
+        elif k == "fn":
+            emit(n[2])
+            code.append(ops[n[1]])
+        else:
+            emit(n[1])
+            emit(n[2])
+            code.append(ops[names[k]])
+
+    emit(e)
+    return code, values

@@ -18,7 +18,7 @@ import numpy as np
 
 from vddo.core import core as _core
 from vddo.exceptions import ConfigError
-from vddo.phase.formula import derivative, evaluate, parse_formula, simplify
+from vddo.phase.formula import derivative, evaluate, parse_formula, simplify, tape
 
 Phase = float | np.ndarray
 """A phase coordinate (θ, ω, θ̄ or ω̄, or ξ and its partials): one float or an array (a batch)."""
@@ -261,6 +261,19 @@ class FormulaOrbit(Orbit):
 
     def extent_bar(self) -> float:
         return self._extent
+
+    def core_spec(self) -> Any:
+        """ξ̄ and its two derivatives as postfix tapes (:func:`vddo.phase.formula.tape`),
+        evaluated by ``Tape`` in ``vddo/core/tape.hpp``."""
+        if _core is None:
+            return None
+        ops = {name: int(v) for name, v in _core.TapeOp.__members__.items()}
+        tapes = [_core.TapeSpec(ops=c, values=v) for c, v in (tape(e, ops) for e in self._trees)]
+        return self._spec(FormulaOrbit, "formula", xi=tapes[0], d_theta=tapes[1], d_omega=tapes[2])
+
+    @property
+    def _trees(self) -> tuple:
+        return self.expr, self.d_t, self.d_w
 
 
 ORBITS = {
