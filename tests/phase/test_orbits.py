@@ -152,3 +152,21 @@ def test_phase_law_raises_with_fields_where_incomputable():
         law.u(0.0, 0.0)  # ξ_ω = 0 at the origin while ξ = C3 ≠ 0
     assert (e.value.law, e.value.theta, e.value.omega) == ("VDDO", 0.0, 0.0)
     assert isinstance(law.u(0.3, 0.4), float)
+
+
+def test_the_contour_is_kept_per_shape_and_grid_not_per_normalisation():
+    """_contour_polylines keeps the curve on the orbit: the same polylines as a fresh orbit's,
+    recomputed when the shape changes, shared across normalisations (the curve is in θ̄, ω̄)."""
+    from vddo.phase.orbits import Normalisation, _contour_polylines
+
+    o = Ellipse(1.0, 0.5)
+    first = _contour_polylines(o, 201)
+    first[0][:] = 0.0  # a caller's edit of its copy leaves the kept curve alone
+    again = _contour_polylines(o, 201)
+    fresh = _contour_polylines(Ellipse(1.0, 0.5), 201)
+    assert all(np.array_equal(a, b) for a, b in zip(again, fresh, strict=True))
+    o.norm = Normalisation(alpha_theta=3.0, alpha_omega=0.2, theta_c=0.4)
+    assert all(np.array_equal(a, b) for a, b in zip(_contour_polylines(o, 201), fresh, strict=True))
+    o.a = 2.0  # a new shape: its own curve (θ̄ reaches 2)
+    assert max(np.abs(p[:, 0]).max() for p in _contour_polylines(o, 201)) > 1.9
+    assert max(np.abs(p[:, 0]).max() for p in _contour_polylines(o, 101)) > 1.9

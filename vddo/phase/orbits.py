@@ -361,12 +361,31 @@ def vertical_tangent_problem(orbit: Orbit, samples: int = 801) -> str | None:
 
 
 def _contour_polylines(orbit: Orbit, samples: int) -> list[np.ndarray]:
-    """ξ = 0 traced with matplotlib's contour generator on a grid (handles several loops)."""
+    """ξ = 0 traced with matplotlib's contour generator on a grid (handles several loops).
+
+    Kept on the orbit per grid size and shape (its attributes but the normalisation, which the
+    normalised curve does not depend on): building a scenario asks for the same curve up to
+    six times (checks, effort, plots), each a grid of up to 801² evaluations of ξ̄."""
     import contourpy
 
-    L = orbit.extent_bar() * 1.3
-    g = np.linspace(-L, L, samples)
-    T, W = np.meshgrid(g, g)
-    Z = orbit.xi_bar(T, W)
-    gen = contourpy.contour_generator(T, W, Z)
-    return [np.asarray(p) for p in gen.lines(0.0) if len(p) > 2]
+    cache = orbit.__dict__.setdefault("_contours", {})
+    key = (samples, _shape_key(orbit))
+    if key not in cache:
+        L = orbit.extent_bar() * 1.3
+        g = np.linspace(-L, L, samples)
+        T, W = np.meshgrid(g, g)
+        Z = orbit.xi_bar(T, W)
+        gen = contourpy.contour_generator(T, W, Z)
+        cache[key] = [np.asarray(p) for p in gen.lines(0.0) if len(p) > 2]
+    return [p.copy() for p in cache[key]]
+
+
+def _shape_key(orbit: Orbit) -> tuple:
+    """What ξ̄ depends on: the orbit's class and attributes but ``norm`` (arrays by value)."""
+    items = []
+    for k, v in sorted(vars(orbit).items()):
+        if k in ("norm", "_contours", "fit"):
+            continue
+        a = v if isinstance(v, np.ndarray) else None
+        items.append((k, (a.dtype.str, a.shape, a.tobytes()) if a is not None else repr(v)))
+    return (type(orbit).__qualname__, tuple(items))

@@ -66,11 +66,13 @@ def _dgw(orbit, tb: float, wb: float, h: float) -> float:
     return abs(up - dn) / (2 * h)
 
 
-def bounded_flow(orbit, samples: int = 800) -> bool:
+def bounded_flow(orbit, samples: int = 801) -> bool:
     """Whether the orbit's own flow has a bounded ω̇. At a θ-extreme of the curve on ω̄₀ (the
     image of ω = 0; ξ_ω̄ = 0 there) ω̇ = lim −ω ξ_θ/ξ_ω is finite iff ∂ξ_ω̄/∂ω̄ ≠ 0: not on a
     super-ellipse's flat extremes (n > 2: ξ_ω̄ ∝ ω̄^{n−1}), which no motion follows exactly and
-    the law smooths. Singular points of the curve (∇ξ = 0, a spiric's pinch) are left out."""
+    the law smooths. Singular points of the curve (∇ξ = 0, a spiric's pinch) are left out.
+    ``samples``: the contour grid of :func:`vddo.phase.orbits.vertical_tangent_problem`, whose
+    curve the orbit then holds already."""
     wb0 = float(orbit.norm.omega_bar(0.0))
     h = 1e-2 * orbit.extent_bar()
     with np.errstate(all="ignore"):
@@ -128,24 +130,29 @@ def orbit_effort(
     D = np.array([pin.difference(model, Q[k], Q[k + 1]) for k in range(len(grid) - 1)]) / h
     d1 = 0.5 * (D[1:] + D[:-1])  # q′ at the interior grid points
     d2 = (D[1:] - D[:-1]) / h  # q″
-    peak, where, need = 0.0, (0, 0.0, 0.0), np.inf
-    for t, w, wd in zip(th, om, omd, strict=True):
+    # the Pinocchio calls per curve point, then the ratios over all points at once
+    tau, g = np.empty((len(th), robot.nv)), np.empty((len(th), robot.nv))
+    for i, (t, w, wd) in enumerate(zip(th, om, omd, strict=True)):
         f = float(np.clip((t - grid[1]) / h, 0.0, points - 1 - 1e-9))
         k, a = int(f), f - int(f)
         q = pin.interpolate(model, Q[k + 1], Q[k + 2], a)
         dq = (1 - a) * d1[k] + a * d1[min(k + 1, points - 1)]
         ddq = (1 - a) * d2[k] + a * d2[min(k + 1, points - 1)]
-        tau = pin.rnea(model, data, q, dq * w, ddq * w**2 + dq * wd)
-        g = pin.computeGeneralizedGravity(model, data, q)
-        ok = np.isfinite(lim) & (lim > 0)
-        r = np.where(ok, np.abs(tau) / np.where(ok, lim, 1.0), 0.0)
-        if r.max() > peak:
-            peak, where = float(r.max()), (int(np.argmax(r)), float(t), float(w))
-        d = np.abs(tau - g)  # ∝ s²
-        with np.errstate(divide="ignore", invalid="ignore"):
-            room = share * (lim - np.abs(g)) / d
-        room = np.where(ok & (d > 1e-12 * np.maximum(lim, 1.0)), room, np.inf)
-        need = min(need, float(np.min(room)))
+        tau[i] = pin.rnea(model, data, q, dq * w, ddq * w**2 + dq * wd)
+        g[i] = pin.computeGeneralizedGravity(model, data, q)
+    ok = np.isfinite(lim) & (lim > 0)
+    r = np.where(ok, np.abs(tau) / np.where(ok, lim, 1.0), 0.0)
+    peak, where = 0.0, (0, 0.0, 0.0)
+    rmax = r.max(axis=1)
+    i = int(np.argmax(np.where(np.isnan(rmax), -np.inf, rmax)))  # the first largest ratio
+    if r[i].max() > peak:
+        peak, where = float(r[i].max()), (int(np.argmax(r[i])), float(th[i]), float(om[i]))
+    d = np.abs(tau - g)  # ∝ s²
+    with np.errstate(divide="ignore", invalid="ignore"):
+        room = share * (lim - np.abs(g)) / d
+    room = np.where(ok & (d > 1e-12 * np.maximum(lim, 1.0)), room, np.inf)
+    per_point = room.min(axis=1)
+    need = float(per_point[~np.isnan(per_point)].min(initial=np.inf))
     if not np.isfinite(lim).any():
         return None
     scale = float(np.sqrt(np.clip(need, 0.0, 1.0)))
