@@ -1,8 +1,10 @@
-"""Controllers and their composition: constraint-space and null-space laws, potentials, the
-task-space composition τ = Jᵀτ_x + Nᵀτ_n, and the per-joint computed-torque phase controller."""
+"""Controllers and their composition: constraint-space and null-space laws (k phase coordinates
+too), potentials, the task-space composition τ = Jᵀτ_x + Nᵀτ_n, and the per-joint
+computed-torque phase controller."""
 
 from vddo.control.base import Controller
 from vddo.control.constraint import ConstraintPD, ConstraintSpaceLaw
+from vddo.control.coordinates import PhaseCoordinatesLaw
 from vddo.control.joint_space import JointPhaseController
 from vddo.control.nullspace import EnergyLaw, NullSpaceLaw, PhaseNullSpaceLaw
 from vddo.control.potentials import (
@@ -22,6 +24,7 @@ __all__ = [
     "JointPhaseController",
     "JointPotential",
     "NullSpaceLaw",
+    "PhaseCoordinatesLaw",
     "PhaseNullSpaceLaw",
     "Potential",
     "TaskController",

@@ -40,7 +40,9 @@ class ConstraintPD(ConstraintSpaceLaw):
         self.D_x = spd("D_x", D_x, m)
 
     def tau_x(self, ts: TaskState) -> np.ndarray:
-        return ts.Gamma_xn * ts.nu + ts.J_pinv_M.T @ ts.g - self.D_x @ ts.xd - self.K_x @ ts.x
+        # Γ_xn ∈ R^m with a scalar ν, or R^{m×k} with ν ∈ R^k (k phase coordinates)
+        Gnu = ts.Gamma_xn * ts.nu if ts.Gamma_xn.ndim == 1 else ts.Gamma_xn @ ts.nu
+        return Gnu + ts.J_pinv_M.T @ ts.g - self.D_x @ ts.xd - self.K_x @ ts.x
 
     def V_x(self, ts: TaskState) -> float:
         return 0.5 * float(ts.xd @ ts.Lambda_x @ ts.xd) + 0.5 * float(ts.x @ self.K_x @ ts.x)

@@ -25,7 +25,8 @@ from vddo.task.terms import ConstraintTerm
 
 
 class NullSpaceLaw(ABC):
-    """Produces the scalar τ_n from a task state."""
+    """Produces the scalar τ_n from a task state (τ_n ∈ R^k for k phase coordinates:
+    :class:`~vddo.control.coordinates.PhaseCoordinatesLaw`)."""
 
     has_memory = False
 

@@ -110,7 +110,8 @@ class TaskController(Controller):
         ts = self.ts.update(q, v)
         tau_x = self.constraint.tau_x(ts)
         tau_n = self.nullspace.tau_n(ts)
-        tau = ts.J.T @ tau_x + ts.N * tau_n
+        # N ∈ R^n and a scalar τ_n, or N ∈ R^{k×n} and τ_n ∈ R^k (k phase coordinates)
+        tau = ts.J.T @ tau_x + (ts.N * tau_n if ts.N.ndim == 1 else ts.N.T @ tau_n)
         for f in self.additive:
             tau = tau + f(q, v)
         self._tau_prev = ensure_finite(tau, q, v, "task-space controller")

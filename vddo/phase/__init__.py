@@ -1,6 +1,7 @@
 """The phase-space layer: orbits ξ(θ̄, ω̄) = 0, the formula language, the ZDA smoother and the
-VDDO-family laws (VDDO, VDDO-IR, ZDA-VDDO)."""
+VDDO-family laws (VDDO, VDDO-IR, ZDA-VDDO), the coupling of phase coordinates."""
 
+from vddo.phase.coupling import PhaseCoupling
 from vddo.phase.fourier import FitReport, FourierOrbit, data_normalisation, fit_fourier
 from vddo.phase.laws import LAWS, VDDO, VDDOIR, ZDAVDDO, Gain, PhaseLaw
 from vddo.phase.orbits import (
@@ -27,6 +28,7 @@ __all__ = [
     "Gain",
     "Normalisation",
     "Orbit",
+    "PhaseCoupling",
     "PhaseLaw",
     "SpiricSection",
     "SuperEllipse",

@@ -25,7 +25,7 @@ from vddo.model import Robot
 from vddo.outputs import check_name
 from vddo.plant.interaction import ExternalTorque, Hold
 from vddo.plant.plant import Plant
-from vddo.scenario import engine, readers, starts
+from vddo.scenario import coordinates, engine, readers, starts
 from vddo.scenario.orbit_effort import orbit_speed
 from vddo.scenario.scenario import Scenario
 from vddo.scenario.table import Table, check_document, default_of, nonnegative, positive
@@ -260,6 +260,9 @@ def _joint_orbits(
 
 def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coords: list):
     terms = [x for t in top.tables("constraint") for x in readers.terms(t, robot, s.notes)]
+    if coordinates.given(top):  # k phase coordinates, [[nullspace.coordinates]]
+        cmap, law_n, q_star = coordinates.phase_coordinates(top, robot, terms, s, orbits, coords)
+        return _composed(top, robot, fcomp, s, cmap, law_n, q_star)
     if not terms:
         top.fail(
             "constraint", "give [[constraint]] terms (with [nullspace]) or [[joint_orbit]] entries"
@@ -323,6 +326,10 @@ def _task_controller(top: Table, robot: Robot, fcomp, s: _Sim, orbits: list, coo
         orbits.append(orbit)
         coords.append(coord.name)
     nt.done()
+    return _composed(top, robot, fcomp, s, cmap, law_n, q_star)
+
+
+def _composed(top: Table, robot: Robot, fcomp, s: _Sim, cmap, law_n, q_star):
     # the gains where the run starts (the phase law's default start moved it onto the orbit):
     # Λ_x there, not at the home posture (1 rad away on the Kinova, Λ_x 18× apart)
     constraint, s.gains = _constraint_gains(

@@ -35,7 +35,10 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
         "",
         "per-joint phase orbits by computed torque (instead of constraints)",
     ),
-    (TOP, "constraint"): ("", "rows of x(q) (m = n − 1 in all); with [nullspace]"),
+    (TOP, "constraint"): (
+        "",
+        "rows of x(q) (m = n − 1 in all; n − k with k [[nullspace.coordinates]]); with [nullspace]",
+    ),
     (TOP, "constraint_controller"): (
         "",
         "K_x, D_x explicit, or omega_x/zeta, or omitted (automatic)",
@@ -170,7 +173,36 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
         "(k_n = Λ_n(2π/T)²/σ²)",
     ),
     ("nullspace", "H_d"): ("J", "energy: desired energy"),
-    ("nullspace", "coupling"): ("", "energy: the power-conserving −Γ_xnᵀẋ (G29)"),
+    ("nullspace", "coupling"): (
+        "",
+        "energy: the power-conserving −Γ_xnᵀẋ (G29); phase with coordinates: the table "
+        "[nullspace.coupling] (pairs, phase_offset, gain)",
+    ),
+    ("nullspace", "coordinates"): (
+        "",
+        "phase: k ≥ 2 phase coordinates, each with its own orbit and law, on the "
+        "submanifold of n − k constraint rows (docs/phase_coordinates.md; Python loop)",
+    ),
+    ("nullspace.coordinates[]", "coordinate"): (
+        "",
+        "a one-row term (as [[constraint]], no target)",
+    ),
+    ("nullspace.coordinates[]", "orbit"): ("", "as [orbit]"),
+    ("nullspace.coordinates[]", "law"): ("", "as [law]"),
+    ("nullspace.coupling", "pairs"): (
+        "",
+        "[i, j] index pairs (0-based, in the coordinates' order) kept at a phase offset",
+    ),
+    ("nullspace.coupling", "phase_offset"): (
+        "rad",
+        "Δ, the target of φ_j − φ_i (φ = atan2(−ω̄, θ̄), the phase on the orbit): one, or one "
+        "per pair",
+    ),
+    ("nullspace.coupling", "gain"): (
+        "1/s",
+        "κ: each orbit's speed factor λ = 1 + (κ/Ω)Σ sin(e); a pair locks at 2κ; at most "
+        "Ω/(2 × the coordinate's pairs)",
+    ),
     ("nullspace", "coordinate"): ("", "phase: the phase coordinate, a one-row term (no target)"),
     ("orbit", "type"): (
         "",
@@ -226,6 +258,9 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
 ALIASES = {
     "joint_orbit[].orbit": "orbit",
     "joint_orbit[].law": "law",
+    "nullspace.coordinates[].orbit": "orbit",
+    "nullspace.coordinates[].law": "law",
+    "nullspace.coordinates[].coordinate": C,
     "nullspace.coordinate": C,
     "nullspace.task": C,
 }
@@ -235,6 +270,8 @@ COMPUTED = {  # defaults that depend on the robot, the orbit, dt or the context
     (TOP, "orbit"): "required with a phase null space",
     (TOP, "law"): "required with a phase null space",
     (TOP, "nullspace"): "required with [[constraint]]",
+    ("nullspace.coupling", "pairs"): "the chain [[0, 1], [1, 2] …]",
+    ("nullspace", "coupling"): "energy: true; phase: none (uncoupled)",
     (R, "name"): "give name or urdf",
     (R, "urdf"): "give name or urdf",
     (S, "q0"): "q_default projected",

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from vddo.control.base import Controller
+from vddo.control.coordinates import PhaseCoordinatesLaw
 from vddo.control.nullspace import EnergyLaw
 from vddo.exceptions import DivergenceError
 from vddo.model import Robot
@@ -103,6 +104,7 @@ class Scenario:
         criteria: Criteria | None = None,
     ) -> dict[str, Any]:
         """The run's summary and verdict (:func:`vddo.sim.metrics.summarize`)."""
+        law = getattr(self.controller, "nullspace", None)
         out = summarize(
             tr,
             self.simulator.plant.robot,
@@ -112,6 +114,8 @@ class Scenario:
             criteria,
             divergence,
             [(h.t_start, h.t_end) for h in self.simulator.plant.holds],
+            self.orbit_coordinates,
+            law.coupling if isinstance(law, PhaseCoordinatesLaw) else None,
         )
         if out.get("loop") == "python":
             out["loop_note"] = self.simulator.loop_note

@@ -10,13 +10,14 @@ from vddo.model import Robot
 from vddo.task.state import ConstraintMap, TaskState
 
 
-def orbit_start(orbit) -> float:
+def orbit_start(orbit, largest: bool = True) -> float:
     """θ [rad or m] where the orbit crosses ω = 0 at its largest θ̄ (a point of the orbit at
-    rest), from its contour refined by Newton steps of ξ̄ in θ̄."""
+    rest; ``largest = False``: its smallest), from its contour refined by Newton steps of ξ̄
+    in θ̄."""
     wb0 = float(orbit.norm.omega_bar(0.0))
     poly = np.vstack(orbit.curve_bar(400))
     near = poly[np.abs(poly[:, 1] - wb0) <= max(0.05, np.abs(poly[:, 1] - wb0).min() * 1.01)]
-    tb = float(near[:, 0].max())
+    tb = float(near[:, 0].max() if largest else near[:, 0].min())
     for _ in range(20):
         gt, _ = orbit.grad_bar(tb, wb0)
         if not gt:

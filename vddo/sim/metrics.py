@@ -17,7 +17,7 @@ left. :func:`summarize` gathers everything into one strict-JSON-ready dict with 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -29,11 +29,20 @@ from vddo.sim.orbit_distance import (
     distance_to_curve,  # noqa: F401 (its former home)
     distance_to_orbit,
 )
+from vddo.sim.phase_metrics import orbit_distances, phase_pairs, worst_label
 from vddo.sim.stability import TOLERANCE, consistency
+from vddo.sim.windows import (
+    final_window,
+    halves,
+    window_max_abs,
+    window_mean_abs,
+    window_rows,
+)
 
 if TYPE_CHECKING:
     from vddo.exceptions import DivergenceError
     from vddo.model import Robot
+    from vddo.phase.coupling import PhaseCoupling
     from vddo.phase.orbits import Orbit
     from vddo.sim.trajectory import Trajectory
     from vddo.task.state import ConstraintMap
@@ -53,6 +62,8 @@ class Criteria:
         effort_tol: max over ticks (outside holds) and joints of |τ_i| / effort limit_i (1: the
             commanded torque never exceeded a limit).
         joint_limit_tol: largest excursion beyond a URDF position limit [m or rad].
+        phase_tol: the largest RMS over the window of a coupled pair's phase error
+            wrap(φ_j − φ_i − Δ) [rad] (k phase coordinates with a coupling).
         settle_fraction: the settling test: each error criterion is also evaluated over the
             first and the second half of the final window; the run is still settling (not
             converged) if the two differ by more than ``settle_fraction`` × its tolerance.
@@ -68,16 +79,10 @@ class Criteria:
     energy_tol: float = 0.01
     effort_tol: float = 1.0
     joint_limit_tol: float = 1e-4
+    phase_tol: float = 0.05
     settle_fraction: float = 0.1
     runaway_travel: float = 100.0
     runaway_effort: float = 1e3
-
-
-def final_window(t: np.ndarray, window: float) -> np.ndarray:
-    """Boolean mask of the samples with t ≥ t_end − window (with a half-tick tolerance)."""
-    t = np.asarray(t)
-    dt = t[1] - t[0] if t.size > 1 else 0.0
-    return t >= t[-1] - window - 0.5 * dt
 
 
 def orbit_rmse_batch(t: np.ndarray, xi: np.ndarray, mask: np.ndarray, window: float = 2.0) -> float:
@@ -91,32 +96,11 @@ def orbit_rmse_batch(t: np.ndarray, xi: np.ndarray, mask: np.ndarray, window: fl
     return float(np.sqrt(per_trial.mean()))
 
 
-def _window(t: np.ndarray, x: np.ndarray, window: float) -> np.ndarray:
-    """The finite rows of x (K or K×m) in the final window (rows with any NaN dropped)."""
-    if len(t) == 0:
-        return np.empty((0,))
-    x = np.asarray(x, float)
-    xw = x[final_window(t, window)]
-    rows = xw.reshape(len(xw), -1)
-    return xw[np.isfinite(rows).all(axis=1)]
-
-
 def orbit_rmse(t: np.ndarray, xi: np.ndarray, window: float = 2.0) -> float | None:
     """M10 for one trajectory: sqrt(mean ξ² over the last ``window`` seconds); None if no
     computable tick lies in the window."""
-    w = _window(t, xi, window)
+    w = window_rows(t, xi, window)
     return float(np.sqrt(np.mean(w**2))) if w.size else None
-
-
-def window_max_abs(t: np.ndarray, x: np.ndarray, window: float) -> float | None:
-    """max |x| over the last ``window`` seconds (x is K or K×m); None if no computable tick."""
-    w = _window(t, x, window)
-    return float(np.max(np.abs(w))) if w.size else None
-
-
-def window_mean_abs(t: np.ndarray, x: np.ndarray, window: float) -> float | None:
-    w = _window(t, x, window)
-    return float(np.mean(np.abs(w))) if w.size else None
 
 
 def orbit_distance_windows(
@@ -140,21 +124,6 @@ def orbit_distance_windows(
         dm = d[m & ok]
         out.append(float(np.sqrt(np.mean(dm**2))) if dm.size else None)
     return out[0], out[1], out[2]
-
-
-def halves(
-    t: np.ndarray,
-    x: np.ndarray,
-    window: float,
-    stat: Callable[[np.ndarray, np.ndarray, float], float | None],
-) -> tuple[float | None, float | None]:
-    """``stat`` (window_max_abs or window_mean_abs) over the first and the second half of the
-    final window."""
-    t = np.asarray(t)
-    if not len(t):
-        return None, None
-    cut = int(np.searchsorted(t, t[-1] - 0.5 * window - 1e-9))
-    return stat(t[:cut], x[:cut], 0.5 * window), stat(t, x, 0.5 * window)
 
 
 def effort(tau: np.ndarray, limit: np.ndarray) -> tuple[float | None, float | None]:
@@ -194,6 +163,8 @@ def summarize(
     criteria: Criteria | None = None,
     divergence: DivergenceError | None = None,
     holds: Sequence[tuple[float, float]] = (),
+    coordinates: Sequence[str] = (),
+    coupling: PhaseCoupling | None = None,
 ) -> dict[str, Any]:
     """The summary of a run with its verdict (see the module docstring).
 
@@ -207,6 +178,9 @@ def summarize(
         divergence: the :class:`~vddo.exceptions.DivergenceError` that ended the run, if any.
         holds: (t_start, t_end) [s] of the holds; their ticks do not count for the effort
             criterion (``max_effort_ratio`` still covers every tick).
+        coordinates: the phase coordinates' names, one per orbit (``orbit_distances``).
+        coupling: the coupling of k phase coordinates, if any (``phase_pairs`` and the
+            ``phase_tol`` criterion).
     """
     c = criteria or Criteria()
     t, L, w = tr.t_ticks, tr.logs, c.window
@@ -215,6 +189,7 @@ def summarize(
     out: dict = {"verdict": None, "converged": None, "reasons": []}
     reasons = out["reasons"]
     halves_of: dict = {}  # each error criterion over the two halves of the final window
+    orbit_what = "orbit distance (RMS, normalised)"
     if logs.XI in L and K:
         out["orbit_rmse"] = orbit_rmse(t, L[logs.XI], w)
         S = L[logs.S].reshape(K, -1)
@@ -222,6 +197,8 @@ def summarize(
         dd = [orbit_distance_windows(t, S[:, i], Sd[:, i], o, w) for i, o in enumerate(orbits)]
         d = [x[0] for x in dd]
         out["orbit_distance_rms"] = _max_or_none(d)
+        out["orbit_distances"] = orbit_distances(coordinates, d)  # each phase coordinate's
+        orbit_what += worst_label(coordinates, d)
         halves_of["orbit_distance_rms"] = (
             _max_or_none([x[1] for x in dd]),
             _max_or_none([x[2] for x in dd]),
@@ -230,6 +207,9 @@ def summarize(
         out["orbit_rmse"] = None
         if orbits:
             out["orbit_distance_rms"] = None
+    if coupling is not None and K:  # the phase errors of the coupled pairs
+        pp = phase_pairs(t, L, coupling, coordinates, w)
+        out["phase_pairs"], out["phase_error_rms"], halves_of["phase_error_rms"] = pp
     if cmap is not None:
         x = L.get(logs.X)  # absent when no tick was computable
         xw = x.reshape(K, cmap.m) if x is not None else np.full((K, cmap.m), np.nan)
@@ -348,7 +328,9 @@ def summarize(
     else:
         needed = []
         if "orbit_distance_rms" in out:
-            needed.append(("orbit_distance_rms", c.orbit_tol, "orbit distance (RMS, normalised)"))
+            needed.append(("orbit_distance_rms", c.orbit_tol, orbit_what))
+        if "phase_error_rms" in out:
+            needed.append(("phase_error_rms", c.phase_tol, "phase error of a pair (RMS) [rad]"))
         if "energy_error_relative" in out:
             needed.append(("energy_error_relative", c.energy_tol, "energy error |H − H_d|/H_d"))
         if cmap is not None:

@@ -34,13 +34,17 @@ from vddo.task.terms import ConstraintTerm
 
 class ConstraintMap:
     """x(q) ∈ R^m stacked from constraint terms; m = n − 1 is required for the null-space
-    quantities (a larger null space raises :class:`NotSupportedError`).
+    quantities (a larger null space raises :class:`NotSupportedError`; m = n − k with k phase
+    coordinates is :class:`~vddo.task.coordinates.PhaseCoordinateMap`).
 
     Args:
         robot: the controller's robot model.
         terms: the constraint primitives.
         cond_max: largest condition number of J accepted before :class:`SingularityError`.
     """
+
+    null_dim = 1
+    """k = n − m, the null space's dimension (a subclass with k phase coordinates sets it)."""
 
     def __init__(
         self, robot: Robot, terms: Sequence[ConstraintTerm], cond_max: float = 1e6
@@ -56,10 +60,11 @@ class ConstraintMap:
                 f"{self.m} constraints on a robot with n = {n} DOF leave no "
                 "null space; use at most n − 1"
             )
-        if self.m != n - 1:
+        if self.m != n - self.null_dim:
             raise NotSupportedError(
                 f"{self.m} constraints on n = {n} DOF leave a {n - self.m}-D null space; only "
-                "m = n − 1 (a 1-D submanifold) is supported yet"
+                "m = n − 1 (a 1-D submanifold) is supported, or m = n − k with k phase "
+                "coordinates (PhaseCoordinateMap)"
             )
         self.cond_max = float(cond_max)
         self.slices = []
@@ -73,6 +78,10 @@ class ConstraintMap:
 
     def names(self) -> list[str]:
         return [t.name for t in self.terms]
+
+    def state_class(self) -> type[TaskState]:
+        """The snapshot class ``TaskState(cmap)`` makes for this map (a subclass for k > 1)."""
+        return TaskState
 
     def core_spec(self) -> Any:
         """The terms' ``_core.TermSpec`` with their rows set (the compiled loop's constraint
@@ -159,6 +168,12 @@ class TaskState:
     Lambda_n: float
     nu: float
     Gamma_n: float
+
+    def __new__(cls, cmap: ConstraintMap | None = None, *args: Any, **kwargs: Any) -> TaskState:
+        # TaskState(cmap) is the snapshot its map calls for, as pathlib.Path picks its flavour:
+        # a map of k phase coordinates has the k-D one (vddo/task/coordinates.py)
+        sub = cmap.state_class() if cls is TaskState and cmap is not None else cls
+        return object.__new__(sub)
 
     def __init__(
         self, cmap: ConstraintMap, robot_state: RobotState | None = None, backend: str = "auto"
