@@ -32,13 +32,13 @@ from vddo.task.state import TaskState
 class PhaseCoordinatesLaw(NullSpaceLaw):
     """One VDDO-family law per phase coordinate of ``cmap`` (in its order), coupled by
     ``coupling`` where given; τ_n ∈ R^k (see the module docstring). Laws with memory (ZDA-VDDO)
-    keep their own u_{k−1}: the law's part of u, not the coupling's.
+    keep their own previous input u' (in their orbit's time scale), not the coupled u.
 
     Raises:
         ConfigError: not one law per coordinate, or a coupling of another number of
             coordinates.
-        IncomputableError (from :meth:`tau_n`): the coordinates do not parametrise the
-            submanifold at this state (cond([J; S]) too large), or a law is incomputable.
+        IncomputableError: from :meth:`tau_n`, where the coordinates do not parametrise the
+            submanifold (cond([J; S]) too large) or a law is incomputable.
     """
 
     u_prev: list[float | None]
