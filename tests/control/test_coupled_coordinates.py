@@ -227,3 +227,18 @@ def test_one_diverging_coordinate_is_not_converged():
     d = [e["orbit_distance_rms"] for e in s["orbit_distances"]]
     assert d[0] < 0.05 < d[1], d
     assert any("orbit distance (RMS, normalised) of joint joint2" in x for x in s["reasons"])
+
+
+@pytest.mark.slow
+def test_floquet_multiplier_of_the_locked_cycle_is_the_phase_models():
+    """The anti-phase cycle's largest nontrivial Floquet multiplier is the phase model's
+    contraction of the phase error over one period, exp(−2κT) with T = 2π/Ω (vddo analyze)."""
+    from vddo.analysis.analyze import analyze
+
+    sc = scenario.load("planar3_two_joints_antiphase")
+    res = analyze(sc)
+    cp = sc.controller.nullspace.coupling
+    T = 2 * np.pi / cp.rate[0]
+    assert abs(res["period"] - T) < 1e-3 * T
+    expected = np.exp(-2 * cp.gain * T)
+    assert abs(res["max_nontrivial_modulus"] - expected) < 0.02 * expected, res["multipliers"]

@@ -162,7 +162,13 @@ def test_public_api():
 
 
 @pytest.mark.parametrize(
-    "name", ["planar3_joint_spiric", "panda_line_energy", "double_pendulum_per_joint"]
+    "name",
+    [
+        "planar3_joint_spiric",
+        "panda_line_energy",
+        "double_pendulum_per_joint",
+        "planar3_two_joints_antiphase",
+    ],
 )
 def test_logs_follow_the_declared_schema(name):
     """What each controller logs is declared in vddo.control.logs (name, shape, writer)."""
@@ -173,6 +179,8 @@ def test_logs_follow_the_declared_schema(name):
     tr = sc.run(t_final=0.05)
     m = sc.cmap.m if sc.cmap is not None else None
     k = len(sc.orbits)
+    coupling = getattr(getattr(sc.controller, "nullspace", None), "coupling", None)
+    pairs = len(coupling.pairs) if hasattr(coupling, "pairs") else None
     parts = [type(sc.controller).__name__]
     for attr in ("constraint", "nullspace"):
         if hasattr(sc.controller, attr):
@@ -180,9 +188,9 @@ def test_logs_follow_the_declared_schema(name):
     for key, arr in tr.logs.items():
         field = SCHEMA[key]  # an undeclared name fails here
         assert set(field.writers) & set(parts), (key, field.writers, parts)
-        want = {"m": (m,), "k": (k,), (): ()}[field.shape]
-        if field.shape == "k" and type(sc.controller).__name__ != "JointPhaseController":
-            want = ()  # one phase coordinate on the submanifold: a scalar
+        want = {"m": (m,), "k": (k,), "p": (pairs,), (): ()}[field.shape]
+        if field.shape == "k" and k <= 1 and type(sc.controller).__name__ != "JointPhaseController":
+            want = ()  # a 1-D null space (one phase coordinate, or energy): a scalar
         assert arr.shape[1:] == want, (key, arr.shape)
 
 
