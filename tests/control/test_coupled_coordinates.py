@@ -176,8 +176,9 @@ def test_refusals_and_incomputable(robots):
     o = [_circle(), _circle()]
     with pytest.raises(ConfigError, match=r"gain must be in \(0, 1\]"):
         PhaseCoupling(o, [[0, 1]], 0.0, 1.5)  # Ω/(2 p) = 2/2
-    with pytest.raises(ConfigError, match="two different"):
-        PhaseCoupling(o, [[0, 0]])
+    for bad in ([[0, 0]], [[True, False]], [[0, 1.0]], [[0, 1, 2]]):
+        with pytest.raises(ConfigError, match="two different"):
+            PhaseCoupling(o, bad)
     with pytest.raises(ConfigError, match="given twice"):
         PhaseCoupling(o, [[0, 1], [1, 0]])
     with pytest.raises(ConfigError, match="one per pair"):

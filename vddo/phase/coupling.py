@@ -37,6 +37,10 @@ NEWTON_STEPS = 30
 NEWTON_TOL = 1e-13
 
 
+def _index(i: object) -> bool:
+    return isinstance(i, int | np.integer) and not isinstance(i, bool)
+
+
 def wrap(angle: ArrayLike) -> np.ndarray:
     """The angle in (−π, π] [rad]."""
     a = np.asarray(angle, float)
@@ -87,7 +91,7 @@ class PhaseCoupling:
             pairs = [(i, i + 1) for i in range(k - 1)]
         self.pairs: list[tuple[int, int]] = []
         for p in pairs:
-            ok = len(p) == 2 and all(isinstance(i, int | np.integer) and 0 <= i < k for i in p)
+            ok = len(p) == 2 and all(_index(i) and 0 <= i < k for i in p)
             if not ok or p[0] == p[1]:
                 raise ConfigError(
                     f"coupling pair {list(p)!r}: two different coordinate indices in [0, {k - 1}]",
