@@ -91,3 +91,51 @@ def test_no_triad_without_an_orientation_term():
     )
     qs = pin.neutral(robot.model) + np.outer(np.linspace(0, 0.5, 10), np.ones(robot.nq))
     assert not [k for k in _tracks(_record(robot, cmap, qs)) if "triad" in k]
+
+
+def test_tube_rings_are_round_and_across_the_path(rng):
+    from vddo.viz.overlays import tube, tube_rings
+
+    s = np.linspace(0, 4 * np.pi, 300)
+    path = np.c_[np.cos(s), np.sin(s), 0.1 * s] + 1e-3 * rng.normal(size=(300, 3))
+    rings = tube_rings(path, 0.01)
+    t = np.gradient(path, axis=0)
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    d = rings - path[:, None, :]
+    assert np.abs(np.linalg.norm(d, axis=2) - 0.01).max() < 1e-12
+    assert np.abs(np.einsum("kij,kj->ki", d, t)).max() < 1e-12  # across the local direction
+    # parallel transport: consecutive rings do not twist (each point moves little)
+    assert np.linalg.norm(np.diff(d, axis=0), axis=2).max() < 0.01 * 0.2
+    v, f = tube(path, 0.01)
+    assert v.shape == (300 * 6, 3) and f.shape == (2 * 6 * 299, 3) and f.max() == len(v) - 1
+
+
+def test_the_trail_is_one_tube_cut_into_pieces_that_appear_in_turn():
+    """draw_trail: each piece holds the rings of its stretch of the trace (the whole trace's
+    tube, cut at ring boundaries, so pieces join without a seam) and appears at the frame its
+    last point is reached."""
+    from meshcat.servers.tree import find_node
+
+    from vddo.viz.overlays import draw_trail, tube_rings
+    from vddo.viz.scene import Tracks
+    from vddo.viz.static_page import recorder
+
+    s = np.linspace(0, 6, 50)
+    trace = np.c_[np.cos(s), np.sin(s), 0.1 * s]
+    vis, tracks = recorder(), Tracks(10.0)
+    draw_trail(vis, trace, 2 * np.arange(50), 0.01, tracks, pieces=7)
+    rings = tube_rings(trace, 0.01).reshape(-1, 3)
+    got, starts = [], []
+    for k in range(7):
+        obj = umsgpack.unpackb(
+            find_node(vis.window.tree, ["meshcat", "overlay", "trail", f"{k:03d}"]).object
+        )
+        pos = obj["object"]["geometries"][0]["data"]["attributes"]["position"]["array"]
+        v = np.frombuffer(pos.data, np.float32).reshape(-1, 3)
+        got.append(v)
+        clip = next(c for c in tracks.lower() if c["path"].endswith(f"trail/{k:03d}"))
+        starts.append(clip["clip"]["tracks"][0]["keys"][-1]["time"])
+    # consecutive pieces share their boundary ring; together they are the whole tube
+    whole = np.vstack([got[0]] + [g[6:] for g in got[1:]])
+    assert np.abs(whole - rings).max() < 1e-6  # float32 on the page
+    assert starts == sorted(starts) and starts[-1] == 2 * 49

@@ -71,9 +71,10 @@ def last_period(q: np.ndarray, v: np.ndarray, min_fraction: float = 0.02, tol: f
     return None
 
 
-def tube(points: np.ndarray, radius: float, sides: int = 6):
-    """(vertices (N·sides×3), faces) of a tube of ``radius`` [m] along the polyline ``points``
-    (N×3), its rings carried along by parallel transport (no twist)."""
+def tube_rings(points: np.ndarray, radius: float, sides: int = 6) -> np.ndarray:
+    """The rings (N×sides×3) of a tube of ``radius`` [m] along the polyline ``points`` (N×3):
+    ring k of ``sides`` points around points[k], across the local direction, carried along by
+    parallel transport (no twist)."""
     p = np.asarray(points, float)
     t = np.gradient(p, axis=0) if len(p) > 1 else np.zeros((1, 3))
     ok = np.linalg.norm(t, axis=1) > 1e-12
@@ -88,19 +89,30 @@ def tube(points: np.ndarray, radius: float, sides: int = 6):
         a = np.cross(t[0], [1.0, 0.0, 0.0])
     a /= np.linalg.norm(a)
     ang = 2 * np.pi * np.arange(sides) / sides
+    c, sn = np.cos(ang)[:, None], np.sin(ang)[:, None]
     verts = np.empty((len(p), sides, 3))
     for k in range(len(p)):
         a = a - (a @ t[k]) * t[k]
         na = np.linalg.norm(a)
         a = a / na if na > 1e-9 else np.cross(t[k], [0.0, 1.0, 0.0])
-        b = np.cross(t[k], a)
-        verts[k] = p[k] + radius * (np.outer(np.cos(ang), a) + np.outer(np.sin(ang), b))
-    i = np.arange(len(p) - 1)[:, None] * sides
+        verts[k] = p[k] + radius * (c * a + sn * np.cross(t[k], a))
+    return verts
+
+
+def tube_faces(rings: int, sides: int = 6) -> np.ndarray:
+    """The triangles (2·sides·(rings − 1)×3 vertex indices) joining consecutive rings."""
+    i = np.arange(rings - 1)[:, None] * sides
     j = np.arange(sides)[None, :]
     j1 = (j + 1) % sides
     quads = np.stack([i + j, i + sides + j, i + sides + j1, i + j1], axis=-1).reshape(-1, 4)
-    faces = np.vstack([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
-    return verts.reshape(-1, 3), faces
+    return np.vstack([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+
+
+def tube(points: np.ndarray, radius: float, sides: int = 6):
+    """(vertices (N·sides×3), faces) of a tube of ``radius`` [m] along the polyline ``points``
+    (N×3) (:func:`tube_rings`, :func:`tube_faces`)."""
+    rings = tube_rings(points, radius, sides)
+    return rings.reshape(-1, 3), tube_faces(len(rings), sides)
 
 
 def _tube_object(points, radius, color, opacity=1.0):
@@ -130,14 +142,20 @@ def draw_trail(vis, trace: np.ndarray, frames: np.ndarray, radius: float, tracks
     """The trail: the trace cut into up to ``pieces`` tubes, each shown by ``tracks``
     (:class:`vddo.viz.scene.Tracks`) from the animation frame its last point is reached at;
     ``frames`` (N) the animation frame of each trace point."""
+    import meshcat.geometry as g
+
     if trace is None or len(trace) < 2:
         return
     cuts = np.unique(np.linspace(0, len(trace) - 1, min(pieces, len(trace) - 1) + 1).round())
     cuts = cuts.astype(int)
+    # one tube along the whole trace, cut at ring boundaries: the pieces join without a seam
+    rings = tube_rings(trace, radius)
+    mat = g.MeshBasicMaterial(color=TRACE)
     for k in range(len(cuts) - 1):
         a, b = cuts[k], cuts[k + 1]
         node = vis[f"overlay/trail/{k:03d}"]
-        node.set_object(*_tube_object(trace[a : b + 1], radius, TRACE))
+        geom = g.TriangularMeshGeometry(rings[a : b + 1].reshape(-1, 3), tube_faces(b - a + 1))
+        node.set_object(geom, mat)
         if tracks is not None:
             tracks.visible(node.path.lower(), int(frames[b]))
 
