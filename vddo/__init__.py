@@ -61,6 +61,7 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and readers
     from vddo.plant import ExternalTorque, Hold, Plant
     from vddo.scenario import Scenario
     from vddo.scenario import load as load_scenario
+    from vddo.scenario.rollout import rollout
     from vddo.sim import Simulator, Trajectory
     from vddo.sim.metrics import Criteria, summarize
     from vddo.sim.run_folder import load_run
@@ -118,6 +119,7 @@ _LAZY = {
     **dict.fromkeys(("ExternalTorque", "Hold", "Plant"), "vddo.plant"),
     "Scenario": "vddo.scenario",
     "load_scenario": "vddo.scenario",
+    "rollout": "vddo.scenario.rollout",
     **dict.fromkeys(("Simulator", "Trajectory"), "vddo.sim"),
     "load_run": "vddo.sim.run_folder",
     **dict.fromkeys(("Criteria", "summarize"), "vddo.sim.metrics"),
@@ -236,5 +238,6 @@ __all__ = [
     "load_run",
     "load_scenario",
     "rk4_step",
+    "rollout",
     "summarize",
 ]

@@ -35,7 +35,7 @@ def analyze(sc: Scenario, t_final: float | None = None, steps=(1e-5, 1e-6)) -> d
         out.update(multipliers=None, stable=None, max_nontrivial_modulus=None)
         return {**out, "_trajectory": tr, "_section": sec}
     k = int(sec.ticks[-1])
-    fl = floquet(sc.simulator, tr.q[k].copy(), tr.v[k].copy(), T, steps)
+    fl = floquet(sc, tr.q[k].copy(), tr.v[k].copy(), T, steps)
     out.update(
         multipliers=[[float(z.real), float(z.imag)] for z in fl.multipliers],
         max_nontrivial_modulus=fl.max_nontrivial_modulus,

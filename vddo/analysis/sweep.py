@@ -2,12 +2,14 @@
 
 A point assigns values to key paths of the parsed scenario (``simulation.q0[0]``,
 ``law.K_omega``, ``constraint[1].target``); every point is validated (built, not run) before any
-runs. Workers receive the scenario's text and the point and build the robot themselves (nothing
-unpicklable is shipped). Rows are appended to ``results.csv`` as they arrive, so a re-run of the
-same command skips the points already there (resume) — only if nothing that decides a row has
-changed (:mod:`vddo.analysis.sweep_store`); a worker that dies mid-point has its point
-rescheduled by Dask, and rows are keyed by point id, so none is lost or duplicated. A point that
-fails in any way is a row with the verdict ``error``; the sweep goes on.
+runs. Workers receive the scenario's text and a batch of points (a few tasks per worker,
+:func:`~vddo.analysis.sweep_points.run_points`: points that differ only in their start share one
+build where that is exact) and build the robot themselves (nothing unpicklable is shipped).
+Rows are appended to ``results.csv`` as they arrive, so a re-run of the same command skips the
+points already there (resume) — only if nothing that decides a row has changed
+(:mod:`vddo.analysis.sweep_store`); a worker that dies mid-batch has its batch rescheduled by
+Dask, and rows are keyed by point id, so none is lost or duplicated. A point that fails in any
+way is a row with the verdict ``error``; the sweep goes on.
 
 The folder is created only once the scheduler has answered, so a wrong ``--scheduler`` leaves
 nothing behind.
@@ -17,8 +19,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
-import time
 import tomllib
 import uuid
 from pathlib import Path
@@ -26,43 +26,15 @@ from pathlib import Path
 import numpy as np
 
 from vddo.analysis import sweep_store as store
-from vddo.exceptions import ConfigError, DivergenceError, VddoError
+from vddo.analysis.sweep_points import FIELDS, _why, batches, run_points
+from vddo.analysis.sweep_points import _point_raw as _point_raw
+from vddo.analysis.sweep_points import run_point as run_point
+from vddo.analysis.sweep_points import validate as validate
+from vddo.exceptions import ConfigError
+from vddo.scenario.keypaths import apply as apply
+from vddo.scenario.keypaths import parse_path
 
 _EXAMPLE = "tcp://10.0.0.5:8786"  # a scheduler address, for the messages
-_SEG = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
-FIELDS = (
-    "verdict",
-    "converged",
-    "orbit_rmse",
-    "orbit_distance_rms",
-    "constraint_error_final",
-    "energy_error_relative",
-    "max_effort_ratio",
-    "incomputable_ticks",
-    "stopped_incomputable_at",
-    "state_moved",
-    "integration_error_max",
-    "sim_seconds",
-    "wall_seconds",
-    "error",
-)
-
-
-def parse_path(text: str) -> list[str | int]:
-    """``constraint[1].target`` → ["constraint", 1, "target"] (ConfigError on bad syntax)."""
-    out: list[str | int] = []
-    if not isinstance(text, str) or not text:
-        raise ConfigError(f"--vary: empty key path {text!r}")
-    for seg in text.split("."):
-        m = _SEG.match(seg)
-        if not m:
-            raise ConfigError(
-                f"--vary: bad key path {text!r} at {seg!r}: use names and [i], e.g. "
-                "simulation.q0[0] or constraint[1].target"
-            )
-        out.append(m.group(1))
-        out += [int(i) for i in re.findall(r"\[(\d+)\]", m.group(2))]
-    return out
 
 
 def parse_spec(text: str) -> list:
@@ -120,81 +92,6 @@ def grid(varies, samples: int | None = None, seed: int = 0) -> list[dict[str, fl
     for p, vals in varies:
         pts = [{**q, p: v} for q in pts for v in vals]
     return pts
-
-
-def apply(raw: dict, path: str, value) -> None:
-    """Set ``path`` of a parsed scenario to ``value`` (the key must exist, or be a new leaf of
-    an existing table)."""
-    keys = parse_path(path)
-    node = raw
-    for i, k in enumerate(keys):
-        last = i == len(keys) - 1
-        if isinstance(k, int):
-            if not isinstance(node, list) or k >= len(node):
-                raise ConfigError(f"--vary {path!r}: no entry [{k}] there")
-            if last:
-                node[k] = value
-            else:
-                node = node[k]
-        else:
-            if not isinstance(node, dict) or (k not in node and not last):
-                raise ConfigError(f"--vary {path!r}: no key {k!r} there")
-            if last:
-                node[k] = value
-            else:
-                node = node[k]
-
-
-def _point_raw(text: str, point: dict) -> dict:
-    raw = tomllib.loads(text)
-    for p, v in point.items():
-        apply(raw, p, v)
-    return raw
-
-
-def _why(e: BaseException) -> str:
-    """A failure as one line: a vddo error's own message; anything else as ``type: message``."""
-    msg = str(e) if isinstance(e, VddoError) else f"{type(e).__name__}: {e}"
-    return " ".join(msg.split())
-
-
-def validate(text: str, file: str, points: list[dict]) -> None:
-    """Build every point's scenario (nothing is run); the first that fails is the error."""
-    from vddo.scenario.build import build
-
-    for i, pt in enumerate(points):
-        try:
-            build(_point_raw(text, pt), file)
-        except Exception as e:  # a build that fails in any way is bad input, not a traceback
-            raise ConfigError(f"sweep point {i} {pt}: {_why(e)}") from None
-
-
-def run_point(text: str, file: str, point: dict, t_final: float | None = None) -> dict:
-    """One point: its row (the varied values are added by the caller). Never raises for a
-    point's own failure, whatever it raises: that is the row's verdict ``error`` and its error."""
-    from vddo.scenario.build import build
-
-    t0 = time.perf_counter()
-    row = dict.fromkeys(FIELDS)
-    try:
-        sc = build(_point_raw(text, point), file)
-        try:
-            tr = sc.run(t_final=t_final)
-            s = sc.summarize(tr)
-        except DivergenceError as e:
-            s = (
-                sc.summarize(e.trajectory, e)
-                if e.trajectory is not None
-                else {"verdict": "diverged"}
-            )
-        for k in FIELDS:
-            if k in s:
-                row[k] = s[k]
-    except Exception as e:  # one point's bug must not take the other points down with it
-        row = dict.fromkeys(FIELDS)
-        row["verdict"], row["error"] = "error", _why(e)
-    row["wall_seconds"] = time.perf_counter() - t0
-    return row
 
 
 def columns(points: list[dict]) -> list[str]:
@@ -353,29 +250,31 @@ def _run(client, text, file, points, t_final, todo, done, rows, progress) -> Non
 
     # keys unique to this run: a shared scheduler must not hand back another sweep's results
     tag = uuid.uuid4().hex[:12]
+    workers = sum(client.nthreads().values()) or 1
     futs = {
         client.submit(
-            run_point,
+            run_points,
             text,
             file,
-            points[i],
+            [points[i] for i in ids],
             t_final,
-            key=f"vddo-point-{i}-{tag}",
+            key=f"vddo-points-{ids[0]}-{tag}",
             pure=False,
             retries=2,
-        ): i
-        for i in todo
+        ): ids
+        for ids in batches(points, todo, workers)
     }
     for fut in as_completed(futs):
-        i = futs[fut]
-        if i in done:  # never twice
-            continue
+        ids = futs[fut]
         try:
-            res = fut.result()
+            got = fut.result()
         except Exception as e:  # lost past its retries (KilledWorker), or not unpicklable
-            res = {**dict.fromkeys(FIELDS), "verdict": "error", "error": _why(e)}
-        row = {"id": i, **points[i], **res}
-        rows.append(row)
-        done[i] = row
-        if progress is not None:
-            progress(len(done), len(points))
+            got = [{**dict.fromkeys(FIELDS), "verdict": "error", "error": _why(e)}] * len(ids)
+        for i, res in zip(ids, got, strict=True):
+            if i in done:  # never twice
+                continue
+            row = {"id": i, **points[i], **res}
+            rows.append(row)
+            done[i] = row
+            if progress is not None:
+                progress(len(done), len(points))

@@ -1,6 +1,7 @@
 """``vddo bench --only studies``: what a study pays around the compiled loop, each as a ratio
 measured in the same run — the whole ``vddo run`` process over a bare ``import pinocchio``
-process, and ``summarize`` over the compiled run it summarises."""
+process, ``summarize`` over the compiled run it summarises, ``vddo.rollout`` on two threads
+over one, and a sweep's wall time per point over the compiled run of one point."""
 
 from __future__ import annotations
 
@@ -95,7 +96,63 @@ def summarize_figures(figs: dict, rounds: int) -> None:
     figs["summarize_over_run_default"] = {"value": t_sum / t_run, "unit": "ratio"}
 
 
+def rollout_figures(figs: dict, rounds: int) -> None:
+    """:func:`vddo.rollout` of 64 starts of the default scenario (its q0 moved by up to ≈ 0.1
+    rad, seeded) with ``threads=2`` over ``threads=1``: whole calls (the copy the second thread
+    builds included), best of ``rounds``, in alternation."""
+    import numpy as np
+
+    from vddo import scenario
+    from vddo.scenario.rollout import rollout
+
+    sc = scenario.load(None)
+    Q = sc.q0 + 0.05 * np.random.default_rng(0).standard_normal((64, sc.robot.nq))
+    rollout(sc, Q[:2], threads=2, t_final=0.1)  # warm: what a first run builds once
+    t1, t2 = float("inf"), float("inf")
+    for _ in range(rounds):
+        for threads in (1, 2):
+            t0 = time.perf_counter()
+            rollout(sc, Q, threads=threads)
+            dt = time.perf_counter() - t0
+            t1, t2 = (min(t1, dt), t2) if threads == 1 else (t1, min(t2, dt))
+    figs["rollout_runs_per_second_threads1"] = {"value": 64 / t1, "unit": "1/s"}
+    figs["rollout_runs_per_second_threads2"] = {"value": 64 / t2, "unit": "1/s"}
+    figs["rollout_threads2_over_threads1"] = {"value": t1 / t2, "unit": "ratio"}
+
+
+BASIN = Path(__file__).resolve().parents[2] / "docs" / "basin_1dof.toml"  # in a checkout
+
+
+def sweep_figures(figs: dict, rounds: int) -> None:
+    """``vddo sweep`` of ``docs/basin_1dof.toml`` over 41 values of ``simulation.q0[0]`` on 2
+    workers, the whole command (its cluster's start included): its wall time per point over the
+    compiled run of one such point (best of ``rounds`` each; where the checkout's docs/ is)."""
+    from vddo import scenario
+
+    if not BASIN.is_file():
+        return
+    sc = scenario.load(BASIN)
+    t_run = float("inf")
+    for _ in range(5):
+        t0 = time.perf_counter()
+        tr = sc.run()
+        t_run = min(t_run, time.perf_counter() - t0)
+    assert tr.meta["loop"] == "compiled", sc.simulator.loop_note
+    walls = []
+    with tempfile.TemporaryDirectory(prefix="vddo-bench-") as tmp:
+        out = Path(tmp) / "sweep"
+        cmd = [*vddo_command(), "sweep", str(BASIN), "--vary", "simulation.q0[0]=-2:2:41"]
+        cmd += ["--workers", "2", "--quiet", "--out", str(out)]
+        for _ in range(rounds):
+            walls.append(_process_seconds(cmd, out)[0])
+    per_point = min(walls) / 41
+    figs["sweep_point_ms"] = {"value": 1e3 * per_point, "unit": "ms"}
+    figs["sweep_point_over_run"] = {"value": per_point / t_run, "unit": "ratio"}
+
+
 def studies_figures(figs: dict, reps: int, quick: bool) -> None:
     """The ``studies`` group of ``vddo bench`` (see the module docstring)."""
     summarize_figures(figs, 3 if quick else 5)
     e2e_figures(figs, 5 if quick else 7)
+    rollout_figures(figs, 1 if quick else 2)
+    sweep_figures(figs, 1 if quick else 2)
