@@ -32,6 +32,7 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and readers
     from vddo.control import (
         ConstraintPD,
         Controller,
+        DeployedController,
         EnergyLaw,
         JointPhaseController,
         JointPotential,
@@ -59,6 +60,7 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and readers
     from vddo.plant import ExternalTorque, Hold, Plant
     from vddo.scenario import Scenario
     from vddo.scenario import load as load_scenario
+    from vddo.scenario.controller import load_controller
     from vddo.sim import Simulator, Trajectory
     from vddo.sim.metrics import Criteria, summarize
     from vddo.task import (
@@ -79,6 +81,7 @@ _LAZY = {
         (
             "ConstraintPD",
             "Controller",
+            "DeployedController",
             "EnergyLaw",
             "JointPhaseController",
             "JointPotential",
@@ -111,6 +114,7 @@ _LAZY = {
     **dict.fromkeys(("ExternalTorque", "Hold", "Plant"), "vddo.plant"),
     "Scenario": "vddo.scenario",
     "load_scenario": "vddo.scenario",
+    "load_controller": "vddo.scenario.controller",
     **dict.fromkeys(("Simulator", "Trajectory"), "vddo.sim"),
     **dict.fromkeys(("Criteria", "summarize"), "vddo.sim.metrics"),
     **dict.fromkeys(
@@ -178,6 +182,7 @@ __all__ = [
     "ConstraintTerm",
     "Controller",
     "Criteria",
+    "DeployedController",
     "DivergenceError",
     "Ellipse",
     "EnergyLaw",
@@ -219,6 +224,7 @@ __all__ = [
     "UserPotential",
     "UserTerm",
     "VddoError",
+    "load_controller",
     "load_scenario",
     "rk4_step",
     "summarize",

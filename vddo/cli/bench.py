@@ -34,7 +34,7 @@ def _ratio(fn, ref, reps: int, rounds: int = 7) -> tuple[float, float]:
     return t_fn, t_ref
 
 
-GROUPS = ("rk4", "task", "zda", "monitor", "loop", "studies", "floor")
+GROUPS = ("rk4", "task", "zda", "monitor", "loop", "studies", "floor", "controller")
 
 # the issues' speed budgets: (figure, "max" or "min", bound)
 BUDGETS = {
@@ -49,6 +49,8 @@ BUDGETS = {
     "summarize_over_run_default": ("max", 0.2),
     "e2e_bare_over_import_pinocchio": ("max", 2.5),
     "e2e_default_over_import_pinocchio": ("max", 5.0),
+    "controller_compute_over_snapshot_panda": ("max", 1.3),
+    "controller_compute_p99_over_median_panda": ("max", 3.0),
 }
 
 
@@ -77,6 +79,7 @@ def run_bench(quick: bool = False, only: tuple[str, ...] = GROUPS) -> dict:
         ("loop", _loop_figures),
         ("studies", _studies_figures),
         ("floor", _floor_figures),
+        ("controller", _controller_figures),
     ):
         if group in only:
             fn(figs, reps, quick)
@@ -207,6 +210,14 @@ def _time(fn) -> float:
     t0 = time.perf_counter()
     fn()
     return time.perf_counter() - t0
+
+
+def _controller_figures(figs: dict, reps: int, quick: bool) -> None:
+    """vddo.load_controller's compute on the Panda example over a bare task snapshot
+    (vddo.cli.bench_controller)."""
+    from vddo.cli.bench_controller import controller_figures
+
+    controller_figures(figs, quick)
 
 
 def _floor_figures(figs: dict, reps: int, quick: bool) -> None:

@@ -335,7 +335,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument(
         "--only",
         nargs="+",
-        choices=["rk4", "task", "zda", "monitor", "loop", "studies", "floor"],
+        choices=["rk4", "task", "zda", "monitor", "loop", "studies", "floor", "controller"],
         help="figure groups (default all)",
     )
     b.add_argument("--check", action="store_true", help="exit 1 if a budget is missed")

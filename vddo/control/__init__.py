@@ -3,6 +3,7 @@ task-space composition τ = Jᵀτ_x + Nᵀτ_n, and the per-joint computed-torq
 
 from vddo.control.base import Controller
 from vddo.control.constraint import ConstraintPD, ConstraintSpaceLaw
+from vddo.control.deployed import DeployedController
 from vddo.control.joint_space import JointPhaseController
 from vddo.control.nullspace import EnergyLaw, NullSpaceLaw, PhaseNullSpaceLaw
 from vddo.control.potentials import (
@@ -18,6 +19,7 @@ __all__ = [
     "ConstraintPD",
     "ConstraintSpaceLaw",
     "Controller",
+    "DeployedController",
     "EnergyLaw",
     "JointPhaseController",
     "JointPotential",

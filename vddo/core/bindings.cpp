@@ -15,6 +15,7 @@
 // Rk4's aba, the task kernel) and loop.cpp (the tick loop and the controllers).
 #include <iterator>
 
+#include "compiled_controller.hpp"
 #include "floor.hpp"
 #include "loop.hpp"
 #include "phase_batch.hpp"
@@ -74,6 +75,7 @@ PYBIND11_MODULE(_core, mod) {
            "the controller alone: τ (nv) [N·m] at (q, v), its memory committed")
       .def("log_columns", &ClosedLoop::log_columns,
            "(name, width, vector) of each log array run fills, in its order");
+  bind_compiled_controller(mod);
   mod.def("phase_batch", &phase_batch, py::arg("ci"), py::arg("cf"), py::arg("th"), py::arg("om"),
           py::arg("u_prev"), py::arg("TH"), py::arg("OM"), py::arg("U"), py::arg("inc"),
           py::arg("K"), py::arg("dt"), py::arg("c2"), py::arg("I"), py::arg("I_hat"),
@@ -82,7 +84,8 @@ PYBIND11_MODULE(_core, mod) {
           py::arg("frames"), py::arg("reps"), py::arg("rounds") = 5,
           "seconds per tick of the bare Pinocchio work of a tick (floor.hpp)");
   py::class_<Rk4>(mod, "Rk4")
-      .def(py::init<py::object>(), py::arg("model"))
+      .def(py::init([](const py::object &m) { return std::make_unique<Rk4>(model_ptr(m)); }),
+           py::arg("model"))
       .def("step", &Rk4::step, py::arg("q"), py::arg("v"), py::arg("tau"), py::arg("h"),
            "(q, v) after one RK4 step of length h [s] under the held tau (nv) [N·m]");
 }

@@ -1,6 +1,9 @@
-// What every part of the core shares: the Pinocchio, Eigen, pybind11 and standard headers, the
-// namespace aliases and matrix types. The core's parts live in namespace vddo_core (hidden
-// visibility: nothing but the Python module is exported from the .so).
+// What every part of the core shares: the Pinocchio, Eigen and standard headers, the namespace
+// aliases and matrix types. The core's parts live in namespace vddo_core (hidden visibility:
+// nothing but the Python module is exported from the .so). No Python here: the controllers'
+// headers are also the C++ library's (include/vddo/controller.hpp); the bindings' own headers
+// add pybind11 through py_common.hpp. Bad input throws std::invalid_argument (pybind11 raises
+// it as ValueError).
 #pragma once
 
 #include <pinocchio/multibody.hpp>
@@ -14,11 +17,6 @@
 
 #include <Eigen/SVD>
 
-#include <pybind11/eigen.h>
-#include <pybind11/numpy.h>
-#include <pybind11/pybind11.h>
-#include <pybind11/stl.h>
-
 #include <cmath>
 #include <memory>
 #include <stdexcept>
@@ -26,7 +24,6 @@
 #include <tuple>
 #include <vector>
 
-namespace py = pybind11;
 namespace pin = pinocchio;
 
 using Eigen::Dynamic;
@@ -36,3 +33,12 @@ using RowMat = Eigen::Matrix<double, Dynamic, Dynamic, Eigen::RowMajor>;
 using RowMap = Eigen::Map<RowMat>;
 using VecMap = Eigen::Map<VectorXd>;
 using Matrix6x = pin::Data::Matrix6x;
+// a model shared by the parts that read it (the Python object's, kept alive, or the library's)
+using ModelPtr = std::shared_ptr<const pin::Model>;
+
+namespace vddo_core {
+inline const ModelPtr &need_model(const ModelPtr &m) {
+  if (!m) throw std::invalid_argument("a spec without its model");
+  return m;
+}
+}  // namespace vddo_core

@@ -11,7 +11,7 @@ struct ConstraintPD {
 
   ConstraintPD(const ConstraintPDSpec &s, int m) : Kx(s.K_x), Dx(s.D_x) {
     if (Kx.rows() != m || Kx.cols() != m || Dx.rows() != m || Dx.cols() != m)
-      throw py::value_error("ConstraintPD: K_x and D_x must be m × m");
+      throw std::invalid_argument("ConstraintPD: K_x and D_x must be m × m");
   }
 
   // τ_x = Γ_xn ν + J^{+M,T} g − D_x ẋ − K_x x (G20)

@@ -19,7 +19,7 @@ class EnergyLaw : public NullSpaceLaw {
     if (task_)
       term_ = bind_term(s.potential.term, ts, meas, model.nframes);
     else if ((q_d_ = s.potential.q_d).size() != model.nq)
-      throw py::value_error("EnergyLaw: q_d size");
+      throw std::invalid_argument("EnergyLaw: q_d size");
     dU_.setZero(n), row_.setZero(n), rowd_.setZero(n);
   }
 

@@ -14,7 +14,7 @@ struct Friction {
   Friction() = default;
   Friction(const FrictionSpec &s, int n) : bv(s.viscous), bc(s.coulomb), eps(s.eps) {
     if (bv.size() != n || bc.size() != n || !(eps > 0))
-      throw py::value_error("friction: viscous, coulomb (nv each) and eps > 0");
+      throw std::invalid_argument("friction: viscous, coulomb (nv each) and eps > 0");
     active = bv.cwiseAbs().maxCoeff() > 0 || bc.cwiseAbs().maxCoeff() > 0;
   }
 

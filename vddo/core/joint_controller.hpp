@@ -5,7 +5,6 @@
 
 #include "controller.hpp"
 #include "friction.hpp"
-#include "from_python.hpp"
 #include "phase_law.hpp"
 #include "pin_calls.hpp"
 
@@ -14,8 +13,8 @@ namespace vddo_core {
 class JointPhaseController : public Controller {
  public:
   explicit JointPhaseController(const JointControllerSpec &s)
-      : model_obj_(s.model),
-        cm_(from_python<pin::Model>(s.model, "pinocchio.Model")),
+      : model_ptr_(need_model(s.model)),
+        cm_(*model_ptr_),
         cd_(cm_),
         iq_(s.iq),
         iv_(s.iv),
@@ -28,12 +27,12 @@ class JointPhaseController : public Controller {
     const int kk = static_cast<int>(laws_.size());
     if (kk == 0 || static_cast<int>(iq_.size()) != kk || static_cast<int>(iv_.size()) != kk ||
         q_hold_.size() != nq)
-      throw py::value_error("ClosedLoop: joint controller spec");
+      throw std::invalid_argument("ClosedLoop: joint controller spec");
     for (int i = 0; i < kk; ++i)
       if (iq_[i] < 0 || iq_[i] >= nq || iv_[i] < 0 || iv_[i] >= n)
-        throw py::value_error("ClosedLoop: joint index");
+        throw std::invalid_argument("ClosedLoop: joint index");
     for (int f : free_)
-      if (f < 0 || f >= n) throw py::value_error("ClosedLoop: free joint index");
+      if (f < 0 || f >= n) throw std::invalid_argument("ClosedLoop: free joint index");
     if (s.compensation) fc_ = Friction(*s.compensation, n);
     u_prev_.assign(kk, 0.0), u_.assign(kk, 0.0), xi_.assign(kk, 0.0);
     a_.setZero(n), dq_.setZero(n);
@@ -98,8 +97,8 @@ class JointPhaseController : public Controller {
   }
 
  private:
-  py::object model_obj_;
-  pin::Model &cm_;
+  ModelPtr model_ptr_;
+  const pin::Model &cm_;
   pin::Data cd_;
   std::vector<PhaseLaw> laws_;
   std::vector<int> iq_, iv_, free_;

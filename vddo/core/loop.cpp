@@ -182,6 +182,14 @@ RunResult ClosedLoop::run(int k0, int k1, py::array_t<double, py::array::c_style
   return res;
 }
 
+std::unique_ptr<Controller> make_controller(const TaskControllerSpec &s, bool vector_space) {
+  return std::make_unique<TaskController>(s, *need_model(s.model), vector_space);
+}
+
+std::unique_ptr<Controller> make_controller(const JointControllerSpec &s) {
+  return std::make_unique<JointPhaseController>(s);
+}
+
 VectorXd ClosedLoop::control(const Eigen::Ref<const VectorXd> &q,
                              const Eigen::Ref<const VectorXd> &v) {
   const auto &m = plant_.model();

@@ -8,8 +8,14 @@
 
 #include "controller.hpp"
 #include "plant.hpp"
+#include "py_common.hpp"
 
 namespace vddo_core {
+
+// the controllers alone, for a loop of the user's (compiled_controller.hpp), made in loop.cpp
+// with the loop's own instantiations; vector_space: the model's configurations add as vectors
+std::unique_ptr<Controller> make_controller(const TaskControllerSpec &s, bool vector_space);
+std::unique_ptr<Controller> make_controller(const JointControllerSpec &s);
 
 class ClosedLoop {
  public:

@@ -2,6 +2,7 @@
 #pragma once
 
 #include "phase_law.hpp"
+#include "py_common.hpp"
 
 namespace vddo_core {
 

@@ -5,7 +5,6 @@
 #pragma once
 
 #include "friction.hpp"
-#include "from_python.hpp"
 #include "rk4.hpp"
 
 namespace vddo_core {
@@ -26,11 +25,8 @@ class Plant {
  public:
   // the plant of a PlantSpec; without one the model alone (frictionless, unsaturated, nothing
   // scheduled: ModelDynamics, the controller's own model for its prediction)
-  Plant(py::object model, bool vector_space, const PlantSpec *spec = nullptr)
-      : pm_obj_(model),
-        pm_(from_python<pin::Model>(model, "pinocchio.Model")),
-        pd_(pm_),
-        vector_(vector_space) {
+  Plant(ModelPtr model, bool vector_space, const PlantSpec *spec = nullptr)
+      : pm_ptr_(need_model(model)), pm_(*pm_ptr_), pd_(pm_), vector_(vector_space) {
     const int n = pm_.nv;
     rk4_.resize(pm_.nq, n);
     hdq_.setZero(n);
@@ -39,16 +35,16 @@ class Plant {
       friction_ = Friction(spec->friction, n);
       clip_ = spec->clip;
       if (clip_) limit_ = spec->limit;
-      if (limit_.size() != n) throw py::value_error("Plant: limit size");
+      if (limit_.size() != n) throw std::invalid_argument("Plant: limit size");
       for (const auto &e : spec->external) {
-        if (e.tau.size() != n) throw py::value_error("ClosedLoop: external torque size");
+        if (e.tau.size() != n) throw std::invalid_argument("ClosedLoop: external torque size");
         ext_.push_back({e.t_start, e.t_end, e.tau});
       }
       for (const auto &hs : spec->holds) {
         Hold h;
         h.t0 = hs.t_start, h.t1 = hs.t_end, h.sel = hs.joints, h.omega = hs.omega;
         for (int j : h.sel)
-          if (j < 0 || j >= n) throw py::value_error("ClosedLoop: hold joint index");
+          if (j < 0 || j >= n) throw std::invalid_argument("ClosedLoop: hold joint index");
         holds_.push_back(h);
       }
     }
@@ -85,12 +81,12 @@ class Plant {
 
   bool quiet() const { return quiet_; }  // only the actuator torque acts in this tick
   const pin::Model &model() const { return pm_; }
-  const py::object &model_object() const { return pm_obj_; }
+  const ModelPtr &model_ptr() const { return pm_ptr_; }
   bool vector_space() const { return vector_; }
 
  private:
-  py::object pm_obj_;
-  pin::Model &pm_;
+  ModelPtr pm_ptr_;
+  const pin::Model &pm_;
   pin::Data pd_;
   bool vector_;
   Friction friction_;

@@ -2,7 +2,6 @@
 // one step of the free forward dynamics under a held torque.
 #pragma once
 
-#include "from_python.hpp"
 #include "pin_calls.hpp"
 
 namespace vddo_core {
@@ -56,10 +55,7 @@ struct Rk4Stages {
 // for a Held torque on a quiet plant.
 class Rk4 {
  public:
-  explicit Rk4(py::object model)
-      : model_obj_(model),
-        model_(from_python<pin::Model>(model, "pinocchio.Model")),
-        data_(model_) {
+  explicit Rk4(ModelPtr model) : model_ptr_(need_model(model)), model_(*model_ptr_), data_(model_) {
     work_.resize(model_.nq, model_.nv);
   }
 
@@ -68,7 +64,7 @@ class Rk4 {
                                       const Eigen::Ref<const VectorXd> &tau, double h) {
     const int nq = model_.nq, nv = model_.nv;
     if (q.size() != nq || v.size() != nv || tau.size() != nv)
-      throw py::value_error("Rk4.step: q, v, tau sizes");
+      throw std::invalid_argument("Rk4.step: q, v, tau sizes");
     VectorXd qn = q, vn = v;
     work_.step(model_, false, qn, vn, h, [&](const VectorXd &qq, const VectorXd &vv, VectorXd &a) {
       a = lib::aba(model_, data_, qq, vv, tau);
@@ -77,8 +73,8 @@ class Rk4 {
   }
 
  private:
-  py::object model_obj_;
-  pin::Model &model_;
+  ModelPtr model_ptr_;
+  const pin::Model &model_;
   pin::Data data_;
   Rk4Stages work_;
 };

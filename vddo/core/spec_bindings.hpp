@@ -3,6 +3,7 @@
 // unknown keyword is an error.
 #pragma once
 
+#include "from_python.hpp"
 #include "specs.hpp"
 
 namespace vddo_core {
@@ -110,8 +111,8 @@ inline void bind_specs(py::module_ &m) {
       .def_readwrite("viscous", &FrictionSpec::viscous)
       .def_readwrite("coulomb", &FrictionSpec::coulomb)
       .def_readwrite("eps", &FrictionSpec::eps);
-  spec_class<TaskControllerSpec>(m, "TaskControllerSpec", "TaskController (G11)")
-      .def_readwrite("model", &TaskControllerSpec::model)
+  model_property(spec_class<TaskControllerSpec>(m, "TaskControllerSpec", "TaskController (G11)"),
+                 &TaskControllerSpec::model)
       .def_readwrite("terms", &TaskControllerSpec::terms)
       .def_readwrite("cond_max", &TaskControllerSpec::cond_max)
       .def_readwrite("constraint", &TaskControllerSpec::constraint)
@@ -120,8 +121,8 @@ inline void bind_specs(py::module_ &m) {
       .def_readwrite("additive", &TaskControllerSpec::additive)
       .def_readwrite("sampled", &TaskControllerSpec::sampled)
       .def_readwrite("predict_dt", &TaskControllerSpec::predict_dt);
-  spec_class<JointControllerSpec>(m, "JointControllerSpec", "JointPhaseController")
-      .def_readwrite("model", &JointControllerSpec::model)
+  model_property(spec_class<JointControllerSpec>(m, "JointControllerSpec", "JointPhaseController"),
+                 &JointControllerSpec::model)
       .def_readwrite("laws", &JointControllerSpec::laws)
       .def_readwrite("iq", &JointControllerSpec::iq)
       .def_readwrite("iv", &JointControllerSpec::iv)
@@ -139,8 +140,9 @@ inline void bind_specs(py::module_ &m) {
       .def_readwrite("t_end", &HoldSpec::t_end)
       .def_readwrite("joints", &HoldSpec::joints)
       .def_readwrite("omega", &HoldSpec::omega);
-  spec_class<PlantSpec>(m, "PlantSpec", "Plant: saturation, friction, external torques, holds")
-      .def_readwrite("model", &PlantSpec::model)
+  model_property(
+      spec_class<PlantSpec>(m, "PlantSpec", "Plant: saturation, friction, external torques, holds"),
+      &PlantSpec::model)
       .def_readwrite("limit", &PlantSpec::limit)
       .def_readwrite("clip", &PlantSpec::clip)
       .def_readwrite("friction", &PlantSpec::friction)

@@ -83,7 +83,7 @@ struct FrictionSpec {
 };
 
 struct TaskControllerSpec {
-  py::object model;  // the controller's pinocchio.Model
+  ModelPtr model;  // the controller's pinocchio.Model
   std::vector<TermSpec> terms;
   double cond_max = 1e6;
   ConstraintPDSpec constraint;
@@ -95,7 +95,7 @@ struct TaskControllerSpec {
 };
 
 struct JointControllerSpec {
-  py::object model;
+  ModelPtr model;
   std::vector<PhaseLawSpec> laws;
   std::vector<int> iq, iv, free;  // per law: q and v index; the joints held by PD
   double kp = 100, kd = 20;
@@ -116,7 +116,7 @@ struct HoldSpec {
 };
 
 struct PlantSpec {
-  py::object model;
+  ModelPtr model;
   VectorXd limit;  // effort limits (nv), applied where clip
   bool clip = false;
   FrictionSpec friction;

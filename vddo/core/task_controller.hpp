@@ -20,7 +20,7 @@ class TaskController : public Controller {
         sampled_(s.sampled),
         predict_dt_(s.predict_dt) {
     const int n = cm_.nv, m = n - 1;
-    if (n < 2) throw py::value_error("TaskController: needs nv >= 2");
+    if (n < 2) throw std::invalid_argument("TaskController: needs nv >= 2");
     const auto terms = parse_terms(s.terms, m, cm_.nframes);
     snap_ = std::make_unique<Snapshot>(cm_, cd_, terms, s.cond_max, false);
     snap_->own();
@@ -28,14 +28,14 @@ class TaskController : public Controller {
     meas_->own();
     cpd_ = std::make_unique<ConstraintPD>(s.constraint, m);
     if (s.phase.has_value() == s.energy.has_value())
-      throw py::value_error("TaskController: one null-space law, phase or energy");
+      throw std::invalid_argument("TaskController: one null-space law, phase or energy");
     if (s.phase)
       law_ = std::make_unique<PhaseNullSpaceLaw>(*s.phase, *snap_, *meas_, cm_.nframes);
     else
       law_ = std::make_unique<EnergyLaw>(*s.energy, cm_, *snap_, *meas_);
     for (const auto &f : s.additive) additive_.emplace_back(f, n);
     if (predict_dt_ < 0 || (predict_dt_ > 0 && !sampled_))
-      throw py::value_error("TaskController: predict_dt is >= 0 and for a sampled one only");
+      throw std::invalid_argument("TaskController: predict_dt is >= 0 and for a sampled one only");
     same_model_ = cm_ == plant_model;
     tau_prev_.setZero(n);
     reset();

@@ -29,8 +29,9 @@ class TaskKernel {
     double *w = ws.mutable_data();
     double *ptr[NBLOCKS];
     for (int k = 0; k < NBLOCKS; ++k) ptr[k] = w + offsets[k];
-    snap_ =
-        std::make_unique<Snapshot>(model_, data_, parse_terms(terms, m, model_.nframes), cond_max);
+    snap_ = std::make_unique<Snapshot>(
+        model_, data_, parse_terms(terms.cast<std::vector<TermSpec>>(), m, model_.nframes),
+        cond_max);
     snap_->bind(ptr);
   }
 

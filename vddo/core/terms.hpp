@@ -22,26 +22,15 @@ inline Term parse_term(const TermSpec &s, int rows, int nframes) {
   tm.row = s.row;
   tm.frame = s.frame;
   if (tm.kind < 1 || tm.kind > 3 || tm.row < 0 || tm.row >= rows)
-    throw py::value_error("TaskKernel: bad term spec");
+    throw std::invalid_argument("TaskKernel: bad term spec");
   if (tm.kind >= 2 && (tm.frame < 0 || tm.frame >= nframes))
-    throw py::value_error("TaskKernel: bad frame id");
+    throw std::invalid_argument("TaskKernel: bad frame id");
   const int ints[3][4] = {
       {s.iq, s.iv, s.continuous ? 1 : 0, 0}, {s.axis, 0, 0, 0}, {s.ia, s.ir, s.j, s.ib}};
   const double floats[3][4] = {
       {s.target, s.cos, s.sin, 0}, {s.target, 0, 0, 0}, {s.target, s.s_r, s.s_sin, s.s_b}};
   for (int k = 0; k < 4; ++k) tm.i[k] = ints[tm.kind - 1][k], tm.f[k] = floats[tm.kind - 1][k];
   return tm;
-}
-
-inline Term parse_term(const py::handle &item, int rows, int nframes) {
-  return parse_term(item.cast<TermSpec>(), rows, nframes);
-}
-
-// a list of TermSpec (TaskKernel's argument)
-inline std::vector<Term> parse_terms(const py::list &terms, int rows, int nframes) {
-  std::vector<Term> out;
-  for (auto item : terms) out.push_back(parse_term(item, rows, nframes));
-  return out;
 }
 
 inline std::vector<Term> parse_terms(const std::vector<TermSpec> &terms, int rows, int nframes) {
