@@ -125,7 +125,7 @@ def test_no_module_is_over_430_lines():
 
 
 # the compiled core's C++ (headers per concept, docs/architecture.md) is held to the same cap
-CPP_FILES = sorted(p for ext in ("cpp", "hpp", "h") for p in (PKG / "core").glob(f"*.{ext}"))
+CPP_FILES = sorted(p for ext in ("cpp", "hpp", "h") for p in (PKG / "core").rglob(f"*.{ext}"))
 
 
 def test_no_cpp_file_is_over_430_lines():

@@ -5,6 +5,8 @@
 # cmeel-eigen's Eigen, cmeel-urdfdom-headers' headers and Boost.JSON: `pip install vddo[cpp]`).
 get_filename_component(_vddo_core "${CMAKE_CURRENT_LIST_DIR}/.." ABSOLUTE)
 find_package(pinocchio REQUIRED CONFIG)
+# the wheel ships release builds only (its variant check would otherwise want a debug runtime)
+set(Boost_USE_DEBUG_RUNTIME OFF)
 find_package(Boost REQUIRED CONFIG COMPONENTS json)
 if(NOT TARGET vddo::controller)
   add_library(vddo_controller STATIC "${_vddo_core}/lib/controller.cpp")

@@ -20,6 +20,7 @@ namespace vddo {
 
 using namespace vddo_core;
 namespace sj = vddo_core::spec_json;
+namespace js = boost::json;
 
 namespace {
 
