@@ -145,3 +145,27 @@ def test_the_external_loop_example_is_vddo_run():
     assert _rel(TAU, ref.tau) <= 1e-9
     assert float(np.abs(Q - ref.q).max()) <= 1e-9
     assert ref.meta["loop"] == "compiled"
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_an_incomputable_tick_raises_incomputable_error(compiled):
+    # VDDO (M4, with a constant gain: not the cancelled form) divides by ξ_ω ∝ ω̄, zero at rest
+    text = scenario.resolve_path("double_pendulum_per_joint").read_text()
+    text = text.replace(
+        'law = { type = "zda", K_omega = 50.0, w_F = 0.01, u0 = 50.0 }',
+        "law = { type = 'vddo', gain = 'constant' }",
+    )
+    ctrl = vddo.load_controller(text, compiled=compiled)
+    assert ctrl.compiled is compiled
+    with pytest.raises(vddo.IncomputableError):
+        ctrl.compute(np.array([0.2, 0.1]), np.zeros(2))
+    tau = ctrl.compute(np.array([0.2, 0.1]), np.array([0.3, 0.1])).copy()
+    assert np.isfinite(tau).all()
+
+
+def test_the_simulator_takes_the_same_controller(runs):
+    sc = scenario.load("planar3_joint_spiric")
+    ctrl = vddo.load_controller("planar3_joint_spiric")
+    tr = vddo.Simulator(sc.simulator.plant, ctrl.controller, dt=ctrl.dt).run(sc.q0, sc.v0, 1.0)
+    assert tr.meta["loop"] == "compiled"
+    assert _rel(tr.tau, runs["planar3_joint_spiric"].tau) <= 1e-12
