@@ -29,6 +29,7 @@ CASES = [
     "ur5_line_energy",
     "planar3_joint_spiric",
     "double_pendulum_per_joint",
+    "talos_fixed_joint_circle",  # a welded free-flyer base, locked joints, rotor inertia
 ]
 
 

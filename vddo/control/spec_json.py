@@ -64,11 +64,12 @@ def urdf_source(robot) -> tuple[str, bool]:
     from example_robot_data import robots_loader as rl
 
     L = rl.ROBOTS[src.path]
-    plain_urdf = L.__init__ is rl.RobotLoader.__init__ and L.urdf_filename and not L.sdf_filename
-    if not plain_urdf or getattr(L, "has_rotor_parameters", False):
+    # a loader that does more than read its URDF (rotor parameters) is fine where what it adds
+    # is in the document (the armature) — the C++ side checks M(q_default) either way
+    if not L.urdf_filename or L.sdf_filename:
         raise ConfigError(
-            f"robot {robot.name!r}: example-robot-data's loader does more than read its URDF; "
-            "the C++ library builds models from a URDF only"
+            f"robot {robot.name!r}: example-robot-data's model is not built from a URDF; the "
+            "C++ library builds models from a URDF only"
         )
     df = join(L.path, L.urdf_subpath, L.urdf_filename)
     root = L.model_path or rl.getModelPath(df)
