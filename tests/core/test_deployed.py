@@ -169,3 +169,25 @@ def test_the_simulator_takes_the_same_controller(runs):
     tr = vddo.Simulator(sc.simulator.plant, ctrl.controller, dt=ctrl.dt).run(sc.q0, sc.v0, 1.0)
     assert tr.meta["loop"] == "compiled"
     assert _rel(tr.tau, runs["planar3_joint_spiric"].tau) <= 1e-12
+
+
+def test_compiled_compute_allocates_no_array(runs):
+    import tracemalloc
+
+    tr = runs["panda_line_circle"]
+    Q, V = tr.q[:200], tr.v[:200]
+
+    def peak(ctrl) -> int:
+        ctrl.compute(Q[0], V[0])  # the first call sizes the work vectors
+        tracemalloc.start()
+        tracemalloc.reset_peak()
+        base = tracemalloc.get_traced_memory()[0]
+        for k in range(1, 200):
+            ctrl.compute(Q[k], V[k])
+        size = tracemalloc.get_traced_memory()[1] - base
+        tracemalloc.stop()
+        return size
+
+    # numpy's arrays are traced: the Python twin makes τ and its logs anew at every call
+    assert peak(vddo.load_controller("panda_line_circle", compiled=False)) > 1000
+    assert peak(vddo.load_controller("panda_line_circle")) < 1000
