@@ -127,9 +127,10 @@ class DeployedController:
     ) -> np.ndarray:
         """τ ∈ R^nv [N·m] at the measured (q ∈ R^nq, v ∈ R^nv), as one control tick.
 
-        Returns the controller's own read-only array (:attr:`tau`, the same object each call,
-        overwritten by the next: copy it to keep it), or ``out`` (a writeable float64 array of
-        nv entries) with τ written into it. ``t`` [s] defaults to k·ΔT for the k-th call.
+        Returns the controller's own read-only array (:attr:`tau`; compiled, a view into the
+        core's buffer, the same object every call and overwritten by the next: copy it to keep
+        it), or ``out`` (a writeable float64 array of nv entries) with τ written into it.
+        ``t`` [s] defaults to k·ΔT for the k-th call since :meth:`reset`.
 
         Raises:
             IncomputableError: the law cannot be computed at this state (VDDO where ξ_ω = 0);
