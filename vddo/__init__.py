@@ -63,6 +63,7 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and readers
     from vddo.scenario.controller import load_controller
     from vddo.sim import Simulator, Trajectory
     from vddo.sim.metrics import Criteria, summarize
+    from vddo.sim.run_folder import load_run
     from vddo.task import (
         ConstraintMap,
         ConstraintTerm,
@@ -116,6 +117,7 @@ _LAZY = {
     "load_scenario": "vddo.scenario",
     "load_controller": "vddo.scenario.controller",
     **dict.fromkeys(("Simulator", "Trajectory"), "vddo.sim"),
+    "load_run": "vddo.sim.run_folder",
     **dict.fromkeys(("Criteria", "summarize"), "vddo.sim.metrics"),
     **dict.fromkeys(
         (
@@ -225,6 +227,7 @@ __all__ = [
     "UserTerm",
     "VddoError",
     "load_controller",
+    "load_run",
     "load_scenario",
     "rk4_step",
     "summarize",

@@ -30,6 +30,8 @@ CASES = [
     "planar3_joint_spiric",
     "double_pendulum_per_joint",
     "talos_fixed_joint_circle",  # a welded free-flyer base, locked joints, rotor inertia
+    "ur5_vertical_orientation",  # an orientation term
+    "planar3_data_orbit",  # a Fourier orbit
 ]
 
 
@@ -54,8 +56,9 @@ def _run(program, spec: Path, states: Path):
 
 @pytest.mark.parametrize("name", CASES)
 def test_cpp_example_equals_the_compiled_controller(program, tmp_path, name):
-    tr = vddo.load_scenario(name).run(t_final=1.0)
     K = 1000
+    sc = vddo.load_scenario(name)
+    tr = sc.run(t_final=K * sc.simulator.dt)
     assert len(tr.tau) >= K
     ctrl = vddo.load_controller(name)
     assert ctrl.compiled

@@ -25,6 +25,8 @@ CASES = {
     "planar3_joint_spiric": 1.0,
     "ur5_line_energy": 0.5,
     "double_pendulum_per_joint": 1.0,
+    "ur5_vertical_orientation": 0.4,  # an orientation term
+    "planar3_data_orbit": 0.5,  # a Fourier orbit
 }
 
 
@@ -131,7 +133,7 @@ def test_spec_is_strict_json_with_the_specs_fields(name):
     c = doc["controller"]
     if doc["kind"] == "task":
         np.testing.assert_array_equal(np.array(c["constraint"]["K_x"]), spec.constraint.K_x)
-        assert len(c["terms"]) == len(spec.terms) == ctrl.nv - 1
+        assert len(c["terms"]) == len(spec.terms) >= 1  # a term may hold several rows
         assert c["terms"][0]["kind"] == spec.terms[0].kind.name
     else:
         assert c["iq"] == list(spec.iq)

@@ -18,7 +18,7 @@ import numpy as np
 
 from vddo.core import core as _core
 from vddo.exceptions import ConfigError
-from vddo.phase.formula import derivative, evaluate, parse_formula, simplify
+from vddo.phase.formula import derivative, evaluate, parse_formula, simplify, tape
 
 Phase = float | np.ndarray
 """A phase coordinate (θ, ω, θ̄ or ω̄, or ξ and its partials): one float or an array (a batch)."""
@@ -118,7 +118,7 @@ class Orbit(ABC):
         ``vddo/core/phase_law.hpp``), or None (a formula orbit, a subclass): Python runs it."""
         return None
 
-    def _spec(self, cls: Any, kind: str, **constants: float) -> Any:
+    def _spec(self, cls: Any, kind: str, **constants: Any) -> Any:
         if type(self) is not cls or _core is None or type(self.norm) is not Normalisation:
             return None
         n = self.norm
@@ -262,6 +262,19 @@ class FormulaOrbit(Orbit):
     def extent_bar(self) -> float:
         return self._extent
 
+    def core_spec(self) -> Any:
+        """ξ̄ and its two derivatives as postfix tapes (:func:`vddo.phase.formula.tape`),
+        evaluated by ``Tape`` in ``vddo/core/tape.hpp``."""
+        if _core is None:
+            return None
+        ops = {name: int(v) for name, v in _core.TapeOp.__members__.items()}
+        tapes = [_core.TapeSpec(ops=c, values=v) for c, v in (tape(e, ops) for e in self._trees)]
+        return self._spec(FormulaOrbit, "formula", xi=tapes[0], d_theta=tapes[1], d_omega=tapes[2])
+
+    @property
+    def _trees(self) -> tuple:
+        return self.expr, self.d_t, self.d_w
+
 
 ORBITS = {
     "circle": Ellipse,
@@ -348,12 +361,31 @@ def vertical_tangent_problem(orbit: Orbit, samples: int = 801) -> str | None:
 
 
 def _contour_polylines(orbit: Orbit, samples: int) -> list[np.ndarray]:
-    """ξ = 0 traced with matplotlib's contour generator on a grid (handles several loops)."""
+    """ξ = 0 traced with matplotlib's contour generator on a grid (handles several loops).
+
+    Kept on the orbit per grid size and shape (its attributes but the normalisation, which the
+    normalised curve does not depend on): building a scenario asks for the same curve up to
+    six times (checks, effort, plots), each a grid of up to 801² evaluations of ξ̄."""
     import contourpy
 
-    L = orbit.extent_bar() * 1.3
-    g = np.linspace(-L, L, samples)
-    T, W = np.meshgrid(g, g)
-    Z = orbit.xi_bar(T, W)
-    gen = contourpy.contour_generator(T, W, Z)
-    return [np.asarray(p) for p in gen.lines(0.0) if len(p) > 2]
+    cache = orbit.__dict__.setdefault("_contours", {})
+    key = (samples, _shape_key(orbit))
+    if key not in cache:
+        L = orbit.extent_bar() * 1.3
+        g = np.linspace(-L, L, samples)
+        T, W = np.meshgrid(g, g)
+        Z = orbit.xi_bar(T, W)
+        gen = contourpy.contour_generator(T, W, Z)
+        cache[key] = [np.asarray(p) for p in gen.lines(0.0) if len(p) > 2]
+    return [p.copy() for p in cache[key]]
+
+
+def _shape_key(orbit: Orbit) -> tuple:
+    """What ξ̄ depends on: the orbit's class and attributes but ``norm`` (arrays by value)."""
+    items = []
+    for k, v in sorted(vars(orbit).items()):
+        if k in ("norm", "_contours", "fit"):
+            continue
+        a = v if isinstance(v, np.ndarray) else None
+        items.append((k, (a.dtype.str, a.shape, a.tobytes()) if a is not None else repr(v)))
+    return (type(orbit).__qualname__, tuple(items))

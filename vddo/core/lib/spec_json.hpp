@@ -92,6 +92,21 @@ class Obj {
     }
     return out;
   }
+  // a fixed-size matrix (rows × cols; a vector for cols = 1: a flat list)
+  template <int R, int C>
+  Eigen::Matrix<double, R, C> fixed(const std::string &k) {
+    Eigen::Matrix<double, R, C> out;
+    if constexpr (C == 1) {
+      const VectorXd x = vec(k);
+      if (x.size() != R) fail(k, "a vector of the right size");
+      out = x;
+    } else {
+      const MatrixXd x = mat(k);
+      if (x.rows() != R || x.cols() != C) fail(k, "a matrix of the right shape");
+      out = x;
+    }
+    return out;
+  }
   // an enum by its name among `names` (their values in order)
   template <class E, size_t N>
   E choice(const std::string &k, const std::pair<const char *, E> (&names)[N]) {
@@ -129,7 +144,9 @@ inline TermSpec term(const js::value &v, const std::string &where) {
   static const std::pair<const char *, TermKind> kinds[] = {
       {"joint", TermKind::joint},
       {"position", TermKind::position},
-      {"planar_angle", TermKind::planar_angle}};
+      {"planar_angle", TermKind::planar_angle},
+      {"orientation", TermKind::orientation},
+      {"axis", TermKind::axis}};
   Obj o(v, where);
   TermSpec s;
   s.kind = o.choice("kind", kinds);
@@ -138,6 +155,19 @@ inline TermSpec term(const js::value &v, const std::string &where) {
   s.cos = o.num("cos"), s.sin = o.num("sin"), s.axis = o.integer("axis");
   s.ia = o.integer("ia"), s.ir = o.integer("ir"), s.j = o.integer("j"), s.ib = o.integer("ib");
   s.s_r = o.num("s_r"), s.s_sin = o.num("s_sin"), s.s_b = o.num("s_b");
+  s.rotation = o.fixed<3, 3>("rotation");
+  s.frame_axis = o.fixed<3, 1>("frame_axis");
+  s.across = o.fixed<2, 3>("across");
+  o.done();
+  return s;
+}
+
+inline TapeSpec tape(const js::value &v, const std::string &where) {
+  Obj o(v, where);
+  TapeSpec s;
+  s.ops = o.ints("ops");
+  const VectorXd values = o.vec("values");
+  s.values.assign(values.data(), values.data() + values.size());
   o.done();
   return s;
 }
@@ -146,12 +176,19 @@ inline OrbitSpec orbit(const js::value &v, const std::string &where) {
   static const std::pair<const char *, OrbitKind> kinds[] = {
       {"ellipse", OrbitKind::ellipse},
       {"super_ellipse", OrbitKind::super_ellipse},
-      {"spiric", OrbitKind::spiric}};
+      {"spiric", OrbitKind::spiric},
+      {"fourier", OrbitKind::fourier},
+      {"formula", OrbitKind::formula}};
   Obj o(v, where);
   OrbitSpec s;
   s.kind = o.choice("kind", kinds);
   s.a = o.num("a"), s.b = o.num("b"), s.n = o.num("n");
   s.C1 = o.num("C1"), s.C2 = o.num("C2"), s.C3 = o.num("C3");
+  const VectorXd c = o.vec("cosine"), sn = o.vec("sine");
+  s.cosine.assign(c.data(), c.data() + c.size()), s.sine.assign(sn.data(), sn.data() + sn.size());
+  s.xi = tape(o.at("xi"), o.path("xi"));
+  s.d_theta = tape(o.at("d_theta"), o.path("d_theta"));
+  s.d_omega = tape(o.at("d_omega"), o.path("d_omega"));
   s.alpha_theta = o.num("alpha_theta"), s.alpha_omega = o.num("alpha_omega");
   s.theta_c = o.num("theta_c"), s.omega_c = o.num("omega_c");
   o.done();
