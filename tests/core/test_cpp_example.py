@@ -32,7 +32,20 @@ CASES = [
     "talos_fixed_joint_circle",  # a welded free-flyer base, locked joints, rotor inertia
     "ur5_vertical_orientation",  # an orientation term
     "planar3_data_orbit",  # a Fourier orbit
+    "formula",  # planar3_joint_spiric's section written as a formula (postfix tapes)
 ]
+
+
+def _scenario(name: str):
+    if name != "formula":
+        return vddo.load_scenario(name), name
+    text = vddo.scenario.resolve_path("planar3_joint_spiric").read_text()
+    old = 'type = "spiric"\nC1 = 1.21\nC2 = 1.0\nC3 = 1.0\n'
+    assert old in text
+    text = text.replace(
+        old, 'type = "formula"\nformula = "(tb**2 + wb**2)**2 - 2*1.21*tb**2 - 2*wb**2 + 1"\n'
+    )
+    return vddo.scenario.loads(text), text
 
 
 @pytest.fixture(scope="module")
@@ -57,10 +70,10 @@ def _run(program, spec: Path, states: Path):
 @pytest.mark.parametrize("name", CASES)
 def test_cpp_example_equals_the_compiled_controller(program, tmp_path, name):
     K = 1000
-    sc = vddo.load_scenario(name)
+    sc, src = _scenario(name)
     tr = sc.run(t_final=K * sc.simulator.dt)
     assert len(tr.tau) >= K
-    ctrl = vddo.load_controller(name)
+    ctrl = vddo.load_controller(src)
     assert ctrl.compiled
     spec, states = tmp_path / "spec.json", tmp_path / "states.csv"
     spec.write_text(ctrl.spec())
