@@ -32,6 +32,7 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and readers
     from vddo.control import (
         ConstraintPD,
         Controller,
+        DeployedController,
         EnergyLaw,
         JointPhaseController,
         JointPotential,
@@ -61,6 +62,7 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and readers
     from vddo.plant import ExternalTorque, Hold, Plant
     from vddo.scenario import Scenario
     from vddo.scenario import load as load_scenario
+    from vddo.scenario.controller import load_controller
     from vddo.scenario.rollout import rollout
     from vddo.sim import Simulator, Trajectory
     from vddo.sim.metrics import Criteria, summarize
@@ -85,6 +87,7 @@ _LAZY = {
         (
             "ConstraintPD",
             "Controller",
+            "DeployedController",
             "EnergyLaw",
             "JointPhaseController",
             "JointPotential",
@@ -119,6 +122,7 @@ _LAZY = {
     **dict.fromkeys(("ExternalTorque", "Hold", "Plant"), "vddo.plant"),
     "Scenario": "vddo.scenario",
     "load_scenario": "vddo.scenario",
+    "load_controller": "vddo.scenario.controller",
     "rollout": "vddo.scenario.rollout",
     **dict.fromkeys(("Simulator", "Trajectory"), "vddo.sim"),
     "load_run": "vddo.sim.run_folder",
@@ -190,6 +194,7 @@ __all__ = [
     "ConstraintTerm",
     "Controller",
     "Criteria",
+    "DeployedController",
     "DivergenceError",
     "Ellipse",
     "EnergyLaw",
@@ -235,6 +240,7 @@ __all__ = [
     "UserPotential",
     "UserTerm",
     "VddoError",
+    "load_controller",
     "load_run",
     "load_scenario",
     "rk4_step",

@@ -5,6 +5,7 @@ computed-torque phase controller."""
 from vddo.control.base import Controller
 from vddo.control.constraint import ConstraintPD, ConstraintSpaceLaw
 from vddo.control.coordinates import PhaseCoordinatesLaw
+from vddo.control.deployed import DeployedController
 from vddo.control.joint_space import JointPhaseController
 from vddo.control.nullspace import EnergyLaw, NullSpaceLaw, PhaseNullSpaceLaw
 from vddo.control.potentials import (
@@ -20,6 +21,7 @@ __all__ = [
     "ConstraintPD",
     "ConstraintSpaceLaw",
     "Controller",
+    "DeployedController",
     "EnergyLaw",
     "JointPhaseController",
     "JointPotential",

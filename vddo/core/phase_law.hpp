@@ -59,7 +59,8 @@ struct PhaseLaw {
     const double c[3][3] = {{o.a, o.b, 0}, {o.n, 0, 0}, {o.C1, o.C2, o.C3}};
     if (orbit == OrbitKind::fourier) {
       if (o.cosine.empty() || o.sine.size() + 1 != o.cosine.size())
-        throw py::value_error("PhaseLaw: a Fourier orbit needs N + 1 cosine and N sine terms");
+        throw std::invalid_argument(
+            "PhaseLaw: a Fourier orbit needs N + 1 cosine and N sine terms");
       fc = o.cosine, fs = o.sine;
     } else if (orbit == OrbitKind::formula) {
       fx = Tape(o.xi), ft = Tape(o.d_theta), fw = Tape(o.d_omega);

@@ -121,7 +121,7 @@ struct FrictionSpec {
 };
 
 struct TaskControllerSpec {
-  py::object model;  // the controller's pinocchio.Model
+  ModelPtr model;  // the controller's pinocchio.Model
   std::vector<TermSpec> terms;
   double cond_max = 1e6;
   ConstraintPDSpec constraint;
@@ -133,7 +133,7 @@ struct TaskControllerSpec {
 };
 
 struct JointControllerSpec {
-  py::object model;
+  ModelPtr model;
   std::vector<PhaseLawSpec> laws;
   std::vector<int> iq, iv, free;  // per law: q and v index; the joints held by PD
   double kp = 100, kd = 20;
@@ -154,7 +154,7 @@ struct HoldSpec {
 };
 
 struct PlantSpec {
-  py::object model;
+  ModelPtr model;
   VectorXd limit;  // effort limits (nv), applied where clip
   bool clip = false;
   FrictionSpec friction;

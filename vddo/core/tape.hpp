@@ -18,16 +18,17 @@ class Tape {
     size_t next = 0;
     for (int op : ops_) {
       if (op < 0 || op > static_cast<int>(TapeOp::arctan))
-        throw py::value_error("Tape: unknown operation");
+        throw std::invalid_argument("Tape: unknown operation");
       const auto o = static_cast<TapeOp>(op);
       if (o == TapeOp::num && next++ >= values_.size())
-        throw py::value_error("Tape: a number without its value");
+        throw std::invalid_argument("Tape: a number without its value");
       const int need = arity(o);
-      if (depth < need) throw py::value_error("Tape: an operation without its operands");
+      if (depth < need) throw std::invalid_argument("Tape: an operation without its operands");
       depth += 1 - need;
       top = std::max(top, depth);
     }
-    if (depth != 1 || next != values_.size()) throw py::value_error("Tape: not one expression");
+    if (depth != 1 || next != values_.size())
+      throw std::invalid_argument("Tape: not one expression");
     stack_.assign(top, 0.0);
   }
 

@@ -27,9 +27,9 @@ inline Term parse_term(const TermSpec &s, int rows, int nframes) {
   tm.row = s.row;
   tm.frame = s.frame;
   if (tm.kind < 1 || tm.kind > 5 || tm.row < 0 || tm.row + tm.rows() > rows)
-    throw py::value_error("TaskKernel: bad term spec");
+    throw std::invalid_argument("TaskKernel: bad term spec");
   if (tm.kind >= 2 && (tm.frame < 0 || tm.frame >= nframes))
-    throw py::value_error("TaskKernel: bad frame id");
+    throw std::invalid_argument("TaskKernel: bad frame id");
   tm.R = s.rotation, tm.b = s.frame_axis, tm.E = s.across;
   if (tm.kind >= 4) return tm;  // i[], f[] unused
   const int ints[3][4] = {
@@ -38,17 +38,6 @@ inline Term parse_term(const TermSpec &s, int rows, int nframes) {
       {s.target, s.cos, s.sin, 0}, {s.target, 0, 0, 0}, {s.target, s.s_r, s.s_sin, s.s_b}};
   for (int k = 0; k < 4; ++k) tm.i[k] = ints[tm.kind - 1][k], tm.f[k] = floats[tm.kind - 1][k];
   return tm;
-}
-
-inline Term parse_term(const py::handle &item, int rows, int nframes) {
-  return parse_term(item.cast<TermSpec>(), rows, nframes);
-}
-
-// a list of TermSpec (TaskKernel's argument)
-inline std::vector<Term> parse_terms(const py::list &terms, int rows, int nframes) {
-  std::vector<Term> out;
-  for (auto item : terms) out.push_back(parse_term(item, rows, nframes));
-  return out;
 }
 
 inline std::vector<Term> parse_terms(const std::vector<TermSpec> &terms, int rows, int nframes) {
