@@ -18,8 +18,9 @@ def main(argv: list[str] | None = None) -> int:
 
     from vddo.cli.signals import Terminated, install_signals, stopped  # the standard library only
 
-    old = install_signals()
-    try:
+    old: dict = {}
+    try:  # a Ctrl-C while the handlers go in (SIGTERM's is, SIGHUP's not yet) is one line too
+        old = install_signals()
         from vddo.cli.commands import main as command
 
         return command(argv)
