@@ -100,3 +100,19 @@ def test_a_basin_sweep_on_dask_gives_the_rows_of_the_points_alone(tmp_path):
         assert got[i]["verdict"] == alone["verdict"]
         assert float(got[i]["orbit_rmse"]) == alone["orbit_rmse"]
         assert float(got[i]["max_effort_ratio"]) == alone["max_effort_ratio"]
+
+
+def test_a_sweep_over_mujoco_damping_creates_its_table_and_reports_contacts():
+    """--vary simulation.mujoco.damping on a scenario without [simulation.mujoco]: the table of
+    the scenario reference is created; the rows carry the MuJoCo engine's contact columns (the
+    blocking table is touched whatever the damping); a typo in a table is still refused."""
+    ex = Path(__file__).parents[2] / "examples" / "planar3_table_blocks.toml"
+    text = ex.read_text()
+    assert "[simulation.mujoco]" not in text
+    pts = [{"simulation.mujoco.damping": d} for d in (0.0, 0.5)]
+    rows = sp.run_points(text, str(ex), pts, t_final=3.0)
+    assert [r["error"] for r in rows] == [None, None]
+    assert all(r["contact_ticks"] > 0 and r["max_contact_force"] > 0 for r in rows)
+    assert rows[0]["orbit_rmse"] != rows[1]["orbit_rmse"]  # the damping reached the engine
+    with pytest.raises(ConfigError, match="no key 'simulaton'"):
+        sp.validate(text, str(ex), [{"simulaton.mujoco.damping": 0.1}])

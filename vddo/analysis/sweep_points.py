@@ -31,6 +31,8 @@ FIELDS = (
     "stopped_incomputable_at",
     "state_moved",
     "integration_error_max",
+    "contact_ticks",  # the MuJoCo engine's contacts (empty on the Pinocchio engine)
+    "max_contact_force",
     "sim_seconds",
     "wall_seconds",
     "error",

@@ -49,9 +49,21 @@ def lookup(raw: dict, path: str, what: str = "--vary") -> Any:
     return node
 
 
+def _known_table(keys: list[str | int]) -> bool:
+    """Whether ``keys`` (names only, no index) name a table of the scenario reference
+    (:data:`vddo.scenario.reference.MEANINGS`), e.g. ``simulation.mujoco``."""
+    if not all(isinstance(k, str) for k in keys):
+        return False
+    from vddo.scenario.reference import MEANINGS
+
+    return ".".join(str(k) for k in keys) in {table for table, _ in MEANINGS}
+
+
 def apply(raw: dict, path: str, value: Any, what: str = "--vary") -> None:
-    """Set ``path`` of a parsed scenario to ``value`` (the key must exist, or be a new leaf of
-    an existing table; ConfigError with ``key`` and ``choices``, the keys or indices there)."""
+    """Set ``path`` of a parsed scenario to ``value`` (the key must exist, be a new leaf of an
+    existing table, or lie in a table of the scenario reference that the document leaves out,
+    which is then created; ConfigError with ``key`` and ``choices``, the keys or indices
+    there)."""
     keys = parse_path(path, what)
     node: Any = raw
     for i, k in enumerate(keys):
@@ -67,6 +79,13 @@ def apply(raw: dict, path: str, value: Any, what: str = "--vary") -> None:
             else:
                 node = node[k]
         else:
+            if (
+                isinstance(node, dict)
+                and k not in node
+                and not last
+                and _known_table(keys[: i + 1])
+            ):
+                node[k] = {}  # a table the document leaves out (e.g. [simulation.mujoco])
             if not isinstance(node, dict) or (k not in node and not last):
                 keys_there = sorted(node) if isinstance(node, dict) else []
                 raise ConfigError(
