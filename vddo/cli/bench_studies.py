@@ -5,6 +5,7 @@ over one, and a sweep's wall time per point over the compiled run of one point."
 
 from __future__ import annotations
 
+import os
 import resource
 import shutil
 import statistics
@@ -22,13 +23,21 @@ def vddo_command() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-m", "vddo.cli"]
 
 
+# the timed processes may write .pyc files, as Python does by default: with
+# PYTHONDONTWRITEBYTECODE set (some CI images set it), an editable install would compile every
+# vddo module in every timed process (about 0.1 s of a bare run), which no user's run pays twice
+_BYTECODE_ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def _process_seconds(cmd: list[str], out: Path | None = None) -> tuple[float, float]:
     """(wall, CPU) time [s] of one whole process, interpreter start to exit (CPU: user + system
     of all its threads, which a machine loaded by others inflates much less than the wall
     time); its run folder removed."""
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    subprocess.run(
+        cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=_BYTECODE_ENV
+    )
     wall = time.perf_counter() - t0
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if out is not None:
