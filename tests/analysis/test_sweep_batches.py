@@ -116,3 +116,34 @@ def test_a_sweep_over_mujoco_damping_creates_its_table_and_reports_contacts():
     assert rows[0]["orbit_rmse"] != rows[1]["orbit_rmse"]  # the damping reached the engine
     with pytest.raises(ConfigError, match="no key 'simulaton'"):
         sp.validate(text, str(ex), [{"simulaton.mujoco.damping": 0.1}])
+
+
+def test_a_one_key_map_of_equal_errors_shows_half_a_decade_without_an_offset(tmp_path):
+    """Two engines whose orbit distances agree to 1e-13: the map's error axis and colour bar
+    span half a decade with plain tick labels (not 1e-13 steps under an offset text)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    from vddo.analysis import sweep_figures
+
+    rows = [
+        {"simulation.engine": e, "verdict": "converged", "orbit_distance_rms": d}
+        for e, d in (("mujoco", 8.7e-4), ("pinocchio", 8.7e-4 * (1 + 1e-13)))
+    ]
+    seen = {}
+    keep = plt.close
+    try:
+        plt.close = lambda fig=None: seen.setdefault("fig", fig)  # look before it is closed
+        (path,) = sweep_figures.figures(rows, ["simulation.engine"], tmp_path, "t")
+    finally:
+        plt.close = keep
+    fig = seen["fig"]
+    fig.canvas.draw()
+    for ax in fig.axes[:2]:
+        lo, hi = ax.get_ylim()
+        assert hi - lo >= 0.5 and ax.yaxis.get_offset_text().get_text() == ""
+    assert fig.axes[2].yaxis.get_offset_text().get_text() == ""  # the colour bar
+    assert path.is_file()
+    plt.close(fig)

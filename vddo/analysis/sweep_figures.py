@@ -93,6 +93,12 @@ def figures(rows: list[dict], keys: list[str], out: Path, name: str = "") -> lis
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.4))
     if len(keys) == 1:  # the error against the key, the verdict as its marker colour
         y = np.log10(np.maximum(err, 1e-16))
+    # at least half a decade of the error shown: errors equal to round-off look equal (not an
+    # axis of 1e-13 steps under an offset)
+    logs = np.log10(np.maximum(err, 1e-16))
+    lo, hi = (float(f(logs)) for f in (np.nanmin, np.nanmax)) if np.isfinite(logs).any() else (0, 0)
+    pad = max(0.0, 0.25 - (hi - lo) / 2)
+    span = (lo - pad, hi + pad)
     axes[0].scatter(x, y, c=colors, s=max(4, 2500 / max(1, len(rows))), marker="s")
     for v, c in VERDICT_COLORS.items():
         if any(r["verdict"] == v for r in rows):
@@ -106,10 +112,14 @@ def figures(rows: list[dict], keys: list[str], out: Path, name: str = "") -> lis
         s=max(4, 2500 / max(1, len(rows))),
         marker="s",
         cmap="viridis",
+        vmin=span[0],
+        vmax=span[1],
     )
     # the orbit distance is measured in the normalised phase plane (θ̄, ω̄)
     unit = "[1, normalised]" if what == "orbit distance" else "[m or rad]"
-    fig.colorbar(sc, ax=axes[1], label=f"log10 final {what} {unit}")
+    bar = fig.colorbar(sc, ax=axes[1], label=f"log10 final {what} {unit}")
+    bar.formatter.set_useOffset(False)
+    bar.update_ticks()
     axes[1].set_title(f"final {what} of each point", fontsize=9)
     for ax in axes:
         ax.set_xlabel(keys[0])
@@ -119,7 +129,11 @@ def figures(rows: list[dict], keys: list[str], out: Path, name: str = "") -> lis
         if yl is not None:
             ax.set_yticks(range(len(yl)), [_short(t) for t in yl], fontsize=7)
         ax.grid(alpha=0.3)
-        ax.margins(0.08)
+        few = len(set(np.asarray(x).tolist())) <= 3  # a few wide markers: room for them
+        ax.margins(x=0.25 if few else 0.08, y=0.08)
+        if len(keys) == 1:
+            ax.set_ylim(span[0] - 0.08 * (span[1] - span[0]), span[1] + 0.08 * (span[1] - span[0]))
+            ax.yaxis.get_major_formatter().set_useOffset(False)
     fig.suptitle(heading(rows, name), fontsize=10)
     fig.tight_layout()
     return [save_figure(fig, out / "sweep_map.png")]
