@@ -129,3 +129,33 @@ def test_the_entry_point_installs_its_handlers_before_the_heavy_imports():
     code = "import sys, vddo.cli; print(sorted({'numpy', 'pinocchio'} & set(sys.modules)))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out
+
+
+@pytest.mark.parametrize(
+    "sig, code, line",
+    [
+        (signal.SIGINT, 130, "vddo: interrupted (nothing written)"),
+        (signal.SIGTERM, 143, "vddo: stopped by SIGTERM (nothing written)"),
+    ],
+)
+def test_a_signal_an_import_turns_into_its_own_error_is_still_one_line(
+    tmp_path, monkeypatch, capsys, sig, code, line
+):
+    """A signal landing while C code initialises an extension module comes out as that
+    module's ImportError (NumPy: "PyCapsule_Import could not import module 'datetime'",
+    contourpy: "initialization failed"; seen 7 times in 80 interrupted starts under load).
+    Here a real signal, and an import that does what such C code does with its exception."""
+    (tmp_path / "vddo_ext_under_test.py").write_text(
+        "import os, signal, time\n"
+        "try:\n"
+        f"    os.kill(os.getpid(), {int(sig)})\n"
+        "    time.sleep(5)\n"
+        "except BaseException:\n"
+        "    raise ImportError('initialization failed') from None\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    from vddo.cli import commands, main
+
+    monkeypatch.setattr(commands, "cmd_list", lambda a: __import__("vddo_ext_under_test"))
+    assert main(["list"]) == code
+    assert capsys.readouterr().err.splitlines() == [line]

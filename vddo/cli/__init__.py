@@ -16,14 +16,20 @@ def main(argv: list[str] | None = None) -> int:
     the command does."""
     import signal
 
-    from vddo.cli.signals import Terminated, install_signals, stopped  # the standard library only
+    from vddo.cli.signals import Terminated, as_signal, install_signals, stopped  # stdlib only
 
     old: dict = {}
     try:  # a Ctrl-C while the handlers go in (SIGTERM's is, SIGHUP's not yet) is one line too
-        old = install_signals()
-        from vddo.cli.commands import main as command
+        try:
+            old = install_signals()
+            from vddo.cli.commands import main as command
 
-        return command(argv)
+            return command(argv)
+        except Exception as e:  # a signal an extension's import turned into its own error
+            s = as_signal(e)
+            if s is e:
+                raise
+            raise s from e
     except KeyboardInterrupt:
         stopped("interrupted (nothing written)")
         return 130  # EXIT_INTERRUPTED of vddo.cli.common, which may not be imported yet

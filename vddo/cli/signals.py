@@ -18,18 +18,39 @@ class Terminated(BaseException):
         self.signum = signum
 
 
-def _raise_terminated(signum, frame):
+received: list[int] = []
+"""The signals whose handler ran since :func:`install_signals` (their exception was raised)."""
+
+
+def _on_signal(signum, frame):
+    received.append(signum)
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
     raise Terminated(signum)
 
 
 def install_signals() -> dict:
-    """SIGTERM and SIGHUP handled like SIGINT (main thread only; returns what to restore)."""
+    """SIGINT (KeyboardInterrupt), SIGTERM and SIGHUP (:class:`Terminated`) raised where
+    Python next runs, each noted in :data:`received` (main thread only; returns what to
+    restore)."""
     if threading.current_thread() is not threading.main_thread():
         return {}
+    received.clear()
     old = {}
-    for sig in (signal.SIGTERM, signal.SIGHUP):
-        old[sig] = signal.signal(sig, _raise_terminated)
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        old[sig] = signal.signal(sig, _on_signal)
     return old
+
+
+def as_signal(e: BaseException) -> BaseException:
+    """The exception to handle for ``e``: where a signal's handler ran, the signal's own
+    (KeyboardInterrupt, :class:`Terminated`) — C code initialising an extension module
+    (NumPy's, contourpy's) turns the exception raised inside it into an ImportError of its
+    own; else ``e``."""
+    if received and not isinstance(e, KeyboardInterrupt | Terminated):
+        s = received[0]
+        return KeyboardInterrupt() if s == signal.SIGINT else Terminated(s)
+    return e
 
 
 def quiet_stdout() -> None:
