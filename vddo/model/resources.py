@@ -45,6 +45,24 @@ def erd_names() -> list[str]:
     return sorted(erd.ROBOTS)
 
 
+def unknown_robot(name: str) -> RobotError:
+    """The error for a robot ``name`` vddo cannot load: the robots/ entries, how many
+    example-robot-data names there are, close matches, and where the full list is."""
+    import difflib
+
+    known = list(dict.fromkeys(robot_names() + erd_names()))
+    near = difflib.get_close_matches(name, known, n=5, cutoff=0.6)
+    return RobotError(
+        f"unknown robot {name!r}: not a URDF file, not in robots/ "
+        f"({choices(robot_names())}) and not one of the {len(erd_names())} "
+        "example-robot-data names"
+        + (f"; did you mean {choices(near)}?" if near else "")
+        + " (`vddo list --robots` lists every name with nq and nv)",
+        name=name,
+        choices=known,
+    )
+
+
 @dataclass
 class RobotSource:
     """Where a model came from, so the visual geometry can be rebuilt for meshcat."""

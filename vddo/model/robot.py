@@ -31,8 +31,8 @@ from vddo.model.resources import (
     erd_names,
     mimic_joints,
     reduce_model,
-    robot_names,
     robots_dir,
+    unknown_robot,
     urdf_dir,
     urdf_geometry,
 )
@@ -135,19 +135,7 @@ class Robot:
             source = RobotSource("erd", spec_s)
             name = spec_s
         else:
-            import difflib
-
-            known = list(dict.fromkeys(robot_names() + erd_names()))
-            near = difflib.get_close_matches(spec_s, known, n=5, cutoff=0.6)
-            raise RobotError(
-                f"unknown robot {spec_s!r}: not a URDF file, not in robots/ "
-                f"({choices(robot_names())}) and not one of the {len(erd_names())} "
-                "example-robot-data names"
-                + (f"; did you mean {choices(near)}?" if near else "")
-                + " (`vddo list --robots` lists every name with nq and nv)",
-                name=spec_s,
-                choices=known,
-            )
+            raise unknown_robot(spec_s)
         source.locked = locked
         source.package_dirs = [str(p) for p in package_dirs]
         source.mimic = bool(mimic)
