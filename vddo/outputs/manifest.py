@@ -18,8 +18,8 @@ import hashlib
 import json
 import os
 import re
+import secrets
 import shutil
-import tempfile
 from pathlib import Path
 
 from vddo.exceptions import OutputError
@@ -209,12 +209,8 @@ class RunDir:
         self.made: list[Path] = []
         self.tmp = None
         try:
-            self.made = _makedirs(self.out.parent)
-            self.tmp = Path(
-                tempfile.mkdtemp(
-                    prefix=f".{self.out.name}.", suffix=".staging", dir=self.out.parent
-                )
-            )
+            _makedirs(self.out.parent, self.made)
+            self.tmp = _staging_dir(self, self.out)
             os.chmod(self.tmp, _mode(0o777))
         except BaseException as e:
             self._clean()
@@ -263,16 +259,30 @@ class RunDir:
         return self.out
 
 
-def _makedirs(p: Path) -> list[Path]:
-    """Create ``p`` and its missing parents (umask modes); return the folders created, outermost
-    first."""
-    made = []
+def _staging_dir(owner: RunDir, out: Path) -> Path:
+    """Create ``.<name>.<random>.staging`` beside ``out``, its path set on ``owner.tmp``
+    *before* it is made: a signal the moment the folder exists still finds it to remove
+    (``tempfile.mkdtemp`` returns the path only after making it)."""
+    for _ in range(100):
+        owner.tmp = out.parent / f".{out.name}.{secrets.token_hex(6)}.staging"
+        try:
+            os.mkdir(owner.tmp, 0o700)
+            return owner.tmp
+        except FileExistsError:  # someone else's: never ours to remove
+            owner.tmp = None
+    raise FileExistsError(f"no free staging folder name beside {out}")
+
+
+def _makedirs(p: Path, made: list[Path]) -> list[Path]:
+    """Create ``p`` and its missing parents (umask modes), each noted in ``made`` (outermost
+    first) before it is made, so that a signal meanwhile still finds it to remove."""
+    missing = []
     q = Path(p)
     while not q.exists() and q.parent != q:
-        made.append(q)
+        missing.append(q)
         q = q.parent
-    made.reverse()
-    for d in made:
+    for d in reversed(missing):
+        made.append(d)
         os.mkdir(d, 0o777)  # masked by the umask
     return made
 
@@ -302,7 +312,7 @@ def prepare_files_dir(path: str | Path, flag: str, report: bool = False):
     files written into it are added with :func:`record`. With ``report``, also return the
     folders created (for :func:`remove_made`)."""
     a = check_files_dir(path, flag)
-    made = _makedirs(a)
+    made = _makedirs(a, [])
     try:
         if read_manifest(a) is None:
             _write_manifest(a, "files", {})
