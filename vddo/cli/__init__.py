@@ -16,20 +16,15 @@ def main(argv: list[str] | None = None) -> int:
     the command does."""
     import signal
 
-    from vddo.cli.signals import Terminated, as_signal, install_signals, stopped  # stdlib only
+    from vddo.cli.signals import Terminated, install_signals, signals_raised, stopped  # stdlib
 
     old: dict = {}
     try:  # a Ctrl-C while the handlers go in (SIGTERM's is, SIGHUP's not yet) is one line too
-        try:
-            old = install_signals()
+        old = install_signals()
+        with signals_raised():  # a signal an extension's import turned into its own error
             from vddo.cli.commands import main as command
 
             return command(argv)
-        except Exception as e:  # a signal an extension's import turned into its own error
-            s = as_signal(e)
-            if s is e:
-                raise
-            raise s from e
     except KeyboardInterrupt:
         stopped("interrupted (nothing written)")
         return 130  # EXIT_INTERRUPTED of vddo.cli.common, which may not be imported yet

@@ -27,7 +27,7 @@ from vddo.cli.common import (
 )
 from vddo.cli.listing import VersionAction, cmd_list
 from vddo.cli.orbit import add_orbit_parser
-from vddo.cli.signals import Terminated, as_signal, install_signals, quiet_stdout
+from vddo.cli.signals import Terminated, install_signals, quiet_stdout, signals_raised
 from vddo.cli.study import cmd_analyze, cmd_check, cmd_inspect, cmd_sweep, letter_sweep
 from vddo.cli.video import add_video_parser
 from vddo.cli.view import cmd_view
@@ -365,14 +365,9 @@ def main(argv=None) -> int:
     a = build_parser().parse_args(argv)
     old = install_signals()
     try:
-        try:
+        with signals_raised():  # a signal an extension's import turned into its own error
             _check_output_paths(a)
             return a.fn(a)
-        except Exception as e:  # a signal an extension's import turned into its own error
-            s = as_signal(e)
-            if s is e:
-                raise
-            raise s from e
     except VddoError as e:
         if a.debug:
             raise

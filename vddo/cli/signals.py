@@ -7,6 +7,7 @@ import os
 import signal
 import sys
 import threading
+from collections.abc import Iterator
 
 
 class Terminated(BaseException):
@@ -51,6 +52,19 @@ def as_signal(e: BaseException) -> BaseException:
         s = received[0]
         return KeyboardInterrupt() if s == signal.SIGINT else Terminated(s)
     return e
+
+
+@contextlib.contextmanager
+def signals_raised() -> Iterator[None]:
+    """Inside, an exception raised after a signal is re-raised as the signal's own
+    (:func:`as_signal`), chained to it."""
+    try:
+        yield
+    except Exception as e:
+        s = as_signal(e)
+        if s is e:
+            raise
+        raise s from e
 
 
 def quiet_stdout() -> None:
