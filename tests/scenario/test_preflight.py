@@ -100,3 +100,46 @@ def test_an_orbit_through_postures_too_heavy_to_hold_is_refused(capsys):
         pf.blocking and "gravity load needs" in pf.blocking[0] and "joint joint2" in pf.blocking[0]
     )
     assert "alpha_theta" in pf.blocking[0]
+
+
+ANTIPHASE = (files("vddo.examples") / "planar3_two_joints_antiphase.toml").read_text()
+
+
+def test_k_phase_coordinates_are_reached_together(tmp_path, capsys):
+    """Issue 26: the reach analysis of k phase coordinates projects every grid point of their
+    orbits' ranges with all k coordinates fixed (n equations): on the example all 25 points
+    of ±0.5 rad × ±0.5 rad are reached and [J; S] stays well conditioned."""
+    pf = preflight(scenario.load("planar3_two_joints_antiphase"))
+    assert pf.blocking == []
+    line = next(ln for ln in pf.lines if "phase coordinates over their orbits' ranges" in ln)
+    assert "[-0.5, 0.5] × [-0.5, 0.5]" in line
+    assert 1.0 <= float(line.rsplit("= ", 1)[1]) < 10.0  # cond([J; S]) = 3.73 at the corners
+    assert sum("orbit on joint joint" in ln for ln in pf.lines) == 2  # the joint ranges too
+
+
+def test_k_phase_coordinates_held_by_a_constraint_are_refused_by_both(tmp_path, capsys):
+    # the constraint holds joint 1 at 0 while coordinate 0 is joint 1: [J; S] is singular and
+    # the grid points with θ₁ ≠ 0 are out of reach
+    held = '[[constraint]]\ntype = "joint"\njoint = "joint1"\ntarget = 0.0\n'
+    text = re.sub(r"\[\[constraint\]\]\n(.*\n){3}", held, ANTIPHASE, count=1)
+    assert held in text
+    f = tmp_path / "held.toml"
+    f.write_text(text)
+    rc_c, err_c, rc_r, err_r = _both(tmp_path, f, capsys)
+    assert rc_c == rc_r == 2
+    for err in (err_c, err_r):
+        assert "[nullspace] coordinates" in err and "cannot reach" in err, err
+    assert not (tmp_path / "run").exists()
+
+
+def test_the_grid_of_k_coordinates():
+    from vddo.scenario.preflight import _grid
+
+    r = [(-1.0, 1.0), (0.0, 2.0)]
+    g = _grid(r)
+    assert g.shape == (25, 2) and {tuple(p) for p in g} >= {(-1.0, 0.0), (1.0, 2.0), (0.0, 1.0)}
+    g4 = _grid([(-1.0, 1.0)] * 4)  # beyond 3: each coordinate at its two ends, 2k + 1 points
+    assert g4.shape == (9, 4) and (g4[0] == 0).all()
+    assert sorted(map(tuple, g4[1:])) == sorted(
+        tuple(e if j == i else 0.0 for j in range(4)) for i in range(4) for e in (-1.0, 1.0)
+    )

@@ -32,6 +32,7 @@ from vddo.exceptions import VddoError
 from vddo.scenario.readers import q_limits
 from vddo.scenario.scenario import Scenario
 from vddo.scenario.starts import worst_row
+from vddo.task.coordinates import PhaseCoordinateMap
 from vddo.task.orientation import FrameAxis
 from vddo.task.projection import project
 from vddo.task.state import TaskState
@@ -107,6 +108,10 @@ def _orbit_joints(sc: Scenario) -> list[tuple[object, int]]:
         out.append((sc.orbits[0], coord.iq))
     if hasattr(ctl, "iq") and hasattr(ctl, "laws"):  # the per-joint controller
         out += [(law.orbit, int(iq)) for law, iq in zip(ctl.laws, ctl.iq, strict=True)]
+    if isinstance(sc.cmap, PhaseCoordinateMap):  # k phase coordinates, one orbit each
+        for c, orbit in zip(sc.cmap.coordinates, sc.orbits, strict=True):
+            if isinstance(c, JointOffset) and not c.continuous:
+                out.append((orbit, int(c.iq)))
     return out
 
 
@@ -158,6 +163,8 @@ def _check_submanifold(sc: Scenario, pf: Preflight):
                 "against the direction (x = 0 there too): give [simulation] q0 or "
                 "[robot] q_default with the axis within 90° of it"
             )
+    if isinstance(sc.cmap, PhaseCoordinateMap):
+        return q_star, _check_coordinates(sc, pf, q_star)
     if not (hasattr(sc.controller.nullspace, "coord") and sc.orbits):
         return q_star, None
     rng = _orbit_range(sc.orbits[0])
@@ -187,6 +194,76 @@ def _check_submanifold(sc: Scenario, pf: Preflight):
     if conds and max(conds) > 1e4:
         pf.warnings.append(f"cond(J) reaches {max(conds):.3g} along the orbit (near-singular)")
     return q_star, load
+
+
+def _values(theta) -> str:
+    """θ [rad] as printed: one value, or (θ₁, …, θ_k) of k coordinates."""
+    if np.ndim(theta) == 0:
+        return f"{float(theta):.3g}"
+    return "(" + ", ".join(f"{float(t):.3g}" for t in theta) + ")"
+
+
+def _grid(ranges: list[tuple[float, float]]) -> np.ndarray:
+    """The points (rows of k values) at which k coordinates are placed together: the product of
+    5 (k = 2), 3 (k = 3) values over each range, or beyond that each coordinate at its two
+    ends and the others at their range's middle (2k + 1 points)."""
+    k = len(ranges)
+    per = {1: 9, 2: 5, 3: 3}.get(k)
+    if per is not None:
+        axes = [np.linspace(lo, hi, per) for lo, hi in ranges]
+        return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, k)
+    mid = np.array([0.5 * (lo + hi) for lo, hi in ranges])
+    pts = [mid]
+    for i, (lo, hi) in enumerate(ranges):
+        for end in (lo, hi):
+            p = mid.copy()
+            p[i] = end
+            pts.append(p)
+    return np.array(pts)
+
+
+def _check_coordinates(sc: Scenario, pf: Preflight, q_star: np.ndarray):
+    """k phase coordinates: the points of :func:`_grid` over their orbits' θ ranges, each
+    projected on the submanifold with every coordinate at its value (n equations); blocking
+    where one cannot be reached, a warning where cond([J; S]) > 1e4 (the coordinates hardly
+    parametrise the submanifold there). Returns the largest gravity load met (as
+    :func:`_check_submanifold`)."""
+    cmap, robot = sc.cmap, sc.robot
+    ranges = [_orbit_range(o) for o in sc.orbits]
+    data, zero = robot.model.createData(), np.zeros(robot.nv)
+    conds, unreachable, load = [], [], (0.0, None, None)
+    for point in _grid(ranges):
+        try:
+            extra = list(zip(cmap.coordinates, point, strict=True))
+            q = project(cmap, q_star, tol=1e-10, iterations=60, extra=extra)
+        except VddoError:
+            unreachable.append(point)
+            continue
+        s = TaskState(cmap).update(q, zero)
+        conds.append(float(np.linalg.cond(np.vstack([s.J, s.S]))))
+        r = np.abs(pin.computeGeneralizedGravity(robot.model, data, q)) / robot.effort_limit
+        if r.max() > load[0]:
+            load = (float(r.max()), int(np.argmax(r)), point)
+    box = " × ".join(f"[{lo:.3g}, {hi:.3g}]" for lo, hi in ranges)
+    pf.lines.append(
+        f"  {len(ranges)} phase coordinates over their orbits' ranges θ ∈ {box}: "
+        f"max cond([J; S]) = {max(conds) if conds else float('nan'):.3g}"
+    )
+    if unreachable:
+        at = "; ".join(_values(p) for p in unreachable[:3])
+        more = f" and {len(unreachable) - 3} more" if len(unreachable) > 3 else ""
+        pf.blocking.append(
+            "[nullspace] coordinates: on the submanifold of the [[constraint]] rows the phase "
+            f"coordinates cannot reach θ = {at}{more} of their orbits together (is one held by "
+            "a constraint too, or an orbit larger than the reach?): release it from the "
+            "constraints, or make the orbits smaller"
+        )
+    if conds and max(conds) > 1e4:
+        pf.warnings.append(
+            f"cond([J; S]) reaches {max(conds):.3g} over the orbits' ranges: the phase "
+            "coordinates hardly parametrise the submanifold there"
+        )
+    return load if load[1] is not None else None
 
 
 def _check_orbit_effort(sc: Scenario, pf: Preflight) -> None:
@@ -278,8 +355,8 @@ def preflight(sc: Scenario, t_final: float | None = None, progress=None) -> Pref
         )
     elif load is not None and load[0] > 1.0:  # postures on the orbit it cannot even hold still
         pf.blocking.append(
-            f"[orbit] at θ = {load[2]:.3g} the orbit passes a posture whose gravity load needs "
-            f"{load[0]:.3g}× the effort limit of joint {robot.joint_of_v(load[1])}: make the "
+            f"[orbit] at θ = {_values(load[2])} the orbit passes a posture whose gravity load "
+            f"needs {load[0]:.3g}× the effort limit of joint {robot.joint_of_v(load[1])}: make the "
             "orbit smaller (alpha_theta) or move its centre (theta_c)"
         )
     elif ratio > 0.8:

@@ -15,11 +15,12 @@ def project(
     q0: np.ndarray,
     tol: float = 1e-12,
     iterations: int = 100,
-    extra: tuple | None = None,
+    extra: tuple | list[tuple] | None = None,
 ):
     """q* ∈ R^nq on x(q) = 0 near ``q0`` (each step the least-norm change that zeroes the
     linearised x). ``extra = (term, value)`` adds the row term(q) − value (e.g. a phase
-    coordinate at a given θ: then q* is the point of the submanifold where s = θ).
+    coordinate at a given θ: then q* is the point of the submanifold where s = θ); a list of
+    such pairs adds one row each (k phase coordinates at given values: n equations in all).
 
     Raises:
         ConfigError: no convergence within ``iterations`` steps (names the residual).
@@ -28,14 +29,17 @@ def project(
     model = cmap.robot.model
     ts, q, zero = TaskState(cmap), np.array(q0, float), np.zeros(model.nv)
     n = model.nv
-    xe, Je, Jde = np.zeros(1), np.zeros((1, n)), np.zeros((1, n))
+    rows = [] if extra is None else [extra] if isinstance(extra, tuple) else list(extra)
+    xe, Je, Jde = np.zeros(len(rows)), np.zeros((len(rows), n)), np.zeros((len(rows), n))
+    target = np.array([value for _, value in rows], float)
 
     def residual():
         s = ts.update(q, zero)
-        if extra is None:
+        if not rows:
             return s.x, s.J
-        extra[0].fill(s.rs, xe, Je, Jde)
-        return np.r_[s.x, xe[0] - extra[1]], np.vstack([s.J, Je])
+        for i, (term, _) in enumerate(rows):
+            term.fill(s.rs, xe[i : i + 1], Je[i : i + 1], Jde[i : i + 1])
+        return np.r_[s.x, xe - target], np.vstack([s.J, Je])
 
     res = np.inf
     for _ in range(iterations):
