@@ -304,6 +304,7 @@ _LOG_WRITERS = {
     "task": {"TaskController", "ConstraintPD", "PhaseNullSpaceLaw"},
     "energy": {"TaskController", "ConstraintPD", "EnergyLaw"},
     "joint": {"JointPhaseController"},
+    "coordinates": {"TaskController", "ConstraintPD", "PhaseCoordinatesLaw"},
 }
 
 
@@ -327,6 +328,7 @@ def test_the_cores_log_names_are_the_schemas(kind):
         ("planar3_joint_spiric", "task"),
         ("panda_line_energy", "energy"),
         ("double_pendulum_per_joint", "joint"),
+        ("planar3_two_joints_antiphase", "coordinates"),
     ],
 )
 def test_a_compiled_run_logs_the_cores_names(name, kind):

@@ -33,6 +33,7 @@ CASES = [
     "ur5_vertical_orientation",  # an orientation term
     "planar3_data_orbit",  # a Fourier orbit
     "formula",  # planar3_joint_spiric's section written as a formula (postfix tapes)
+    "planar3_two_joints_antiphase",  # k = 2 phase coordinates and their coupling
 ]
 
 

@@ -27,6 +27,7 @@ CASES = {
     "double_pendulum_per_joint": 1.0,
     "ur5_vertical_orientation": 0.4,  # an orientation term
     "planar3_data_orbit": 0.5,  # a Fourier orbit
+    "planar3_two_joints_antiphase": 0.5,  # k = 2 phase coordinates, coupled, the prediction
 }
 
 

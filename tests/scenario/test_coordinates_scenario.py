@@ -10,6 +10,7 @@ import pytest
 from vddo import ScenarioError, scenario
 from vddo.cli.commands import main
 from vddo.control import PhaseCoordinatesLaw
+from vddo.core import core
 from vddo.phase.coupling import wrap
 from vddo.scenario.build import build
 from vddo.sim import compiled
@@ -20,17 +21,23 @@ from conftest import one_error_line, variant
 EXAMPLE = (scenario.examples_dir() / "planar3_two_joints_antiphase.toml").read_text()
 
 
-def test_the_example_builds_k_coordinates_on_the_python_loop():
+def test_the_example_builds_k_coordinates_for_the_compiled_loop():
     sc = scenario.load("planar3_two_joints_antiphase")
     law = sc.controller.nullspace
     assert isinstance(sc.cmap, PhaseCoordinateMap) and isinstance(law, PhaseCoordinatesLaw)
     assert (sc.cmap.m, sc.cmap.null_dim) == (1, 2)
     assert sc.orbit_coordinates == ["joint joint1", "joint joint2"]
     assert law.coupling.pairs == [(0, 1)] and law.coupling.phase_offset[0] == np.pi
-    assert sc.controller.core_spec() is None
+    assert any("2 phase coordinates" in n for n in sc.notes)
+    if core is None:  # the core not built: the Python loop, and plan says why
+        assert compiled.plan(sc.simulator)[0] is None
+        return
+    spec = sc.controller.core_spec()
+    assert len(spec.coordinates) == 2 and spec.phase is None and spec.energy is None
+    assert len(spec.phase_coordinates.laws) == 2
+    assert spec.phase_coordinates.coupling.pairs == [(0, 1)]
     plan, why = compiled.plan(sc.simulator)
-    assert plan is None and "PhaseCoordinateMap" in why
-    assert any("the Python loop" in n for n in sc.notes)
+    assert plan is not None, why
 
 
 def test_without_a_start_each_coordinate_starts_at_rest_in_step():

@@ -7,6 +7,7 @@ import pinocchio as pin
 import pytest
 
 from vddo import ConfigError, NotSupportedError, SingularityError
+from vddo.core import core as _core
 from vddo.task import (
     ConstraintMap,
     ConstraintTerm,
@@ -74,9 +75,50 @@ def test_task_state_of_the_map_is_the_k_dimensional_one(case):
     ts = TaskState(cm)
     assert type(ts) is PhaseCoordinateState
     assert ts.Z.shape == (cm.null_dim, r.nv) and ts.Lambda_n.shape == (cm.null_dim,) * 2
-    assert cm.core_spec() is None  # the compiled core has a 1-D null space
-    with pytest.raises(NotSupportedError, match="compiled"):
+    with pytest.raises(NotSupportedError, match="compiled"):  # TaskKernel is 1-D only
         TaskState(cm, backend="compiled")
+
+
+@pytest.mark.skipif(_core is None, reason="the compiled core is not built")
+def test_the_cores_k_dimensional_state_is_this_one(case, rng):
+    """The compiled loop's CoordinateState (vddo/core/coordinate_state.hpp, on LU and Cholesky
+    factors) gives PhaseCoordinateState's quantities at random states, and refuses the
+    coordinates that do not parametrise the submanifold as it does."""
+    r, cm = case
+    spec = cm.core_spec()
+    assert len(spec.terms) == len(cm.terms) and len(spec.coordinates) == cm.null_dim
+    kernel = _core.CoordinateKernel(r.model, spec, cm.cond_max)
+    ts = TaskState(cm)
+    for q, v in _states(r, rng, cm, 6):
+        ts.update(q, v)
+        got = kernel.update(q, v)
+        assert got["coordinates_ok"]
+        for name in ("x", "xd", "J", "Jd", "s", "s_dot", "S", "Sd", "Z", "Zd", "Lambda_n", "N"):
+            want = getattr(ts, name)
+            np.testing.assert_allclose(got[name], want, atol=1e-10 * (1 + np.abs(want).max()))
+        for name in ("nu", "Gamma_xn", "Gamma_n"):
+            want = getattr(ts, name)
+            np.testing.assert_allclose(got[name], want, atol=1e-9 * (1 + np.abs(want).max()))
+        JpTg = ts.J_pinv_M.T @ ts.rs.g
+        np.testing.assert_allclose(got["JpTg"], JpTg, atol=1e-9 * (1 + np.abs(JpTg).max()))
+        xLx = float(ts.xd @ ts.Lambda_x @ ts.xd)
+        assert got["xLx"] == pytest.approx(xLx, rel=1e-9, abs=1e-12)
+        assert got["cond"] == pytest.approx(ts.coordinate_cond, rel=1e-9)
+
+
+@pytest.mark.skipif(_core is None, reason="the compiled core is not built")
+def test_the_cores_state_refuses_what_this_one_refuses(robots):
+    r = robots["planar_3dof"]
+    cm = PhaseCoordinateMap(
+        r, [JointOffset(r, "joint3")], [JointOffset(r, "joint3"), JointOffset(r, "joint1")]
+    )
+    got = _core.CoordinateKernel(r.model, cm.core_spec(), cm.cond_max).update(
+        np.array([0.1, 0.2, 0.3]), np.array([0.1, 0.0, 0.0])
+    )
+    assert not got["coordinates_ok"] and got["cond"] > cm.cond_max
+    for name in ("Z", "Zd", "N", "Lambda_n", "nu", "Gamma_xn", "Gamma_n"):
+        assert np.isnan(got[name]).all(), name
+    assert np.isfinite(got["JpTg"]).all() and np.isfinite(got["x"]).all()
 
 
 def test_identities(case, rng):

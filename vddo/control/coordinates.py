@@ -22,6 +22,7 @@ import numpy as np
 
 from vddo.control import logs
 from vddo.control.nullspace import NullSpaceLaw
+from vddo.core import core as _core
 from vddo.exceptions import ConfigError, IncomputableError
 from vddo.phase.coupling import PhaseCoupling, phase_angles
 from vddo.phase.laws import PhaseLaw
@@ -122,5 +123,22 @@ class PhaseCoordinatesLaw(NullSpaceLaw):
         return self._measured(ts)
 
     def core_spec(self) -> Any:
-        """None: the compiled core has a 1-D null space (the run takes the Python loop)."""
-        return None
+        """``_core.PhaseCoordinatesSpec`` (each law's spec, the coupling's) for the compiled loop
+        (``vddo/core/coordinates_law.hpp``); None for a subclass, a law or coupling defined in
+        Python, or a coupling of orbits normalised otherwise than the laws' (the core takes
+        the coupling's θ̄, ω̄ from the laws' orbits).
+        """
+        if type(self) is not PhaseCoordinatesLaw or _core is None:
+            return None
+        laws = [law.core_spec() for law in self.laws]
+        if any(s is None for s in laws):
+            return None
+        coupling = None
+        if self.coupling is not None:
+            coupling = self.coupling.core_spec()
+            same = all(
+                c.norm == o.norm for c, o in zip(self.coupling.orbits, self.orbits, strict=True)
+            )
+            if coupling is None or not same:
+                return None
+        return _core.PhaseCoordinatesSpec(laws=laws, coupling=coupling)

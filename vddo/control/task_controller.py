@@ -84,13 +84,21 @@ class TaskController(Controller):
         if type(self) is not TaskController or any(s is None for s in specs):
             return None
         terms, constraint, law, *additive = specs
+        coordinates = []  # k phase coordinates: the map's and the law's specs come together
+        if isinstance(terms, _core.PhaseCoordinateMapSpec):
+            terms, coordinates = terms.terms, terms.coordinates
+        k_law = isinstance(law, _core.PhaseCoordinatesSpec)
+        if k_law != bool(coordinates):
+            return None  # a 1-D law on a phase-coordinate map (or the reverse): Python only
         return _core.TaskControllerSpec(
             model=self.robot.model,
             terms=terms,
+            coordinates=coordinates,
             cond_max=self.cmap.cond_max,
             constraint=constraint,
             phase=law if isinstance(law, _core.PhaseNullSpaceSpec) else None,
             energy=law if isinstance(law, _core.EnergyLawSpec) else None,
+            phase_coordinates=law if k_law else None,
             additive=additive,
             sampled=bool(self.sampled),
             predict_dt=self.predict_dt,

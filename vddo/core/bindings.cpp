@@ -16,6 +16,7 @@
 #include <iterator>
 
 #include "compiled_controller.hpp"
+#include "coordinate_state.hpp"
 #include "floor.hpp"
 #include "loop.hpp"
 #include "phase_batch.hpp"
@@ -25,6 +26,35 @@
 #include "task_kernel.hpp"
 
 using namespace vddo_core;
+
+// the k-D task state alone (coordinate_state.hpp) on its own data, for the comparison with
+// PhaseCoordinateState at random states (tests/task/test_coordinate_state.py)
+struct CoordinateKernel {
+  ModelPtr model;
+  pin::Data data;
+  CoordinateState state;
+  CoordinateKernel(const py::object &m, const PhaseCoordinateMapSpec &s, double cond_max)
+      : model(model_ptr(m)),
+        data(*model),
+        state(*model, data,
+              parse_terms(s.terms, model->nv - int(s.coordinates.size()), model->nframes),
+              s.coordinates, cond_max) {}
+
+  // the state's quantities by PhaseCoordinateState's names (Z as k × n), None where refused
+  py::object update(const VectorXd &q, const VectorXd &v) {
+    if (q.size() != model->nq || v.size() != model->nv) throw py::value_error("q, v sizes");
+    if (!state.update(q, v)) return py::none();
+    const CoordinateState &t = state;
+    py::dict d;
+    d["x"] = t.x, d["xd"] = t.xd, d["J"] = t.J, d["Jd"] = t.Jd, d["s"] = t.s;
+    d["s_dot"] = t.s_dot, d["S"] = t.S, d["Sd"] = t.Sd;
+    d["Z"] = MatrixXd(t.Zt.transpose()), d["Zd"] = MatrixXd(t.Zdt.transpose());
+    d["Lambda_n"] = t.Ln, d["N"] = t.N, d["nu"] = t.nu, d["Gamma_xn"] = t.Gxn;
+    d["Gamma_n"] = t.Gn, d["JpTg"] = t.JpTg, d["xLx"] = t.xLx;
+    d["coordinates_ok"] = t.coordinates_ok, d["cond"] = t.cond;
+    return d;
+  }
+};
 
 PYBIND11_MODULE(_core, mod) {
   mod.doc() = "vddo's compiled core on Pinocchio's C++ API (see vddo/core/bindings.cpp)";
@@ -44,6 +74,10 @@ PYBIND11_MODULE(_core, mod) {
   log_names["task"] = names(task);
   log_names["energy"] = names(energy);
   log_names["joint"] = names({std::begin(JOINT_LOGS), std::end(JOINT_LOGS)});
+  auto coords = state;  // k phase coordinates with a coupling (without one: all but its three)
+  coords.insert(coords.end(), std::begin(COORDINATE_LOGS), std::end(COORDINATE_LOGS));
+  coords.insert(coords.end(), std::begin(COUPLING_LOGS), std::end(COUPLING_LOGS));
+  log_names["coordinates"] = names(coords);
   mod.attr("LOG_NAMES") = log_names;
   py::class_<TaskKernel>(mod, "TaskKernel")
       .def(py::init<py::object, py::object, py::list, double,
@@ -75,6 +109,11 @@ PYBIND11_MODULE(_core, mod) {
            "the controller alone: τ (nv) [N·m] at (q, v), its memory committed")
       .def("log_columns", &ClosedLoop::log_columns,
            "(name, width, vector) of each log array run fills, in its order");
+  py::class_<CoordinateKernel>(mod, "CoordinateKernel")
+      .def(py::init<const py::object &, const PhaseCoordinateMapSpec &, double>(), py::arg("model"),
+           py::arg("map"), py::arg("cond_max"))
+      .def("update", &CoordinateKernel::update, py::arg("q"), py::arg("v"),
+           "the k-D task state's quantities at (q, v) (a dict), None where it refuses the state");
   bind_compiled_controller(mod);
   mod.def("phase_batch", &phase_batch, py::arg("ci"), py::arg("cf"), py::arg("th"), py::arg("om"),
           py::arg("u_prev"), py::arg("TH"), py::arg("OM"), py::arg("U"), py::arg("inc"),

@@ -1,7 +1,7 @@
 // The constraint-space law ConstraintPD (vddo.control.constraint, G20) at a task snapshot.
 #pragma once
 
-#include "snapshot.hpp"
+#include "coordinate_state.hpp"
 #include "specs.hpp"
 
 namespace vddo_core {
@@ -28,6 +28,13 @@ struct ConstraintPD {
     auto x = ts.vec(B_X, m);
     return 0.5 * ts.xLx() + 0.5 * x.dot(Kx * x);  // ẋᵀΛ_xẋ from the factors
   }
+
+  // the same on the task state of k phase coordinates (Γ_xn ν with ν ∈ Rᵏ)
+  void tau_x(const CoordinateState &ts, VectorXd &out) const {
+    out.noalias() = ts.Gxn * ts.nu + ts.JpTg;
+    out.noalias() -= Dx * ts.xd + Kx * ts.x;
+  }
+  double V_x(const CoordinateState &ts) const { return 0.5 * ts.xLx + 0.5 * ts.x.dot(Kx * ts.x); }
 };
 
 }  // namespace vddo_core

@@ -14,6 +14,9 @@ inline constexpr const char *TASK_STATE_LOGS[4] = {"x", "x_dot", "nu", "V_x"};
 inline constexpr const char *PHASE_LOGS[5] = {"s", "s_dot", "u", "sigma", "xi"};
 inline constexpr const char *ENERGY_LOGS[2] = {"H", "H_tilde"};
 inline constexpr const char *JOINT_LOGS[4] = {"s", "s_dot", "u", "xi"};
+// k phase coordinates (PhaseCoordinatesLaw: k each), and with a coupling (k, then p, p)
+inline constexpr const char *COORDINATE_LOGS[5] = {"s", "s_dot", "u", "xi", "phase"};
+inline constexpr const char *COUPLING_LOGS[3] = {"speed_factor", "phase_difference", "phase_error"};
 
 // one log array: K rows of `width` values (`vector`: a row is an array even of one value)
 struct LogColumn {

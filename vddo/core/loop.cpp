@@ -2,15 +2,15 @@
 // the two translation units (the other is bindings.cpp): with the controllers, which instantiate
 // Pinocchio's crba, Coriolis matrix, gravity and nonlinear effects on the loop's own vectors.
 #include "loop.hpp"
+#include "coordinates_controller.hpp"
 #include "joint_controller.hpp"
-#include "task_controller.hpp"
 
 namespace vddo_core {
 
 ClosedLoop::ClosedLoop(const TaskControllerSpec &c, const PlantSpec &p, double dt, int substeps,
                        int check_every, bool stop, bool vector_space)
     : plant_(p.model, vector_space, &p),
-      ctrl_(std::make_unique<TaskController>(c, plant_.model(), vector_space)),
+      ctrl_(make_task_controller(c, plant_.model(), vector_space)),
       dt_(dt),
       substeps_(substeps),
       check_every_(check_every),
@@ -183,7 +183,7 @@ RunResult ClosedLoop::run(int k0, int k1, py::array_t<double, py::array::c_style
 }
 
 std::unique_ptr<Controller> make_controller(const TaskControllerSpec &s, bool vector_space) {
-  return std::make_unique<TaskController>(s, *need_model(s.model), vector_space);
+  return make_task_controller(s, *need_model(s.model), vector_space);
 }
 
 std::unique_ptr<Controller> make_controller(const JointControllerSpec &s) {

@@ -18,20 +18,23 @@ enum Block { B_X, B_XD, B_J, B_JD, B_Z, B_ZD, B_LX, B_JPM, B_N, B_GXN, NBLOCKS }
 class Snapshot {
  public:
   // all_frames: every frame placement is updated (the Python side may read any); otherwise
-  // only the frames the terms use
+  // only the frames the terms use. null_dim k > 1: m = n − k rows, for the k-D task state
+  // (coordinate_state.hpp), which uses the pass and the rows (robot, frame_jacobians, rows)
+  // and not update
   Snapshot(const pin::Model &model, pin::Data &data, const std::vector<Term> &terms,
-           double cond_max, bool all_frames = true)
+           double cond_max, bool all_frames = true, int null_dim = 1)
       : model_(model),
         data_(data),
         cond_max_(cond_max),
         cond2_max_(cond_max * cond_max),
         all_frames_(all_frames) {
     n_ = model_.nv;
-    m_ = n_ - 1;
+    m_ = n_ - null_dim;
     for (Term tm : terms) {
       if (tm.kind >= 2) tm.frame = slot(tm.frame);
       terms_.push_back(tm);
     }
+    if (null_dim != 1) return;
     std::vector<int> unit(m_, -1);  // a joint term's row is e_ivᵀ (Snapshot::fill)
     for (const Term &tm : terms_)
       if (tm.kind == 1) unit[tm.row] = tm.i[1];
@@ -189,6 +192,19 @@ class Snapshot {
     Hl = 0.5 * Xd + c * (Xd * X + X * Xd) + cd * X2;
   }
 
+  // the constraint rows x, J, J̇ of every term (after the pass and frame_jacobians); false where
+  // a planar angle is undefined
+  template <class Q, class V>
+  bool rows(const Q &q, const V &v, VecMap &x, RowMap &J, RowMap &Jd) const {
+    for (const Term &t : terms_) {
+      if (t.kind >= 4)
+        fill_rotation(t, v, x, J, Jd);
+      else if (!fill(t, q, v, x[t.row], J.row(t.row), Jd.row(t.row)))
+        return false;
+    }
+    return true;
+  }
+
   // status 0 ok, 1 the condition bound exceeded cond_max (all computed; the caller decides
   // with an SVD), 2 J rank-deficient, 3 M not positive definite, 4 a planar angle undefined.
   // robot = false: Pinocchio's pass ran already and Python-defined rows are in place.
@@ -201,12 +217,7 @@ class Snapshot {
         Gxn(ptr_[B_GXN], m);
     RowMap J(ptr_[B_J], m, n), Jd(ptr_[B_JD], m, n);
     Ln = nu = Gn = std::nan("");
-    for (const Term &t : terms_) {
-      if (t.kind >= 4)
-        fill_rotation(t, v, x, J, Jd);
-      else if (!fill(t, q, v, x[t.row], J.row(t.row), Jd.row(t.row)))
-        return 4;
-    }
+    if (!rows(q, v, x, J, Jd)) return 4;
     // ---- Z, the condition bound's trace and J^{+M} from J's block structure (unit rows of
     // the joint terms, general rows; task_algebra.hpp): f × f and g × g factors, no m × m one
     double trace = 0;

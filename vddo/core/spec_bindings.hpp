@@ -130,6 +130,17 @@ inline void bind_specs(py::module_ &m) {
       .def_readwrite("coordinate", &PhaseNullSpaceSpec::coordinate)
       .def_readwrite("law", &PhaseNullSpaceSpec::law)
       .def_readwrite("sigma_min", &PhaseNullSpaceSpec::sigma_min);
+  spec_class<CouplingSpec>(m, "CouplingSpec", "PhaseCoupling: pairs (i, j), offsets, gain")
+      .def_readwrite("pairs", &CouplingSpec::pairs)
+      .def_readwrite("phase_offset", &CouplingSpec::phase_offset)
+      .def_readwrite("gain", &CouplingSpec::gain);
+  spec_class<PhaseCoordinatesSpec>(m, "PhaseCoordinatesSpec", "PhaseCoordinatesLaw")
+      .def_readwrite("laws", &PhaseCoordinatesSpec::laws)
+      .def_readwrite("coupling", &PhaseCoordinatesSpec::coupling);
+  spec_class<PhaseCoordinateMapSpec>(m, "PhaseCoordinateMapSpec",
+                                     "PhaseCoordinateMap: constraint rows and phase coordinates")
+      .def_readwrite("terms", &PhaseCoordinateMapSpec::terms)
+      .def_readwrite("coordinates", &PhaseCoordinateMapSpec::coordinates);
   spec_class<FrictionSpec>(m, "FrictionSpec", "a bound Friction (nv coefficients)")
       .def_readwrite("viscous", &FrictionSpec::viscous)
       .def_readwrite("coulomb", &FrictionSpec::coulomb)
@@ -139,8 +150,10 @@ inline void bind_specs(py::module_ &m) {
       .def_readwrite("terms", &TaskControllerSpec::terms)
       .def_readwrite("cond_max", &TaskControllerSpec::cond_max)
       .def_readwrite("constraint", &TaskControllerSpec::constraint)
+      .def_readwrite("coordinates", &TaskControllerSpec::coordinates)
       .def_readwrite("phase", &TaskControllerSpec::phase)
       .def_readwrite("energy", &TaskControllerSpec::energy)
+      .def_readwrite("phase_coordinates", &TaskControllerSpec::phase_coordinates)
       .def_readwrite("additive", &TaskControllerSpec::additive)
       .def_readwrite("sampled", &TaskControllerSpec::sampled)
       .def_readwrite("predict_dt", &TaskControllerSpec::predict_dt);

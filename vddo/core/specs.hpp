@@ -5,6 +5,7 @@
 #pragma once
 
 #include <optional>
+#include <utility>
 
 #include "common.hpp"
 
@@ -114,6 +115,27 @@ struct PhaseNullSpaceSpec {
   double sigma_min = 1e-6;
 };
 
+// the Kuramoto coupling of k phase coordinates through their orbits' time scales
+// (vddo.phase.coupling.PhaseCoupling): pairs (i, j), one offset Δ_ij [rad] per pair, gain κ [1/s]
+struct CouplingSpec {
+  std::vector<std::pair<int, int>> pairs;
+  std::vector<double> phase_offset;
+  double gain = 1;
+};
+
+// one VDDO-family law per phase coordinate, in the map's order, and the optional coupling
+// (vddo.control.coordinates.PhaseCoordinatesLaw)
+struct PhaseCoordinatesSpec {
+  std::vector<PhaseLawSpec> laws;
+  std::optional<CouplingSpec> coupling;
+};
+
+// a PhaseCoordinateMap (vddo.task.coordinates): m = n − k constraint rows (their rows set) and
+// the k one-row phase coordinates (row 0 each)
+struct PhaseCoordinateMapSpec {
+  std::vector<TermSpec> terms, coordinates;
+};
+
 // smooth friction τ_f = −(b_v ⊙ v + b_c ⊙ tanh(v/ε)) (vddo.dynamics.friction.Friction, bound)
 struct FrictionSpec {
   VectorXd viscous, coulomb;
@@ -125,8 +147,12 @@ struct TaskControllerSpec {
   std::vector<TermSpec> terms;
   double cond_max = 1e6;
   ConstraintPDSpec constraint;
-  std::optional<PhaseNullSpaceSpec> phase;  // exactly one of phase, energy
+  // the k phase coordinates of a PhaseCoordinateMap (empty: the 1-D null space, m = n − 1)
+  std::vector<TermSpec> coordinates;
+  // exactly one of phase, energy (m = n − 1), phase_coordinates (k coordinates, m = n − k)
+  std::optional<PhaseNullSpaceSpec> phase;
   std::optional<EnergyLawSpec> energy;
+  std::optional<PhaseCoordinatesSpec> phase_coordinates;
   std::vector<FrictionSpec> additive;  // friction compensations, +b_v v + b_c tanh(v/ε) each
   bool sampled = true;
   double predict_dt = 0;

@@ -26,10 +26,12 @@ asks ω̇_i = λ_i² u'_i + λ̇_i ω_i/λ_i, u'_i its own law at (θ_i, ω_i/λ
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from vddo.core import core as _core
 from vddo.exceptions import ConfigError
 from vddo.phase.orbits import Orbit
 
@@ -137,6 +139,16 @@ class PhaseCoupling:
     @property
     def k(self) -> int:
         return len(self.orbits)
+
+    def core_spec(self) -> Any:
+        """``_core.CouplingSpec`` (pairs, one offset per pair, gain; the orbits' normalisations
+        are the laws' in the core: ``Coupling`` in ``vddo/core/coordinates_law.hpp``), None for a
+        subclass."""
+        if type(self) is not PhaseCoupling or _core is None:
+            return None
+        return _core.CouplingSpec(
+            pairs=list(self.pairs), phase_offset=self.phase_offset.tolist(), gain=self.gain
+        )
 
     def phases(self, theta: ArrayLike, omega: ArrayLike, scale: ArrayLike = 1.0) -> np.ndarray:
         """φ ∈ R^k (or K×k) [rad] at the time scales ``scale``."""

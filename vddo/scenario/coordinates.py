@@ -110,10 +110,7 @@ def phase_coordinates(
         q_star = project(cmap, s.q0)
     except VddoError as e:
         top.table("simulation").fail("q0", str(e))
-    s.notes.append(
-        f"{k} phase coordinates ({', '.join(coords[-k:])}): the Python loop (the compiled core "
-        "has a one-dimensional null space)"
-    )
+    s.notes.append(f"{k} phase coordinates ({', '.join(coords[-k:])})")
     return cmap, PhaseCoordinatesLaw(cmap, laws, coupling), q_star
 
 

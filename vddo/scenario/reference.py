@@ -181,7 +181,7 @@ MEANINGS: dict[tuple[str, str], tuple[str, str]] = {
     ("nullspace", "coordinates"): (
         "",
         "phase: k ≥ 2 phase coordinates, each with its own orbit and law, on the "
-        "submanifold of n − k constraint rows (docs/phase_coordinates.md; Python loop)",
+        "submanifold of n − k constraint rows (docs/phase_coordinates.md)",
     ),
     ("nullspace.coordinates[]", "coordinate"): (
         "",

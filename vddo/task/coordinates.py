@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from vddo.core import core as _core
 from vddo.exceptions import ConfigError, NotSupportedError
 from vddo.model import Robot, RobotState
 from vddo.task.state import BACKENDS, ConstraintMap, TaskState
@@ -36,8 +37,9 @@ class PhaseCoordinateMap(ConstraintMap):
     """x(q) ∈ R^m with m = n − k constraint rows, and k one-row phase coordinates s(q) ∈ R^k that
     parametrise the k-D submanifold x = 0 (each coordinate's target is ignored: s is its value).
 
-    ``TaskState(cmap)`` of this map is a :class:`PhaseCoordinateState`. The compiled core has a
-    1-D null space only: this map answers None to ``core_spec`` (a run takes the Python loop).
+    ``TaskState(cmap)`` of this map is a :class:`PhaseCoordinateState`. The compiled closed loop
+    takes it (``core_spec``: ``CoordinateState`` in ``vddo/core/coordinate_state.hpp``, this
+    module's twin); the TaskState backend of the core (``TaskKernel``) is 1-D only.
 
     Args:
         robot: the controller's robot model.
@@ -82,7 +84,19 @@ class PhaseCoordinateMap(ConstraintMap):
         return [c.name for c in self.coordinates]
 
     def core_spec(self) -> Any:
-        return None
+        """``_core.PhaseCoordinateMapSpec``: the constraint terms' specs with their rows set and
+        the coordinates' (row 0 each); None for a subclass or a term defined in Python."""
+        if type(self) is not PhaseCoordinateMap or _core is None:
+            return None
+        terms = [t.core_spec() for t in self.terms]
+        coords = [c.core_spec() for c in self.coordinates]
+        if any(s is None for s in terms + coords):
+            return None
+        for spec, sl in zip(terms, self.slices, strict=True):
+            spec.row = sl.start
+        for spec in coords:
+            spec.row = 0
+        return _core.PhaseCoordinateMapSpec(terms=terms, coordinates=coords)
 
 
 class PhaseCoordinateState(TaskState):
@@ -122,8 +136,9 @@ class PhaseCoordinateState(TaskState):
             raise ConfigError(f"unknown task-state backend {backend!r}; choices: {BACKENDS}")
         if backend == "compiled":
             raise NotSupportedError(
-                "backend='compiled': the compiled task kernel has a 1-D null space; k phase "
-                "coordinates use backend='numpy'"
+                "backend='compiled': the compiled task kernel (TaskState's backend) has a 1-D "
+                "null space; k phase coordinates use backend='numpy' (the compiled closed loop "
+                "has its own k-D state)"
             )
         self.cmap, self.robot = cmap, cmap.robot
         self.rs = robot_state or RobotState(self.robot)

@@ -11,9 +11,9 @@
 #include <map>
 #include <sstream>
 
+#include "../coordinates_controller.hpp"
 #include "../joint_controller.hpp"
 #include "../plant_dynamics.hpp"
-#include "../task_controller.hpp"
 #include "spec_json.hpp"
 
 namespace vddo {
@@ -143,7 +143,7 @@ Controller Controller::from_json(const std::string &text, const std::string &bas
     if (kind == "task") {
       TaskControllerSpec s = sj::task_controller(o.at("controller"), "controller");
       s.model = im->model;
-      im->ctrl = std::make_unique<TaskController>(s, *im->model, vector_space);
+      im->ctrl = make_task_controller(s, *im->model, vector_space);
     } else if (kind == "joint") {
       JointControllerSpec s = sj::joint_controller(o.at("controller"), "controller");
       s.model = im->model;

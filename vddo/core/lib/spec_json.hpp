@@ -245,6 +245,32 @@ inline PhaseNullSpaceSpec phase_nullspace(const js::value &v, const std::string 
   return s;
 }
 
+inline CouplingSpec coupling(const js::value &v, const std::string &where) {
+  Obj o(v, where);
+  CouplingSpec s;
+  for (const js::value &p : o.arr("pairs")) {
+    if (!p.is_array() || p.as_array().size() != 2 || !p.as_array()[0].is_int64() ||
+        !p.as_array()[1].is_int64())
+      o.fail("pairs", "an array of [i, j] index pairs");
+    const js::array &a = p.as_array();
+    s.pairs.emplace_back(static_cast<int>(a[0].as_int64()), static_cast<int>(a[1].as_int64()));
+  }
+  const VectorXd off = o.vec("phase_offset");
+  s.phase_offset.assign(off.data(), off.data() + off.size());
+  s.gain = o.num("gain");
+  o.done();
+  return s;
+}
+
+inline PhaseCoordinatesSpec phase_coordinates(const js::value &v, const std::string &where) {
+  Obj o(v, where);
+  PhaseCoordinatesSpec s;
+  for (const js::value &l : o.arr("laws")) s.laws.push_back(phase_law(l, o.path("laws")));
+  if (!o.at("coupling").is_null()) s.coupling = coupling(o.at("coupling"), o.path("coupling"));
+  o.done();
+  return s;
+}
+
 // TaskControllerSpec without its model (the caller sets it)
 inline TaskControllerSpec task_controller(const js::value &v, const std::string &where) {
   Obj o(v, where);
@@ -252,12 +278,17 @@ inline TaskControllerSpec task_controller(const js::value &v, const std::string 
   int i = 0;
   for (const js::value &t : o.arr("terms"))
     s.terms.push_back(term(t, o.path("terms") + "[" + std::to_string(i++) + "]"));
+  i = 0;
+  for (const js::value &t : o.arr("coordinates"))
+    s.coordinates.push_back(term(t, o.path("coordinates") + "[" + std::to_string(i++) + "]"));
   s.cond_max = o.num("cond_max");
   Obj c(o.at("constraint"), o.path("constraint"));
   s.constraint.K_x = c.mat("K_x"), s.constraint.D_x = c.mat("D_x");
   c.done();
   if (!o.at("phase").is_null()) s.phase = phase_nullspace(o.at("phase"), o.path("phase"));
   if (!o.at("energy").is_null()) s.energy = energy(o.at("energy"), o.path("energy"));
+  if (!o.at("phase_coordinates").is_null())
+    s.phase_coordinates = phase_coordinates(o.at("phase_coordinates"), o.path("phase_coordinates"));
   for (const js::value &f : o.arr("additive"))
     s.additive.push_back(friction(f, o.path("additive")));
   s.sampled = o.boolean("sampled");
