@@ -4,7 +4,8 @@
 parts. Each built-in Python class answers its own ``core_spec()`` (a typed spec of
 ``vddo/core/specs.hpp``, or None for a subclass or a part defined in Python): the controller
 (:class:`~vddo.control.TaskController` with its constraint map, :class:`ConstraintPD`, a
-:class:`PhaseNullSpaceLaw` or :class:`EnergyLaw` and friction compensations, sampled or
+:class:`PhaseNullSpaceLaw` or :class:`EnergyLaw` — or, on a :class:`PhaseCoordinateMap`, a
+:class:`PhaseCoordinatesLaw` with its coupling — and friction compensations, sampled or
 continuous; or the per-joint :class:`JointPhaseController`) and the :class:`Plant`. Where both
 answer, the run goes to the core; otherwise :func:`plan` names the part that is not built in,
 in one line, and the Python loop runs. The Python path is the reference:
