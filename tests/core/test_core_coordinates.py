@@ -2,7 +2,8 @@
 coordinates_law.hpp, coordinates_controller.hpp) against the Python loop (the reference): the
 anti-phase example, without its coupling, a coupled pair of ellipses at offset 0, with and
 without the prediction; the compiled controller alone against its Python twin at random states;
-the example's phase difference going to π on the compiled loop; a subclass staying in Python."""
+the example's phase difference going to π on the compiled loop; a chain of three coupled
+coordinates on ur5 and k = 1, controller alone; a subclass staying in Python."""
 
 import tomllib
 
@@ -165,3 +166,72 @@ def test_an_unparametrised_state_is_incomputable_on_both(robots):
     for c in (a, b):
         with pytest.raises(vddo.IncomputableError, match=r"incomputable|parametrise"):
             c.compute(q, v)
+
+
+def _twins(ctrl, states):
+    """The compiled DeployedController and its Python twin give the same τ and quantities at
+    each state, in order (the laws' memory moving on in both)."""
+    a = vddo.DeployedController(ctrl, compiled=True)
+    b = vddo.DeployedController(ctrl, compiled=False)
+    assert a.compiled and not b.compiled
+    for q, v in states:
+        _close(a.compute(q, v).copy(), b.compute(q, v), "tau")
+        for k in b.quantities:
+            _close(a.quantities[k], b.quantities[k], k)
+    return a
+
+
+def _random_states(r, cm, rng, count):
+    from vddo.exceptions import SingularityError
+    from vddo.task import TaskState
+
+    ts, out = TaskState(cm), []
+    while len(out) < count:
+        q, v = r.random_state(rng)
+        try:
+            ts.update(q, v)
+        except SingularityError:
+            continue
+        if ts.coordinates_ok and ts.coordinate_cond < 1e3:
+            out.append((q, v))
+    return out
+
+
+def test_a_chain_of_three_coupled_coordinates_and_one_alone(robots):
+    """ur5 with three coordinates coupled as a chain (the middle one in two pairs: the Newton
+    matrix is 3 × 3 with both off-diagonals) at mixed offsets, ZDA-VDDO and VDDO-IR; and k = 1
+    on planar_3dof (the k-D controller with one coordinate)."""
+    from vddo.control import ConstraintPD, TaskController
+    from vddo.phase import VDDOIR, ZDAVDDO, Ellipse, Gain, Normalisation, PhaseCoupling
+    from vddo.task import FramePosition, JointOffset, PhaseCoordinateMap
+
+    rng = np.random.default_rng(3)
+    r = robots["ur5"]
+    cm = PhaseCoordinateMap(
+        r,
+        [
+            FramePosition(r, "tool0", "z", 0.4),
+            JointOffset(r, "shoulder_pan_joint", 0.2),
+            JointOffset(r, "wrist_3_joint"),
+        ],
+        [
+            JointOffset(r, "shoulder_lift_joint"),
+            FramePosition(r, "tool0", "x"),
+            JointOffset(r, "wrist_1_joint"),
+        ],
+    )
+    o = [Ellipse(a, 1.0, Normalisation(2.0, 1.0)) for a in (1.0, 1.2, 0.9)]
+    laws = [ZDAVDDO(o[0], Gain(40.0)), VDDOIR(o[1], Gain(20.0)), ZDAVDDO(o[2], Gain(40.0))]
+    law = PhaseCoordinatesLaw(cm, laws, PhaseCoupling(o, None, [np.pi, 0.5], 0.5))
+    ctrl = TaskController(r, cm, ConstraintPD(cm.m, 400.0, 40.0), law)
+    a = _twins(ctrl, _random_states(r, cm, rng, 30))
+    assert a.quantities["phase_error"].shape == (2,) and a.quantities["s"].shape == (3,)
+
+    p = robots["planar_3dof"]
+    cm1 = PhaseCoordinateMap(
+        p, [JointOffset(p, "joint3"), JointOffset(p, "joint2")], [JointOffset(p, "joint1")]
+    )
+    law1 = PhaseCoordinatesLaw(cm1, [ZDAVDDO(Ellipse(norm=Normalisation(2.0, 1.0)), Gain(40.0))])
+    ctrl1 = TaskController(p, cm1, ConstraintPD(2, 400.0, 40.0), law1)
+    a1 = _twins(ctrl1, _random_states(p, cm1, rng, 20))
+    assert "phase_error" not in a1.quantities and a1.quantities["nu"].shape == (1,)
