@@ -12,49 +12,19 @@
 //
 // Layout (docs/architecture.md): one header per concept mirroring the Python layers, two
 // translation units compiled in parallel (setup.py): this one (the bindings, the plant's and
-// Rk4's aba, the task kernel) and loop.cpp (the tick loop and the controllers).
+// Rk4's aba) and loop.cpp (the tick loop, the controllers and the task kernels' bindings, which
+// share the snapshots' code compiled there).
 #include <iterator>
 
 #include "compiled_controller.hpp"
-#include "coordinate_state.hpp"
 #include "floor.hpp"
 #include "loop.hpp"
 #include "phase_batch.hpp"
 #include "plant_dynamics.hpp"
 #include "rk4.hpp"
 #include "spec_bindings.hpp"
-#include "task_kernel.hpp"
 
 using namespace vddo_core;
-
-// the k-D task state alone (coordinate_state.hpp) on its own data, for the comparison with
-// PhaseCoordinateState at random states (tests/task/test_coordinate_state.py)
-struct CoordinateKernel {
-  ModelPtr model;
-  pin::Data data;
-  CoordinateState state;
-  CoordinateKernel(const py::object &m, const PhaseCoordinateMapSpec &s, double cond_max)
-      : model(model_ptr(m)),
-        data(*model),
-        state(*model, data,
-              parse_terms(s.terms, model->nv - int(s.coordinates.size()), model->nframes),
-              s.coordinates, cond_max) {}
-
-  // the state's quantities by PhaseCoordinateState's names (Z as k × n), None where refused
-  py::object update(const VectorXd &q, const VectorXd &v) {
-    if (q.size() != model->nq || v.size() != model->nv) throw py::value_error("q, v sizes");
-    if (!state.update(q, v)) return py::none();
-    const CoordinateState &t = state;
-    py::dict d;
-    d["x"] = t.x, d["xd"] = t.xd, d["J"] = t.J, d["Jd"] = t.Jd, d["s"] = t.s;
-    d["s_dot"] = t.s_dot, d["S"] = t.S, d["Sd"] = t.Sd;
-    d["Z"] = MatrixXd(t.Zt.transpose()), d["Zd"] = MatrixXd(t.Zdt.transpose());
-    d["Lambda_n"] = t.Ln, d["N"] = t.N, d["nu"] = t.nu, d["Gamma_xn"] = t.Gxn;
-    d["Gamma_n"] = t.Gn, d["JpTg"] = t.JpTg, d["xLx"] = t.xLx;
-    d["coordinates_ok"] = t.coordinates_ok, d["cond"] = t.cond;
-    return d;
-  }
-};
 
 PYBIND11_MODULE(_core, mod) {
   mod.doc() = "vddo's compiled core on Pinocchio's C++ API (see vddo/core/bindings.cpp)";
@@ -79,21 +49,7 @@ PYBIND11_MODULE(_core, mod) {
   coords.insert(coords.end(), std::begin(COUPLING_LOGS), std::end(COUPLING_LOGS));
   log_names["coordinates"] = names(coords);
   mod.attr("LOG_NAMES") = log_names;
-  py::class_<TaskKernel>(mod, "TaskKernel")
-      .def(py::init<py::object, py::object, py::list, double,
-                    py::array_t<double, py::array::c_style>, std::vector<int64_t>>(),
-           py::arg("model"), py::arg("data"), py::arg("terms"), py::arg("cond_max"),
-           py::arg("workspace"), py::arg("offsets"))
-      .def("robot_update", &TaskKernel::robot_update, py::arg("q"), py::arg("v"))
-      .def(
-          "update",
-          [](TaskKernel &k, const Eigen::Ref<const VectorXd> &q,
-             const Eigen::Ref<const VectorXd> &v, bool robot) {
-            auto [status, Ln, nu, Gn] = k.update(q, v, robot);
-            return std::make_tuple(static_cast<SnapshotStatus>(status), Ln, nu, Gn);
-          },
-          py::arg("q"), py::arg("v"), py::arg("robot") = true,
-          "(SnapshotStatus, Lambda_n, nu, Gamma_n) after writing the workspace; see the source");
+  bind_kernels(mod);
   py::class_<ClosedLoop>(mod, "ClosedLoop")
       .def(py::init<const TaskControllerSpec &, const PlantSpec &, double, int, int, bool, bool>(),
            py::arg("controller"), py::arg("plant"), py::arg("dt"), py::arg("substeps"),
@@ -109,11 +65,6 @@ PYBIND11_MODULE(_core, mod) {
            "the controller alone: τ (nv) [N·m] at (q, v), its memory committed")
       .def("log_columns", &ClosedLoop::log_columns,
            "(name, width, vector) of each log array run fills, in its order");
-  py::class_<CoordinateKernel>(mod, "CoordinateKernel")
-      .def(py::init<const py::object &, const PhaseCoordinateMapSpec &, double>(), py::arg("model"),
-           py::arg("map"), py::arg("cond_max"))
-      .def("update", &CoordinateKernel::update, py::arg("q"), py::arg("v"),
-           "the k-D task state's quantities at (q, v) (a dict), None where it refuses the state");
   bind_compiled_controller(mod);
   mod.def("phase_batch", &phase_batch, py::arg("ci"), py::arg("cf"), py::arg("th"), py::arg("om"),
           py::arg("u_prev"), py::arg("TH"), py::arg("OM"), py::arg("U"), py::arg("inc"),

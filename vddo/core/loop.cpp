@@ -1,9 +1,10 @@
 // ClosedLoop: the tick loop (Simulator.run) on the controller interface and the plant. One of
-// the two translation units (the other is bindings.cpp): with the controllers, which instantiate
-// Pinocchio's crba, Coriolis matrix, gravity and nonlinear effects on the loop's own vectors.
+// the two translation units (the other is bindings.cpp): with the controllers and the task
+// kernels' bindings (bind_kernels), which share the snapshots' code compiled here once.
 #include "loop.hpp"
 #include "coordinates_controller.hpp"
 #include "joint_controller.hpp"
+#include "kernels.hpp"
 
 namespace vddo_core {
 

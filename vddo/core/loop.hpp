@@ -16,6 +16,8 @@ namespace vddo_core {
 // with the loop's own instantiations; vector_space: the model's configurations add as vectors
 std::unique_ptr<Controller> make_controller(const TaskControllerSpec &s, bool vector_space);
 std::unique_ptr<Controller> make_controller(const JointControllerSpec &s);
+// TaskKernel and CoordinateKernel into the module (kernels.hpp; defined in loop.cpp)
+void bind_kernels(py::module_ &mod);
 
 class ClosedLoop {
  public:

@@ -41,6 +41,17 @@ inline void computeJointJacobiansTimeVariation(const pin::Model &m, pin::Data &d
   pin::computeJointJacobiansTimeVariation(m, d, q, v);
 }
 
+// M⁻¹ into data.Minv (its upper triangle): aba in the WORLD convention, then the exported
+// two-argument computeMinverse, which continues from that pass. Equal bit for bit to
+// pin.computeMinverse(model, data, q) (tests/core/test_pin_calls.py); that three-argument form
+// is not among the library's instantiations, and instantiating it here took 73 s of the
+// compile and 1.6 GB of its memory.
+inline const pin::Data::RowMatrixXs &minverse(const pin::Model &m, pin::Data &d, const CRef &q) {
+  const VectorXd zero = VectorXd::Zero(m.nv);
+  pin::aba(m, d, q, CRef(zero), CRef(zero), pin::Convention::WORLD);
+  return pin::computeMinverse(m, d);
+}
+
 // a frame's J and J̇ (6 × nv, LOCAL_WORLD_ALIGNED) from the joint Jacobians in the data; the
 // outputs are not cleared first (columns outside the frame's support are left as they are)
 inline void frame_jacobians(const pin::Model &m, pin::Data &d, int frame, Matrix6x &J,

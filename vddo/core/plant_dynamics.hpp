@@ -53,7 +53,7 @@ void Plant::begin_tick(double t, const VectorXd &q) {
     Hold &h = holds_[i];
     if (!within(h.t0, h.t1)) continue;
     if (!h.anchored) {
-      pin::computeMinverse(pm_, pd_, q);
+      lib::minverse(pm_, pd_, q);
       pd_.Minv.triangularView<Eigen::StrictlyLower>() =
           pd_.Minv.transpose().triangularView<Eigen::StrictlyLower>();
       const int kk = static_cast<int>(h.sel.size());
