@@ -1,6 +1,8 @@
 """The identities the core's calls into libpinocchio_default rest on (vddo/core/pin_calls.hpp),
 checked on Pinocchio's own Python bindings of the same library."""
 
+import re
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -29,3 +31,23 @@ def test_minverse_after_a_world_aba_is_computeMinverse_bit_for_bit(name):
         got = np.triu(pin.computeMinverse(m, d))
         worst_local = max(worst_local, float(np.abs(got - np.triu(ref)).max()))
     assert worst_local > 1e-6  # the check can fail: the wrong pass is seen
+
+
+def test_the_core_instantiates_no_pinocchio_algorithm():
+    """Every Pinocchio algorithm the core calls runs from libpinocchio_default's exported
+    instantiations: no ``pinocchio::impl::`` function and no algorithm pass (``…Step``,
+    ``…Step1`` …) is defined in the extension. One call outside them (the three-argument
+    computeMinverse) had put 125 such symbols in it and cost the install 73 s of compiling."""
+    import shutil
+    import subprocess
+
+    core = pytest.importorskip("vddo.core._core")
+    if shutil.which("nm") is None:
+        pytest.skip("binutils' nm is not installed")
+    out = subprocess.run(
+        ["nm", "-C", core.__file__], capture_output=True, text=True, check=True
+    ).stdout
+    defined = [ln for ln in out.splitlines() if ln[17:19] in ("t ", "T ", "w ", "W ")]
+    assert len(defined) > 1000  # the symbol table is there (not stripped): the check can fail
+    own = [ln for ln in defined if "pinocchio::impl::" in ln or re.search(r"Step\d?<", ln)]
+    assert own == [], own[:5]
