@@ -45,6 +45,7 @@ BUDGETS = {
     "loop_tick_over_cpp_floor_planar": ("max", 1.0),
     "loop_tick_over_cpp_floor_panda": ("max", 1.0),
     "loop_tick_over_cpp_floor_chain60": ("max", 1.5),
+    "continuous_tick_over_cpp_floor_planar": ("max", 2.0),
     "threads2_over_threads1_throughput": ("min", 1.7),
     "rollout_threads2_over_threads1": ("min", 1.7),
     "summarize_over_run_default": ("max", 0.2),

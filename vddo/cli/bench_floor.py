@@ -10,7 +10,7 @@ from functools import partial
 
 import numpy as np
 
-from vddo.cli.bench_robots import CHAIN_LINKS, chain_scenario
+from vddo.cli.bench_robots import CHAIN_LINKS, chain_scenario, continuous_scenario
 
 
 def _time(fn) -> float:
@@ -21,7 +21,10 @@ def _time(fn) -> float:
 
 def floor_figures(figs: dict, quick: bool) -> None:
     """``loop_tick_{key}_us``, ``cpp_floor_{key}_us`` and ``loop_tick_over_cpp_floor_{key}``
-    for planar3_joint_spiric, panda_line_circle and the 60-link chain: the best of 3 (quick) or
+    for planar3_joint_spiric, panda_line_circle and the 60-link chain, and
+    ``continuous_tick_over_cpp_floor_planar`` for the continuous energy case of
+    :func:`~vddo.cli.bench_robots.continuous_scenario` (its law at every RK4 stage, over the
+    same floor of one tick's Pinocchio work): the best of 3 (quick) or
     5 alternations of one whole compiled run (1 ms ticks, 1 substep, logging and step doubling
     on) per tick and of the floor's median per tick over 3 rounds of as many ticks, on the
     run's states and torques."""
@@ -33,6 +36,7 @@ def floor_figures(figs: dict, quick: bool) -> None:
         ("planar", lambda: scenario.load("planar3_joint_spiric")),
         ("panda", lambda: scenario.load("panda_line_circle")),
         (f"chain{CHAIN_LINKS}", chain_scenario),
+        ("continuous_planar", continuous_scenario),
     )
     for key, make in cases:
         sc = make()
@@ -52,4 +56,7 @@ def floor_figures(figs: dict, quick: bool) -> None:
             t_floor = min(t_floor, core.floor_tick(model, Q, V, TAU, frames, k, 3))
         figs[f"loop_tick_{key}_us"] = {"value": 1e6 * t_tick, "unit": "us"}
         figs[f"cpp_floor_{key}_us"] = {"value": 1e6 * t_floor, "unit": "us"}
-        figs[f"loop_tick_over_cpp_floor_{key}"] = {"value": t_tick / t_floor, "unit": "ratio"}
+        # the continuous case is named for what runs (the law at every stage), over the same floor
+        name = "continuous_tick_over_cpp_floor_planar" if key == "continuous_planar" else None
+        name = name or f"loop_tick_over_cpp_floor_{key}"
+        figs[name] = {"value": t_tick / t_floor, "unit": "ratio"}

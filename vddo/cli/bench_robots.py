@@ -95,3 +95,41 @@ def chain_scenario(n: int = CHAIN_LINKS):
         (Path(tmp) / f"chain{n}.urdf").write_text(chain_urdf(n, hanging=True))
         file = Path(tmp) / f"chain{n}.toml"
         return scenario.loads(_CHAIN_TOML.format(n=n), str(file))
+
+
+_CONTINUOUS_TOML = """
+name = "planar3_joint_energy_continuous"
+# the bench's continuous-time case: the energy law on joint 1 (2 and 3 held), at every RK4 stage
+[robot]
+name = "planar_3dof"
+[[constraint]]
+type = "joint"
+joint = "joint2"
+target = 0.0
+[[constraint]]
+type = "joint"
+joint = "joint3"
+target = 0.0
+[constraint_controller]
+K_x = 16.0
+D_x = 4.0
+[nullspace]
+type = "energy"
+potential = "joint"
+k_n = 5.0
+d_n = 8.0
+H_d = 1.0
+[simulation]
+dt = 0.001
+t_final = 5.0
+sampled = false
+q0 = [0.4, 0.6, -0.5]
+"""
+
+
+def continuous_scenario():
+    """The bench's continuous-time case (``sampled = false``: the controller at every RK4
+    stage): the joint-space energy law on planar_3dof's joint 1, joints 2 and 3 held."""
+    from vddo import scenario
+
+    return scenario.loads(_CONTINUOUS_TOML, "<bench: planar3_joint_energy_continuous>")
