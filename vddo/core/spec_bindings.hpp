@@ -21,49 +21,22 @@ py::class_<T> spec_class(py::module_ &m, const char *name, const char *doc) {
   return c;
 }
 
+// a Python enum with the names of the enum's one table (specs.hpp)
+template <class E, size_t N>
+void bind_enum(py::module_ &m, const char *name, const EnumNames<E> (&names)[N]) {
+  py::enum_<E> e(m, name);
+  for (const auto &[n, value] : names) e.value(n, value);
+}
+
 inline void bind_specs(py::module_ &m) {
-  py::enum_<TermKind>(m, "TermKind")
-      .value("joint", TermKind::joint)
-      .value("position", TermKind::position)
-      .value("planar_angle", TermKind::planar_angle)
-      .value("orientation", TermKind::orientation)
-      .value("axis", TermKind::axis);
-  py::enum_<OrbitKind>(m, "OrbitKind")
-      .value("ellipse", OrbitKind::ellipse)
-      .value("super_ellipse", OrbitKind::super_ellipse)
-      .value("spiric", OrbitKind::spiric)
-      .value("fourier", OrbitKind::fourier)
-      .value("formula", OrbitKind::formula);
-  {
-    py::enum_<TapeOp> op(m, "TapeOp");
-    const char *names[] = {"num",  "theta", "omega", "neg",  "add",  "sub",  "mul",
-                           "div",  "pow",   "sin",   "cos",  "tan",  "exp",  "log",
-                           "sqrt", "abs",   "sign",  "tanh", "sinh", "cosh", "arctan"};
-    for (int k = 0; k <= static_cast<int>(TapeOp::arctan); ++k)
-      op.value(names[k], static_cast<TapeOp>(k));
-  }
-  py::enum_<LawKind>(m, "LawKind")
-      .value("zda_vddo", LawKind::zda_vddo)
-      .value("vddo_ir", LawKind::vddo_ir)
-      .value("vddo", LawKind::vddo);
-  py::enum_<GainKind>(m, "GainKind")
-      .value("omega_squared", GainKind::omega_squared)
-      .value("constant", GainKind::constant);
-  py::enum_<PotentialKind>(m, "PotentialKind")
-      .value("joint", PotentialKind::joint)
-      .value("task", PotentialKind::task);
-  py::enum_<SnapshotStatus>(m, "SnapshotStatus")
-      .value("ok", SnapshotStatus::ok)
-      .value("ill_conditioned", SnapshotStatus::ill_conditioned)
-      .value("rank_deficient", SnapshotStatus::rank_deficient)
-      .value("mass_not_positive", SnapshotStatus::mass_not_positive)
-      .value("angle_undefined", SnapshotStatus::angle_undefined);
-  py::enum_<RunStatus>(m, "RunStatus")
-      .value("ok", RunStatus::ok)
-      .value("stopped", RunStatus::stopped)
-      .value("torque_not_finite", RunStatus::torque_not_finite)
-      .value("diverged", RunStatus::diverged)
-      .value("refused", RunStatus::refused);
+  bind_enum(m, "TermKind", TERM_KINDS);
+  bind_enum(m, "OrbitKind", ORBIT_KINDS);
+  bind_enum(m, "TapeOp", TAPE_OPS);
+  bind_enum(m, "LawKind", LAW_KINDS);
+  bind_enum(m, "GainKind", GAIN_KINDS);
+  bind_enum(m, "PotentialKind", POTENTIAL_KINDS);
+  bind_enum(m, "SnapshotStatus", SNAPSHOT_STATUSES);
+  bind_enum(m, "RunStatus", RUN_STATUSES);
   spec_class<TermSpec>(m, "TermSpec", "a built-in constraint term (ConstraintTerm.core_spec)")
       .def_readwrite("kind", &TermSpec::kind)
       .def_readwrite("row", &TermSpec::row)

@@ -4,6 +4,7 @@
 // spec_bindings.hpp; the enums name the kinds and the statuses the core reports.
 #pragma once
 
+#include <iterator>
 #include <optional>
 #include <utility>
 
@@ -13,6 +14,17 @@ namespace vddo_core {
 
 // ---- the constraint terms (vddo.task.terms)
 enum class TermKind { joint = 1, position = 2, planar_angle = 3, orientation = 4, axis = 5 };
+// Each enum's names: the one table that the bindings (spec_bindings.hpp: the Python enums) and
+// the JSON reader (lib/spec_json.hpp) both read.
+template <class E>
+using EnumNames = std::pair<const char *, E>;
+inline constexpr EnumNames<TermKind> TERM_KINDS[] = {{"joint", TermKind::joint},
+                                                     {"position", TermKind::position},
+                                                     {"planar_angle", TermKind::planar_angle},
+                                                     {"orientation", TermKind::orientation},
+                                                     {"axis", TermKind::axis}};
+static_assert(std::size(TERM_KINDS) == static_cast<size_t>(TermKind::axis),
+              "a name for every value");
 
 struct TermSpec {
   TermKind kind = TermKind::joint;
@@ -35,6 +47,13 @@ struct TermSpec {
 
 // ---- the phase orbits and laws (vddo.phase.orbits, vddo.phase.laws)
 enum class OrbitKind { ellipse, super_ellipse, spiric, fourier, formula };
+inline constexpr EnumNames<OrbitKind> ORBIT_KINDS[] = {{"ellipse", OrbitKind::ellipse},
+                                                       {"super_ellipse", OrbitKind::super_ellipse},
+                                                       {"spiric", OrbitKind::spiric},
+                                                       {"fourier", OrbitKind::fourier},
+                                                       {"formula", OrbitKind::formula}};
+static_assert(std::size(ORBIT_KINDS) == static_cast<size_t>(OrbitKind::formula) + 1,
+              "a name for every value");
 
 // a formula orbit's postfix tape (tape.hpp): operands pushed (num takes the next value), the
 // operators and functions applied to the top of the stack
@@ -61,6 +80,16 @@ enum class TapeOp {
   cosh,
   arctan
 };
+inline constexpr EnumNames<TapeOp> TAPE_OPS[] = {
+    {"num", TapeOp::num},   {"theta", TapeOp::theta}, {"omega", TapeOp::omega},
+    {"neg", TapeOp::neg},   {"add", TapeOp::add},     {"sub", TapeOp::sub},
+    {"mul", TapeOp::mul},   {"div", TapeOp::div},     {"pow", TapeOp::pow},
+    {"sin", TapeOp::sin},   {"cos", TapeOp::cos},     {"tan", TapeOp::tan},
+    {"exp", TapeOp::exp},   {"log", TapeOp::log},     {"sqrt", TapeOp::sqrt},
+    {"abs", TapeOp::abs},   {"sign", TapeOp::sign},   {"tanh", TapeOp::tanh},
+    {"sinh", TapeOp::sinh}, {"cosh", TapeOp::cosh},   {"arctan", TapeOp::arctan}};
+static_assert(std::size(TAPE_OPS) == static_cast<size_t>(TapeOp::arctan) + 1,
+              "a name for every value");
 
 struct TapeSpec {
   std::vector<int> ops;        // TapeOp values
@@ -68,6 +97,14 @@ struct TapeSpec {
 };
 enum class LawKind { zda_vddo, vddo_ir, vddo };
 enum class GainKind { omega_squared, constant };
+inline constexpr EnumNames<LawKind> LAW_KINDS[] = {
+    {"zda_vddo", LawKind::zda_vddo}, {"vddo_ir", LawKind::vddo_ir}, {"vddo", LawKind::vddo}};
+static_assert(std::size(LAW_KINDS) == static_cast<size_t>(LawKind::vddo) + 1,
+              "a name for every value");
+inline constexpr EnumNames<GainKind> GAIN_KINDS[] = {{"omega_squared", GainKind::omega_squared},
+                                                     {"constant", GainKind::constant}};
+static_assert(std::size(GAIN_KINDS) == static_cast<size_t>(GainKind::constant) + 1,
+              "a name for every value");
 
 struct OrbitSpec {
   OrbitKind kind = OrbitKind::ellipse;
@@ -95,6 +132,10 @@ struct ConstraintPDSpec {
 };
 
 enum class PotentialKind { joint, task };
+inline constexpr EnumNames<PotentialKind> POTENTIAL_KINDS[] = {{"joint", PotentialKind::joint},
+                                                               {"task", PotentialKind::task}};
+static_assert(std::size(POTENTIAL_KINDS) == static_cast<size_t>(PotentialKind::task) + 1,
+              "a name for every value");
 
 struct PotentialSpec {
   PotentialKind kind = PotentialKind::joint;
@@ -197,12 +238,29 @@ enum class SnapshotStatus {
   mass_not_positive,
   angle_undefined
 };
+inline constexpr EnumNames<SnapshotStatus> SNAPSHOT_STATUSES[] = {
+    {"ok", SnapshotStatus::ok},
+    {"ill_conditioned", SnapshotStatus::ill_conditioned},
+    {"rank_deficient", SnapshotStatus::rank_deficient},
+    {"mass_not_positive", SnapshotStatus::mass_not_positive},
+    {"angle_undefined", SnapshotStatus::angle_undefined}};
+static_assert(std::size(SNAPSHOT_STATUSES) ==
+                  static_cast<size_t>(SnapshotStatus::angle_undefined) + 1,
+              "a name for every value");
 
 // how ClosedLoop.run ended: ok (all ticks), stopped (an incomputable tick with "stop": its
 // index = ticks done), torque_not_finite, diverged (the state), refused (a snapshot refused a
 // state, or a continuous controller could not be evaluated at an RK4 stage: the Python loop,
 // run from the start, raises the precise error)
 enum class RunStatus { ok, stopped, torque_not_finite, diverged, refused };
+inline constexpr EnumNames<RunStatus> RUN_STATUSES[] = {
+    {"ok", RunStatus::ok},
+    {"stopped", RunStatus::stopped},
+    {"torque_not_finite", RunStatus::torque_not_finite},
+    {"diverged", RunStatus::diverged},
+    {"refused", RunStatus::refused}};
+static_assert(std::size(RUN_STATUSES) == static_cast<size_t>(RunStatus::refused) + 1,
+              "a name for every value");
 
 struct RunResult {
   int ticks = 0;

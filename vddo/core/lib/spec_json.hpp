@@ -109,7 +109,7 @@ class Obj {
   }
   // an enum by its name among `names` (their values in order)
   template <class E, size_t N>
-  E choice(const std::string &k, const std::pair<const char *, E> (&names)[N]) {
+  E choice(const std::string &k, const EnumNames<E> (&names)[N]) {
     const std::string s = str(k);
     std::string all;
     for (const auto &n : names) {
@@ -141,15 +141,9 @@ class Obj {
 };
 
 inline TermSpec term(const js::value &v, const std::string &where) {
-  static const std::pair<const char *, TermKind> kinds[] = {
-      {"joint", TermKind::joint},
-      {"position", TermKind::position},
-      {"planar_angle", TermKind::planar_angle},
-      {"orientation", TermKind::orientation},
-      {"axis", TermKind::axis}};
   Obj o(v, where);
   TermSpec s;
-  s.kind = o.choice("kind", kinds);
+  s.kind = o.choice("kind", TERM_KINDS);
   s.row = o.integer("row"), s.frame = o.integer("frame"), s.target = o.num("target");
   s.iq = o.integer("iq"), s.iv = o.integer("iv"), s.continuous = o.boolean("continuous");
   s.cos = o.num("cos"), s.sin = o.num("sin"), s.axis = o.integer("axis");
@@ -173,15 +167,9 @@ inline TapeSpec tape(const js::value &v, const std::string &where) {
 }
 
 inline OrbitSpec orbit(const js::value &v, const std::string &where) {
-  static const std::pair<const char *, OrbitKind> kinds[] = {
-      {"ellipse", OrbitKind::ellipse},
-      {"super_ellipse", OrbitKind::super_ellipse},
-      {"spiric", OrbitKind::spiric},
-      {"fourier", OrbitKind::fourier},
-      {"formula", OrbitKind::formula}};
   Obj o(v, where);
   OrbitSpec s;
-  s.kind = o.choice("kind", kinds);
+  s.kind = o.choice("kind", ORBIT_KINDS);
   s.a = o.num("a"), s.b = o.num("b"), s.n = o.num("n");
   s.C1 = o.num("C1"), s.C2 = o.num("C2"), s.C3 = o.num("C3");
   const VectorXd c = o.vec("cosine"), sn = o.vec("sine");
@@ -196,15 +184,11 @@ inline OrbitSpec orbit(const js::value &v, const std::string &where) {
 }
 
 inline PhaseLawSpec phase_law(const js::value &v, const std::string &where) {
-  static const std::pair<const char *, LawKind> laws[] = {
-      {"zda_vddo", LawKind::zda_vddo}, {"vddo_ir", LawKind::vddo_ir}, {"vddo", LawKind::vddo}};
-  static const std::pair<const char *, GainKind> gains[] = {
-      {"omega_squared", GainKind::omega_squared}, {"constant", GainKind::constant}};
   Obj o(v, where);
   PhaseLawSpec s;
-  s.kind = o.choice("kind", laws);
+  s.kind = o.choice("kind", LAW_KINDS);
   s.orbit = orbit(o.at("orbit"), o.path("orbit"));
-  s.gain = o.choice("gain", gains);
+  s.gain = o.choice("gain", GAIN_KINDS);
   s.K_omega = o.num("K_omega"), s.w = o.num("w"), s.u0 = o.num("u0");
   s.cancelled = o.boolean("cancelled");
   o.done();
@@ -220,12 +204,10 @@ inline FrictionSpec friction(const js::value &v, const std::string &where) {
 }
 
 inline EnergyLawSpec energy(const js::value &v, const std::string &where) {
-  static const std::pair<const char *, PotentialKind> kinds[] = {{"joint", PotentialKind::joint},
-                                                                 {"task", PotentialKind::task}};
   Obj o(v, where);
   EnergyLawSpec s;
   Obj p(o.at("potential"), o.path("potential"));
-  s.potential.kind = p.choice("kind", kinds);
+  s.potential.kind = p.choice("kind", POTENTIAL_KINDS);
   s.potential.k_n = p.num("k_n");
   s.potential.q_d = p.vec("q_d");
   s.potential.term = term(p.at("term"), p.path("term"));
