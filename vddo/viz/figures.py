@@ -18,10 +18,14 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib import ticker
 
-from vddo.control import logs
 from vddo.phase.orbits import Orbit
 from vddo.sim.trajectory import Trajectory
+from vddo.viz.figure_data import constraint_rows as constraint_rows
+from vddo.viz.figure_data import figure_data
+from vddo.viz.figure_data import joint_columns as joint_columns
+from vddo.viz.figure_data import title as title
 
+MINOR_DECADES_MAX = 1e3  # a log axis spanning more than this ratio has no minor ticks
 LEGEND_ROWS = 14  # legend entries per column (a 32-joint robot gets three columns)
 _SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
 
@@ -42,72 +46,6 @@ class _LogTicks(ticker.LogFormatterSciNotation):
 def _shade_holds(ax, holds):
     for k, (t0, t1) in enumerate(holds):
         ax.axvspan(t0, t1, color="0.85", zorder=0, label="held" if k == 0 else None)
-
-
-def title(tr: Trajectory, summary: dict | None = None, scenario=None) -> str:
-    """ "<scenario>: <verdict> (<the number it rests on>)" — what the run is and how it went."""
-    name = getattr(scenario, "name", None) or tr.meta.get("scenario") or "run"
-    if not summary:
-        return str(name)
-    verdict = str(summary.get("verdict", "?"))
-    facts = []
-    for key, what, unit in (
-        ("orbit_distance_rms", "orbit distance rms", ""),
-        ("energy_error_relative", "energy error", " (relative)"),
-        ("constraint_error_final", "final constraint error", ""),
-    ):
-        v = summary.get(key)
-        if isinstance(v, (int, float)):
-            facts.append(f"{what} {v:.2g}{unit}")
-    return f"{name}: {verdict}" + (f" — {', '.join(facts[:2])}" if facts else "")
-
-
-def constraint_rows(scenario=None, summary: dict | None = None, m: int = 0):
-    """(name, unit) of each constraint row: the scenario's terms, else the summary's rows,
-    else "row i" without a unit."""
-    cmap = getattr(scenario, "cmap", None)
-    if cmap is not None:
-        rows = []
-        for t in cmap.terms:
-            names = [t.name] if t.dim == 1 else [f"{t.name}[{i}]" for i in range(t.dim)]
-            rows += [(n, t.unit, t) for n in names]
-        if len(rows) == m:
-            return _distinct(rows)
-    rows = [
-        (r.get("row", f"row {i}"), r.get("unit", ""))
-        for i, r in enumerate((summary or {}).get("constraint_errors") or [])
-    ]
-    return rows if len(rows) == m else [(f"row {i}", "") for i in range(m)]
-
-
-def _distinct(rows):
-    """Rows that share a name (three planar angles of one frame) told apart: a planar angle by
-    its world axis and frame axis, anything else by its number."""
-    seen = [n for n, _, _ in rows]
-    out = []
-    for i, (n, u, t) in enumerate(rows):
-        if seen.count(n) > 1:
-            ia, ib = getattr(t, "_ia", None), getattr(t, "_ib", None)
-            extra = (
-                f"about {'xyz'[ia]}, of {'xyz'[ib]}" if ia is not None and ib is not None else ""
-            )
-            n = f"{n} ({extra or f'row {i}'})"
-        out.append((n, u))
-    return out
-
-
-def joint_columns(scenario=None, n: int = 0):
-    """(joint name, torque unit) of each velocity index: N·m for a rotation, N for a slide."""
-    robot = getattr(scenario, "robot", None)
-    if robot is None or robot.nv != n:
-        return [(f"τ{i}", "") for i in range(n)]
-    m = robot.model
-    out = []
-    for i in range(n):
-        name = robot.joint_of_v(i)
-        kind = m.joints[m.getJointId(name)].shortname() if m.existJointName(name) else ""
-        out.append((name, "N" if "Prismatic" in kind else "N·m"))
-    return out
 
 
 def _legend(ax, n: int) -> None:
@@ -139,8 +77,14 @@ def run_figures(
     """Write the standard figures of a run into ``out``; return their paths. ``scenario``
     (its robot's joints, its constraint terms) and ``summary`` (the verdict) name what is
     drawn; without them the curves are numbered. See :func:`run_figure_objects`."""
+    return write_figures(figure_data(tr, orbits, coords, holds, scenario, summary), out)
+
+
+def write_figures(data: dict, out: Path) -> list[Path]:
+    """Write the figures of :func:`figure_data`'s ``data`` into ``out``; return their paths
+    (what a :class:`vddo.viz.drawer.Drawer` process runs: ``data`` is arrays and strings)."""
     out.mkdir(parents=True, exist_ok=True)
-    figs = run_figure_objects(tr, orbits, coords, holds, scenario, summary)
+    figs = figure_objects(data)
     return [save_figure(fig, out / f"{name}.png", tight=True) for name, fig in figs]
 
 
@@ -149,57 +93,43 @@ def run_figure_objects(
 ) -> list[tuple[str, object]]:
     """(name, matplotlib figure) of each standard figure of a run (the caller closes them):
     ``phase_portrait`` where the run has phase orbits, ``time_series`` always."""
-    t = tr.t_ticks
-    head = title(tr, summary, scenario)
+    return figure_objects(figure_data(tr, orbits, coords, holds, scenario, summary))
+
+
+def figure_objects(data: dict) -> list[tuple[str, object]]:
+    """(name, matplotlib figure) of each figure of :func:`figure_data`'s ``data`` (the caller
+    closes them)."""
+    head, t, holds = data["head"], data["t"], data["holds"]
     paths = []
-    if orbits and logs.S in tr.logs:
-        S = tr.logs[logs.S].reshape(len(t), -1)
-        Sd = tr.logs[logs.S_DOT].reshape(len(t), -1)
-        wide = 5.0 * len(orbits)
+    if data["portraits"]:
+        k = len(data["portraits"])
+        wide = 5.0 * k
         extra = max(0.0, 1.05 * _text_width(head, 10) + 0.3 - wide)  # a title wider than that
-        fig, axes = plt.subplots(1, len(orbits), figsize=(wide + extra, 4.9), squeeze=False)
-        for i, (orb, ax) in enumerate(zip(orbits, axes[0], strict=True)):
-            coord = coords[i] if i < len(coords) else f"orbit {i}"
-            n = orb.norm
-            tb, wb = n.theta_bar(S[:, i]), n.omega_bar(Sd[:, i])
+        fig, axes = plt.subplots(1, k, figsize=(wide + extra, 4.9), squeeze=False)
+        for p, ax in zip(data["portraits"], axes[0], strict=True):
+            tb, wb = p["tb"], p["wb"]
             ax.plot(tb, wb, color="tab:red", lw=0.8, zorder=2, label="closed loop")
             ax.plot(tb[0], wb[0], "o", color="tab:red", ms=4, zorder=3, label="start")
-            for k, c in enumerate(orb.curve_bar()):
+            for j, c in enumerate(p["curves"]):
                 ax.plot(
                     c[:, 0],
                     c[:, 1],
                     color="0.75",  # under the closed loop, which it would hide once converged
                     lw=3.0,
                     zorder=1,
-                    label=f"desired orbit ({orb.name})" if k == 0 else None,
+                    label=f"desired orbit ({p['orbit']})" if j == 0 else None,
                 )
-            sign = "-" if n.theta_c >= 0 else "+"  # not "θ − −0.0183" (TALOS's shoulder)
-            ax.set_xlabel(
-                rf"$\bar\theta = {n.alpha_theta:.4g}\,(\theta {sign} {abs(n.theta_c):.4g})$"
-            )
-            ax.set_ylabel(rf"$\bar\omega = {n.alpha_omega:g}\,\dot\theta$")
-            ax.set_title(f"phase portrait of θ = {coord}", fontsize=9)
+            ax.set_xlabel(p["xlabel"])
+            ax.set_ylabel(p["ylabel"])
+            ax.set_title(f"phase portrait of θ = {p['coord']}", fontsize=9)
             ax.set_aspect("equal", adjustable="datalim")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8, loc="upper right")
         fig.suptitle(head, fontsize=10)
         _margins(fig, left=0.8 + extra / 2, right=0.2 + extra / 2, bottom=0.6, wspace=0.35)
         paths.append(("phase_portrait", fig))
-    rows = []  # (log key, axis label, log scale, curve names)
-    if logs.XI in tr.logs:
-        k = tr.logs[logs.XI].reshape(len(t), -1).shape[1]
-        names = [(coords[i] if i < len(coords) else f"orbit {i}", "") for i in range(k)]
-        rows.append((logs.XI, r"orbit error $|\xi|$ [1]", True, names))
-    if logs.H_TILDE in tr.logs:
-        rows.append((logs.H_TILDE, r"$|\tilde H| = |H - H_d|$ [J]", True, [(r"$H - H_d$", "J")]))
-    if logs.X in tr.logs:
-        m = tr.logs[logs.X].reshape(len(t), -1).shape[1]
-        rows.append(
-            (logs.X, "constraint error $|x_i|$", True, constraint_rows(scenario, summary, m))
-        )
-    n_tau = tr.tau.shape[1] if tr.tau.ndim == 2 else 1
-    rows.append(("tau", r"joint torque $\tau$", False, joint_columns(scenario, n_tau)))
-    cols = max(-(-len(r[3]) // LEGEND_ROWS) for r in rows)  # legend columns beside the axes
+    rows = data["rows"]
+    cols = max(-(-len(r[2]) // LEGEND_ROWS) for r in rows)  # legend columns beside the axes
     fig, axes = plt.subplots(
         len(rows),
         1,
@@ -207,8 +137,7 @@ def run_figure_objects(
         sharex=True,
         squeeze=False,
     )
-    for (key, label, logy, names), ax in zip(rows, axes[:, 0], strict=True):
-        y = (tr.tau if key == "tau" else tr.logs[key]).reshape(len(t), -1)
+    for (label, logy, names, y), ax in zip(rows, axes[:, 0], strict=True):
         if y.shape[1] > 10:  # many curves: a colour cycle that does not repeat after 10
             ax.set_prop_cycle(color=plt.cm.turbo(np.linspace(0.05, 0.95, y.shape[1])))
         labels = _named(names)
@@ -220,7 +149,12 @@ def run_figure_objects(
             ax.yaxis.set_minor_formatter(_LogTicks(labelOnlyBase=False))
             pos = np.abs(y[np.isfinite(y) & (y != 0)])
             if pos.size:
-                ax.set_ylim(bottom=max(float(pos.min()), 1e-10 * float(pos.max())) / 2)
+                bottom = max(float(pos.min()), 1e-10 * float(pos.max())) / 2
+                ax.set_ylim(bottom=bottom)
+                if float(pos.max()) > MINOR_DECADES_MAX * bottom:  # (an empty axis keeps them)
+                    # minor ticks only where they are read: eight a decade over many decades
+                    # were half of the figure's ticks and a fifth of its cost
+                    ax.yaxis.set_minor_locator(ticker.NullLocator())
         ax.set_ylabel(label, fontsize=9)
         ax.grid(alpha=0.3)
         _shade_holds(ax, holds)
