@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 import tomllib
 import uuid
 from pathlib import Path
@@ -26,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from vddo.analysis import sweep_store as store
-from vddo.analysis.sweep_points import FIELDS, _why, batches, run_points
+from vddo.analysis.sweep_points import FIELDS, _shared, _why, batches, run_points
 from vddo.analysis.sweep_points import _point_raw as _point_raw
 from vddo.analysis.sweep_points import run_point as run_point
 from vddo.analysis.sweep_points import validate as validate
@@ -202,25 +203,43 @@ def sweep(
     seed: int | None = None,
     command: list[str] | None = None,
     flag: str = "--out",
+    execution: dict | None = None,
 ) -> list[dict]:
-    """Run every point not yet in ``out/results.csv`` on Dask; return all rows by id. ``out``
-    is a new sweep folder or one begun with the same inputs (:func:`check`); ``vary``,
-    ``samples`` and ``seed`` say where the points came from (recorded in sweep.json)."""
+    """Run every point not yet in ``out/results.csv``; return all rows by id. ``out`` is a new
+    sweep folder or one begun with the same inputs (:func:`check`); ``vary``, ``samples`` and
+    ``seed`` say where the points came from (recorded in sweep.json).
+
+    On Dask where ``workers`` or ``scheduler`` is given; otherwise a small sweep (its points,
+    at the pace of the first, would take at most :data:`LOCAL_SECONDS` on this machine's
+    cores) runs in this process, on threads (:func:`local_threads`), with the same rows and
+    files, and a larger one on a LocalCluster of one worker per core. How it ran is put into
+    ``execution`` (and into sweep.json's ``execution`` when it begins the folder)."""
     from vddo.outputs import record
 
     out, prov, resume = check(out, text, points, t_final, vary, samples, seed, flag)
     cols = columns(points)
     done, cut = store.read_rows(out / store.RESULTS_CSV, cols, len(points), flag)
     todo = [i for i in range(len(points)) if i not in done]
+    how = execution if execution is not None else {}
+    early: dict[int, dict] = {}  # rows run before the folder is written (the first point)
+    threads = None
+    if todo and workers is None and not scheduler:
+        threads, early = local_threads(text, file, points, todo, t_final)
+    how.update(_how(threads, workers, scheduler))
     client = cluster = None
     try:
-        if todo or not resume:
+        if threads is None and (todo or not resume):
             client, cluster = connect(scheduler, workers)
         if not resume:
-            _create(out, command or [], text, prov, cols, flag)
+            _create(out, command or [], text, prov, cols, flag, how)
         rows = store.Rows(out, cols, cut)
         try:
-            if todo:
+            _keep(rows, points, early, done, progress)
+            todo = [i for i in todo if i not in done]
+            if todo and threads is not None:
+                got = run_points(text, file, [points[i] for i in todo], t_final, threads)
+                _keep(rows, points, dict(zip(todo, got, strict=True)), done, progress)
+            elif todo:
                 _run(client, text, file, points, t_final, todo, done, rows, progress)
         finally:
             rows.close()
@@ -235,11 +254,56 @@ def sweep(
     return [done[i] for i in sorted(done)]
 
 
-def _create(out: Path, command, text: str, prov: dict, cols: list[str], flag: str) -> None:
+LOCAL_SECONDS = 2.0  # a sweep at most this long on threads runs in this process: a
+# LocalCluster's start, its workers' imports and its close cost 2–4 s on two cores
+
+
+def local_threads(
+    text: str, file: str, points: list[dict], todo: list[int], t_final
+) -> tuple[int | None, dict[int, dict]]:
+    """(threads, {id: row}): the first point of ``todo`` run here, timed, and its row; threads
+    (one per core where every point shares its build with others of its key and so runs in a
+    rollout, else one) where the rest at its pace would take at most :data:`LOCAL_SECONDS` on
+    them, else None (the sweep is to go to processes; the row is kept)."""
+    first = todo[0]
+    t0 = time.perf_counter()
+    row = run_point(text, file, points[first], t_final)
+    seconds = time.perf_counter() - t0
+    try:
+        shared = all(_shared(_point_raw(text, points[i]), points[i]) for i in todo)
+    except Exception:  # a point whose TOML does not apply: its own row says so
+        shared = False
+    threads = (os.cpu_count() or 1) if shared else 1
+    fits = seconds * (len(todo) - 1) / threads <= LOCAL_SECONDS
+    return (threads if fits else None), {first: row}
+
+
+def _how(threads: int | None, workers: int | None, scheduler: str | None) -> dict:
+    if threads is not None:
+        return {"where": "this process", "threads": threads}
+    if scheduler:
+        return {"where": "dask", "scheduler": scheduler}
+    return {"where": "dask", "workers": workers or os.cpu_count() or 1}
+
+
+def _keep(rows, points: list[dict], got: dict[int, dict], done: dict, progress) -> None:
+    """Append the rows ``got`` (by id) not yet ``done``, in one write."""
+    new = [{"id": i, **points[i], **res} for i, res in sorted(got.items()) if i not in done]
+    rows.extend(new)
+    for row in new:
+        done[row["id"]] = row
+    if new and progress is not None:
+        progress(len(done), len(points))
+
+
+def _create(
+    out: Path, command, text: str, prov: dict, cols: list[str], flag: str, how: dict
+) -> None:
     from vddo.outputs import RunDir, write_text_atomic
 
     with RunDir(out, flag, "sweep") as rd:
-        write_text_atomic(rd.tmp / store.SWEEP_JSON, store.sweep_json(command, text, prov, cols))
+        js = store.sweep_json(command, text, prov, cols, how)
+        write_text_atomic(rd.tmp / store.SWEEP_JSON, js)
         # the header is in place from the start: a crash never leaves a results.csv unrecorded
         (rd.tmp / store.RESULTS_CSV).write_bytes(store.header(cols))
         rd.commit()

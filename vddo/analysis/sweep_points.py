@@ -134,11 +134,14 @@ def run_point(text: str, file: str, point: dict, t_final: float | None = None) -
     return row
 
 
-def run_points(text: str, file: str, points: list[dict], t_final: float | None = None) -> list:
-    """The rows of ``points`` (one Dask task), each :func:`run_point`'s; the points of one
-    :func:`group_key` whose build reads the start as nothing else share one build, their starts
-    run as one rollout (one thread: a worker is one process per core). A row's
-    ``wall_seconds`` is its share of the build and of the batch, and its own summary."""
+def run_points(
+    text: str, file: str, points: list[dict], t_final: float | None = None, threads: int = 1
+) -> list:
+    """The rows of ``points`` (one Dask task, or a sweep run in its own process), each
+    :func:`run_point`'s; the points of one :func:`group_key` whose build reads the start as
+    nothing else share one build, their starts run as one rollout on ``threads`` threads (one
+    on Dask: a worker is one process per core). A row's ``wall_seconds`` is its share of the
+    build and of the batch, and its own summary."""
     rows: list = [None] * len(points)
     groups: dict[str, list[int]] = {}
     raws = []
@@ -153,7 +156,7 @@ def run_points(text: str, file: str, points: list[dict], t_final: float | None =
     for idx in groups.values():
         if len(idx) > 1:
             try:
-                _run_group(file, [raws[j] for j in idx], t_final, idx, rows)
+                _run_group(file, [raws[j] for j in idx], t_final, idx, rows, threads)
             except Exception:  # whatever went wrong, each point alone says it in its row
                 pass
         for j in idx:
@@ -162,7 +165,9 @@ def run_points(text: str, file: str, points: list[dict], t_final: float | None =
     return rows
 
 
-def _run_group(file: str, raws: list[dict], t_final, idx: list[int], rows: list) -> None:
+def _run_group(
+    file: str, raws: list[dict], t_final, idx: list[int], rows: list, threads: int = 1
+) -> None:
     """Rows of points that differ only in a start (:func:`run_points`) into ``rows[idx]``."""
     from vddo.scenario.build import build
     from vddo.scenario.rollout import run_batch, start_of
@@ -181,7 +186,7 @@ def _run_group(file: str, raws: list[dict], t_final, idx: list[int], rows: list)
         return
     Q0 = np.array([q for q, _ in starts])
     V0 = np.array([v for _, v in starts])
-    outs = run_batch(sc, Q0, V0, threads=1, t_final=t_final)
+    outs = run_batch(sc, Q0, V0, threads=threads, t_final=t_final)
     share = (time.perf_counter() - t0) / len(ok)
     for j, res in zip(ok, outs, strict=True):
         t1 = time.perf_counter()

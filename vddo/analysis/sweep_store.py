@@ -29,10 +29,14 @@ def _sha256(text: str) -> str:
 
 
 def _vddo_version() -> str:
+    return _version("vddo")
+
+
+def _version(package: str) -> str:
     from importlib.metadata import PackageNotFoundError, version
 
     try:
-        return version("vddo")
+        return version(package)
     except PackageNotFoundError:  # pragma: no cover - run from a source tree, not installed
         return "unknown"
 
@@ -59,8 +63,12 @@ def provenance(
     }
 
 
-def sweep_json(command: list[str], text: str, prov: dict, columns: list[str]) -> str:
-    import dask
+def sweep_json(
+    command: list[str], text: str, prov: dict, columns: list[str], execution: dict | None = None
+) -> str:
+    """sweep.json: the command, what decides the rows (``prov``), the columns, the scenario's
+    text, the versions and how the sweep began to run (``execution``: ``where`` "dask" with
+    ``workers`` or ``scheduler``, or "this process" with ``threads``)."""
     import pinocchio
 
     return (
@@ -74,8 +82,9 @@ def sweep_json(command: list[str], text: str, prov: dict, columns: list[str]) ->
                 "versions": {
                     "vddo": prov["vddo_version"],
                     "pinocchio": pinocchio.__version__,
-                    "dask": dask.__version__,
+                    "dask": _version("dask"),  # (not imported for it: 0.3 s)
                 },
+                **({"execution": execution} if execution is not None else {}),
             },
             indent=2,
         )
@@ -261,7 +270,14 @@ class Rows:
         os.fsync(self.fd)
 
     def append(self, row: dict) -> None:
-        self._write(_line(self.columns, row))
+        self.extend([row])
+
+    def extend(self, rows: list[dict]) -> None:
+        """Append ``rows`` in one write and one fsync (complete lines: a crash tears the last
+        at most, as for one row)."""
+        if not rows:
+            return
+        self._write(b"".join(_line(self.columns, r) for r in rows))
         if _now() - self._last >= self.every:
             self._record(self.folder, self.folder / RESULTS_CSV, append=True)
             self._last = _now()

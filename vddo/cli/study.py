@@ -66,16 +66,23 @@ def cmd_analyze(a) -> int:
 
 
 def cmd_sweep(a) -> int:
-    from vddo import scenario
-    from vddo.analysis import sweep as sw
-    from vddo.analysis.sweep_figures import figures as sweep_figures
-    from vddo.outputs import record
+    from vddo.viz.drawer import Drawer
 
     positive_option(a, "t_final", "--t-final")
     if a.workers is not None and a.workers < 1:
         raise ConfigError(f"--workers must be ≥ 1, got {a.workers}")
     if a.samples is not None and a.samples < 1:
         raise ConfigError(f"--samples must be ≥ 1, got {a.samples}")
+    # the figure's process imports matplotlib while the points are built and run
+    with Drawer(("vddo.analysis.sweep_figures", "vddo.viz.figures")) as drawer:
+        return _sweep(a, drawer)
+
+
+def _sweep(a, drawer) -> int:
+    from vddo import scenario
+    from vddo.analysis import sweep as sw
+    from vddo.outputs import record
+
     varies = sw.parse_vary(a.vary)
     sc = scenario.load(a.scenario)
     out = Path(a.out) if a.out else Path("results") / f"{sc.name}_sweep"
@@ -98,6 +105,7 @@ def cmd_sweep(a) -> int:
             bar.refresh()
 
     t0 = time.perf_counter()
+    how: dict = {}
     try:
         rows = sw.sweep(
             sc.text,
@@ -109,6 +117,7 @@ def cmd_sweep(a) -> int:
             a.t_final,
             progress,
             command=sys.argv,
+            execution=how,
             **provenance,
         )
     finally:
@@ -119,16 +128,33 @@ def cmd_sweep(a) -> int:
     for r in rows:
         counts[r["verdict"]] = counts.get(r["verdict"], 0) + 1
     print(
-        f"{sc.name}: {len(rows)} points in {wall:.1f} s: "
+        f"{sc.name}: {len(rows)} points in {wall:.1f} s{_where(how)}: "
         + ", ".join(f"{n} {v}" for v, n in sorted(counts.items()))
-        + (" (why: the error column of results.csv)" if counts.get("error") else "")
+        + (" (why: the error column of results.csv)" if counts.get("error") else ""),
+        flush=True,
     )
-    paths = sweep_figures(rows, [p for p, _ in varies], out, sc.name)
+    drawer.submit("vddo.analysis.sweep_figures:figures", rows, [p for p, _ in varies], out, sc.name)
+    try:
+        paths = drawer.result()
+    except BaseException:
+        drawer.close()
+        for p in out.glob("sweep_*.tmp.png"):  # a figure cut short, in the finished folder
+            p.unlink(missing_ok=True)
+        raise
     record(out, paths)
     for p in paths:
         print(p)
     print(f"  outputs {out}/")
     return EXIT_OK
+
+
+def _where(how: dict) -> str:
+    """How the sweep ran, for its summary line: said where it ran in this process."""
+    if how.get("where") != "this process":
+        return ""
+    n = how.get("threads", 1)
+    threads = f"{n} thread{'s' if n != 1 else ''}"
+    return f" (in this process on {threads}: a small sweep; --workers N for Dask)"
 
 
 def _g(x) -> str:

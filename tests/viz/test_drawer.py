@@ -1,0 +1,80 @@
+"""The drawing process (:class:`vddo.viz.drawer.Drawer`): what it draws is what this process
+draws, byte for byte; what a job raises is raised here; it ignores SIGINT and is gone once
+closed; and ``vddo run``, whose figures it draws, writes the figures ``vddo view`` draws here."""
+
+import os
+import signal
+import sys
+
+import pytest
+
+from vddo import scenario
+from vddo.cli.commands import main
+from vddo.viz.drawer import Drawer
+from vddo.viz.figure_data import figure_data
+from vddo.viz.figures import write_figures
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="fork")
+
+
+@pytest.fixture(scope="module")
+def run_data():
+    sc = scenario.load("planar3_joint_spiric")
+    tr = sc.run(t_final=2.0)
+    return figure_data(tr, sc.orbits, sc.orbit_coordinates, (), sc, sc.summarize(tr))
+
+
+def test_the_process_draws_what_this_process_draws(run_data, tmp_path):
+    with Drawer() as d:
+        assert not d.in_process
+        d.submit("vddo.viz.figures:write_figures", run_data, tmp_path / "there")
+        there = d.result()
+    here = write_figures(run_data, tmp_path / "here")
+    assert (
+        [p.name for p in there]
+        == [p.name for p in here]
+        == [
+            "phase_portrait.png",
+            "time_series.png",
+        ]
+    )
+    for a, b in zip(there, here, strict=True):
+        assert a.read_bytes() == b.read_bytes(), a.name
+    assert not list((tmp_path / "there").glob("*.tmp.png"))
+
+
+def test_a_jobs_error_is_raised_here_and_the_process_goes_on(tmp_path):
+    with Drawer() as d:
+        d.submit("vddo.viz.figures:write_figures", {"not": "figure data"}, tmp_path)
+        with pytest.raises(KeyError, match="head"):
+            d.result()
+        d.submit("os.path:join", "a", "b")  # the next job is still served
+        assert d.result() == os.path.join("a", "b")
+
+
+def test_it_ignores_sigint_and_is_gone_once_closed():
+    d = Drawer(preload=())
+    proc = d._proc
+    os.kill(proc.pid, signal.SIGINT)  # a Ctrl-C reaches the whole process group
+    d.submit("os:getpid")
+    assert d.result() == proc.pid  # still serving
+    d.close()
+    assert not proc.is_alive() and proc.exitcode is not None
+
+
+def test_in_this_process_it_runs_the_job_when_asked(tmp_path):
+    d = Drawer.in_this_process()
+    assert d.in_process
+    d.submit("os:getpid")
+    assert d.result() == os.getpid()
+
+
+def test_a_runs_figures_are_the_ones_view_draws_here(tmp_path):
+    """``vddo run`` draws its figures in the drawing process, ``vddo view`` of its trajectory
+    draws them in this one: the same PNG files."""
+    out, view = tmp_path / "run", tmp_path / "view"
+    argv = ["run", "planar3_joint_spiric", "--t-final", "2.0", "--quiet", "--no-record"]
+    assert main([*argv, "--out", str(out)]) == 0
+    assert main(["view", str(out / "trajectory.npz"), "--out", str(view), "--no-record"]) == 0
+    for name in ("phase_portrait.png", "time_series.png"):
+        assert (out / name).read_bytes() == (view / name).read_bytes(), name

@@ -1,0 +1,135 @@
+"""A process that draws figures while the caller goes on: forked as soon as a command knows it
+will draw, it imports matplotlib (about half a second, a quarter of a default ``vddo run``)
+while the caller builds and runs its scenario, then draws what it is sent (arrays and strings,
+:func:`vddo.viz.figure_data.figure_data`) while the caller writes its other outputs.
+
+Where ``fork`` is not available (not Linux or macOS) the work is done in the caller's process
+when its result is asked for: the same calls, the same files. The process ignores SIGINT (a
+Ctrl-C reaches the whole process group: the caller decides) and is ended by the caller
+(:meth:`Drawer.close`), which it does before it removes a folder the process may write into.
+"""
+
+from __future__ import annotations
+
+import importlib
+import multiprocessing as mp
+import signal
+from typing import Any
+
+PRELOAD = ("vddo.viz.figures",)  # matplotlib (Agg) and vddo's figures
+_SIGNALS = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+
+
+def _call(fn: str, args: tuple) -> Any:
+    module, name = fn.split(":")
+    return getattr(importlib.import_module(module), name)(*args)
+
+
+def _serve(jobs, results, preload: tuple[str, ...]) -> None:
+    """The process: import ``preload``, then run each job ``(fn, args)`` received on ``jobs``
+    and send ``("ok", value)`` or ``("error", exception)`` on ``results``, until None or the
+    caller's end of ``jobs`` closes."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)  # blocked by the caller over the fork
+    failed: BaseException | None = None
+    try:
+        for m in preload:
+            importlib.import_module(m)
+    except Exception as e:  # said on the first job, as the caller's own import would
+        failed = e
+    while True:
+        try:
+            job = jobs.recv()
+        except EOFError:  # the caller is gone
+            return
+        if job is None:
+            return
+        try:
+            if failed is not None:
+                raise failed
+            reply: tuple[str, Any] = ("ok", _call(*job))
+        except Exception as e:
+            reply = ("error", e)
+        try:
+            results.send(reply)
+        except Exception as e:  # an exception that does not pickle: its type and text
+            results.send(("error", RuntimeError(f"{type(reply[1]).__name__}: {reply[1]} ({e})")))
+
+
+class Drawer:
+    """One drawing process (see the module docstring); a context manager that ends it.
+
+    ``submit(fn, *args)`` sends one job (``fn`` as ``"module:function"``), ``result()`` waits for
+    its value (or raises what it raised); one job at a time."""
+
+    def __init__(self, preload: tuple[str, ...] = PRELOAD, fork: bool = True):
+        self._proc = None
+        self._job: tuple[str, tuple] | None = None
+        if not fork or "fork" not in mp.get_all_start_methods():  # drawn in-process
+            return
+        ctx = mp.get_context("fork")
+        jobs_r, self._jobs = ctx.Pipe(duplex=False)  # pipes, not sockets
+        self._results, results_w = ctx.Pipe(duplex=False)
+        # no signal handler of the caller's may run in the child before it sets its own
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+        try:
+            self._proc = ctx.Process(
+                target=_serve, args=(jobs_r, results_w, preload), daemon=True, name="vddo-drawer"
+            )
+            self._proc.start()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+            jobs_r.close()
+            results_w.close()
+
+    @classmethod
+    def in_this_process(cls) -> Drawer:
+        """A drawer that runs its jobs in this process, when their result is asked for."""
+        return cls(fork=False)
+
+    @property
+    def in_process(self) -> bool:
+        """True where the jobs run in the caller's process (no fork)."""
+        return self._proc is None
+
+    def submit(self, fn: str, *args) -> None:
+        if self._job is not None:
+            raise RuntimeError("Drawer.submit: the previous job's result was not taken")
+        self._job = (fn, args)
+        if self._proc is not None:
+            self._jobs.send(self._job)
+
+    def result(self) -> Any:
+        if self._job is None:
+            raise RuntimeError("Drawer.result: no job was submitted")
+        job, self._job = self._job, None
+        if self._proc is None:
+            return _call(*job)
+        try:
+            tag, value = self._results.recv()
+        except EOFError:
+            self._proc.join(1.0)
+            code = self._proc.exitcode
+            raise RuntimeError(f"the drawing process ended (exit code {code})") from None
+        if tag == "error":
+            raise value
+        return value
+
+    def close(self) -> None:
+        """End the process (at once: a job under way is abandoned) and wait for it."""
+        proc, self._proc = self._proc, None
+        if proc is None:
+            return
+        self._jobs.close()
+        self._results.close()
+        if proc.is_alive():
+            proc.terminate()
+        proc.join()
+
+    def __enter__(self) -> Drawer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
