@@ -79,7 +79,7 @@ def figures(rows: list[dict], keys: list[str], out: Path, name: str = "") -> lis
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from vddo.viz.figures import save_figure
+    from vddo.viz.figures import _margins, save_figure
 
     if len(keys) > 2:
         fig = _parallel(plt, rows, keys)
@@ -135,8 +135,10 @@ def figures(rows: list[dict], keys: list[str], out: Path, name: str = "") -> lis
             ax.set_ylim(span[0] - 0.08 * (span[1] - span[0]), span[1] + 0.08 * (span[1] - span[0]))
             ax.yaxis.get_major_formatter().set_useOffset(False)
     fig.suptitle(heading(rows, name), fontsize=10)
-    fig.tight_layout()
-    return [save_figure(fig, out / "sweep_map.png")]
+    # margins in inches and the canvas cropped to what is drawn, as a run's figures are: no
+    # tight_layout pass (a third of this figure's cost)
+    _margins(fig, left=0.9, right=0.3, bottom=0.6, wspace=0.3)
+    return [save_figure(fig, out / "sweep_map.png", tight=True)]
 
 
 def _parallel(plt, rows, keys):
