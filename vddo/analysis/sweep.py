@@ -22,6 +22,7 @@ import os
 import time
 import tomllib
 import uuid
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -204,6 +205,7 @@ def sweep(
     command: list[str] | None = None,
     flag: str = "--out",
     execution: dict | None = None,
+    finished: Callable[[list[dict]], None] | None = None,
 ) -> list[dict]:
     """Run every point not yet in ``out/results.csv``; return all rows by id. ``out`` is a new
     sweep folder or one begun with the same inputs (:func:`check`); ``vary``, ``samples`` and
@@ -213,7 +215,9 @@ def sweep(
     at the pace of the first, would take at most :data:`LOCAL_SECONDS` on this machine's
     cores) runs in this process, on threads (:func:`local_threads`), with the same rows and
     files, and a larger one on a LocalCluster of one worker per core. How it ran is put into
-    ``execution`` (and into sweep.json's ``execution`` when it begins the folder)."""
+    ``execution`` (and into sweep.json's ``execution`` when it begins the folder).
+    ``finished`` is called with the rows once every point has its row, before results.parquet
+    is written and the cluster closed (about a second on two cores)."""
     from vddo.outputs import record
 
     out, prov, resume = check(out, text, points, t_final, vary, samples, seed, flag)
@@ -243,15 +247,18 @@ def sweep(
                 _run(client, text, file, points, t_final, todo, done, rows, progress)
         finally:
             rows.close()
+        result = [done[i] for i in sorted(done)]
+        if finished is not None:  # (a figure drawn elsewhere while the cluster closes)
+            finished(result)
+        parquet = store.write_parquet(out)
+        if parquet is not None:
+            record(out, parquet)
     finally:
         if client is not None:
             client.close()
         if cluster is not None:
             cluster.close()
-    parquet = store.write_parquet(out)
-    if parquet is not None:
-        record(out, parquet)
-    return [done[i] for i in sorted(done)]
+    return result
 
 
 LOCAL_SECONDS = 2.0  # a sweep at most this long on threads runs in this process: a

@@ -106,8 +106,24 @@ def _sweep(a, drawer) -> int:
 
     t0 = time.perf_counter()
     how: dict = {}
+
+    def finished(rows) -> None:  # the figure drawn while the cluster closes
+        if bar is not None:
+            bar.close()
+        counts: dict[str, int] = {}
+        for r in rows:
+            counts[r["verdict"]] = counts.get(r["verdict"], 0) + 1
+        print(
+            f"{sc.name}: {len(rows)} points in {time.perf_counter() - t0:.1f} s{_where(how)}: "
+            + ", ".join(f"{n} {v}" for v, n in sorted(counts.items()))
+            + (" (why: the error column of results.csv)" if counts.get("error") else ""),
+            flush=True,
+        )
+        keys = [p for p, _ in varies]
+        drawer.submit("vddo.analysis.sweep_figures:figures", rows, keys, out, sc.name)
+
     try:
-        rows = sw.sweep(
+        sw.sweep(
             sc.text,
             sc.file,
             points,
@@ -118,29 +134,18 @@ def _sweep(a, drawer) -> int:
             progress,
             command=sys.argv,
             execution=how,
+            finished=finished,
             **provenance,
         )
-    finally:
-        if bar is not None:
-            bar.close()
-    wall = time.perf_counter() - t0
-    counts: dict[str, int] = {}
-    for r in rows:
-        counts[r["verdict"]] = counts.get(r["verdict"], 0) + 1
-    print(
-        f"{sc.name}: {len(rows)} points in {wall:.1f} s{_where(how)}: "
-        + ", ".join(f"{n} {v}" for v, n in sorted(counts.items()))
-        + (" (why: the error column of results.csv)" if counts.get("error") else ""),
-        flush=True,
-    )
-    drawer.submit("vddo.analysis.sweep_figures:figures", rows, [p for p, _ in varies], out, sc.name)
-    try:
         paths = drawer.result()
     except BaseException:
         drawer.close()
         for p in out.glob("sweep_*.tmp.png"):  # a figure cut short, in the finished folder
             p.unlink(missing_ok=True)
         raise
+    finally:
+        if bar is not None:
+            bar.close()
     record(out, paths)
     for p in paths:
         print(p)
