@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 import os
-import time
 import tomllib
 import uuid
 from collections.abc import Callable
@@ -28,7 +27,14 @@ from pathlib import Path
 import numpy as np
 
 from vddo.analysis import sweep_store as store
-from vddo.analysis.sweep_points import FIELDS, _shared, _why, batches, run_points
+from vddo.analysis.sweep_points import (
+    FIELDS,
+    _shared,
+    _why,
+    batches,
+    group_key,
+    run_points,
+)
 from vddo.analysis.sweep_points import _point_raw as _point_raw
 from vddo.analysis.sweep_points import run_point as run_point
 from vddo.analysis.sweep_points import validate as validate
@@ -261,28 +267,34 @@ def sweep(
     return result
 
 
-LOCAL_SECONDS = 2.0  # a sweep at most this long on threads runs in this process: a
-# LocalCluster's start, its workers' imports and its close cost 2–4 s on two cores
+LOCAL_SECONDS = 3.0  # a sweep at most this long here runs in this process: a LocalCluster's
+# start, its workers' imports and its close cost about that (2–4 s measured on two cores), so
+# below it processes cannot win back what they cost
 
 
 def local_threads(
     text: str, file: str, points: list[dict], todo: list[int], t_final
 ) -> tuple[int | None, dict[int, dict]]:
-    """(threads, {id: row}): the first point of ``todo`` run here, timed, and its row; threads
-    (one per core where every point shares its build with others of its key and so runs in a
-    rollout, else one) where the rest at its pace would take at most :data:`LOCAL_SECONDS` on
-    them, else None (the sweep is to go to processes; the row is kept)."""
-    first = todo[0]
-    t0 = time.perf_counter()
-    row = run_point(text, file, points[first], t_final)
-    seconds = time.perf_counter() - t0
+    """(threads, {id: row}): the first two points of ``todo`` run here, the second timed
+    (build, run, summary: the first pays what a process does once, the orbit's contour among
+    it), and their rows; threads (one per core where every point shares its build with the
+    others of its key, and so runs in a rollout; else one) where the rest at that pace would
+    take at most :data:`LOCAL_SECONDS` here, else None (the sweep is to go to processes; the
+    rows are kept)."""
+    t: dict[str, float] = {}
+    rows = {i: run_point(text, file, points[i], t_final, times=t) for i in todo[:2]}
     try:
         shared = all(_shared(_point_raw(text, points[i]), points[i]) for i in todo)
     except Exception:  # a point whose TOML does not apply: its own row says so
         shared = False
-    threads = (os.cpu_count() or 1) if shared else 1
-    fits = seconds * (len(todo) - 1) / threads <= LOCAL_SECONDS
-    return (threads if fits else None), {first: row}
+    n = len(todo) - len(rows)
+    if shared:  # a build per key and thread (the rollout's copies), the runs on the threads
+        threads = os.cpu_count() or 1
+        keys = len({group_key(points[i]) for i in todo})
+        seconds = keys * threads * t["build"] + n * (t["run"] / threads + t["summary"])
+    else:
+        threads, seconds = 1, n * sum(t.values())
+    return (threads if seconds <= LOCAL_SECONDS else None), rows
 
 
 def _how(threads: int | None, workers: int | None, scheduler: str | None) -> dict:

@@ -114,23 +114,33 @@ def _row(sc, res) -> dict:
     return row
 
 
-def run_point(text: str, file: str, point: dict, t_final: float | None = None) -> dict:
+def run_point(
+    text: str, file: str, point: dict, t_final: float | None = None, times: dict | None = None
+) -> dict:
     """One point: its row (the varied values are added by the caller). Never raises for a
-    point's own failure, whatever it raises: that is the row's verdict ``error`` and its error."""
+    point's own failure, whatever it raises: that is the row's verdict ``error`` and its error.
+    ``times`` gets the seconds of its ``build``, ``run`` and ``summary``."""
     from vddo.scenario.build import build
 
     t0 = time.perf_counter()
+    t1 = t2 = None
     try:
         sc = build(_point_raw(text, point), file)
     except Exception as e:
         row = {**dict.fromkeys(FIELDS), "verdict": "error", "error": _why(e)}
     else:
+        t1 = time.perf_counter()
         try:
             res = sc.run(t_final=t_final)
         except Exception as e:  # a DivergenceError carries its trajectory; the row says
             res = e
+        t2 = time.perf_counter()
         row = _row(sc, res)
-    row["wall_seconds"] = time.perf_counter() - t0
+    t3 = time.perf_counter()
+    row["wall_seconds"] = t3 - t0
+    if times is not None:
+        t1, t2 = t1 or t3, t2 or t3
+        times.update(build=t1 - t0, run=t2 - t1, summary=t3 - t2)
     return row
 
 

@@ -135,7 +135,9 @@ BASIN = Path(__file__).resolve().parents[2] / "docs" / "basin_1dof.toml"  # in a
 def sweep_figures(figs: dict, rounds: int) -> None:
     """``vddo sweep`` of ``docs/basin_1dof.toml`` over 41 values of ``simulation.q0[0]`` on 2
     workers, the whole command (its cluster's start included): its wall time per point over the
-    compiled run of one such point (best of ``rounds`` each; where the checkout's docs/ is)."""
+    compiled run of one such point (best of ``rounds`` each; where the checkout's docs/ is).
+    ``sweep_default_…``: the same command without ``--workers``, as vddo chooses to run it (in
+    its own process on threads, for a sweep this small), in alternation with it."""
     from vddo import scenario
 
     if not BASIN.is_file():
@@ -147,16 +149,18 @@ def sweep_figures(figs: dict, rounds: int) -> None:
         tr = sc.run()
         t_run = min(t_run, time.perf_counter() - t0)
     assert tr.meta["loop"] == "compiled", sc.simulator.loop_note
-    walls = []
+    walls: dict[str, list[float]] = {"sweep": [], "sweep_default": []}
     with tempfile.TemporaryDirectory(prefix="vddo-bench-") as tmp:
         out = Path(tmp) / "sweep"
         cmd = [*vddo_command(), "sweep", str(BASIN), "--vary", "simulation.q0[0]=-2:2:41"]
-        cmd += ["--workers", "2", "--quiet", "--out", str(out)]
+        cmd += ["--quiet", "--out", str(out)]
         for _ in range(rounds):
-            walls.append(_process_seconds(cmd, out)[0])
-    per_point = min(walls) / 41
-    figs["sweep_point_ms"] = {"value": 1e3 * per_point, "unit": "ms"}
-    figs["sweep_point_over_run"] = {"value": per_point / t_run, "unit": "ratio"}
+            walls["sweep"].append(_process_seconds([*cmd, "--workers", "2"], out)[0])
+            walls["sweep_default"].append(_process_seconds(cmd, out)[0])
+    for name, w in walls.items():
+        per_point = min(w) / 41
+        figs[f"{name}_point_ms"] = {"value": 1e3 * per_point, "unit": "ms"}
+        figs[f"{name}_point_over_run"] = {"value": per_point / t_run, "unit": "ratio"}
 
 
 def studies_figures(figs: dict, reps: int, quick: bool) -> None:

@@ -73,7 +73,10 @@ def cmd_sweep(a) -> int:
         raise ConfigError(f"--workers must be ≥ 1, got {a.workers}")
     if a.samples is not None and a.samples < 1:
         raise ConfigError(f"--samples must be ≥ 1, got {a.samples}")
-    # the figure's process imports matplotlib while the points are built and run
+    import vddo.analysis.sweep  # noqa: F401  (and with it vddo.analysis, Pinocchio, the core)
+
+    # the figure's process, forked once this one has imported those, imports only matplotlib
+    # while the points are built and run
     with Drawer(("vddo.analysis.sweep_figures", "vddo.viz.figures")) as drawer:
         return _sweep(a, drawer)
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -18,12 +19,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib import ticker
 
-from vddo.phase.orbits import Orbit
-from vddo.sim.trajectory import Trajectory
-from vddo.viz.figure_data import constraint_rows as constraint_rows
-from vddo.viz.figure_data import figure_data
-from vddo.viz.figure_data import joint_columns as joint_columns
-from vddo.viz.figure_data import title as title
+if TYPE_CHECKING:  # (not imported: a drawing process needs neither Pinocchio nor the core)
+    from vddo.phase.orbits import Orbit
+    from vddo.sim.trajectory import Trajectory
 
 MINOR_DECADES_MAX = 1e3  # a log axis spanning more than this ratio has no minor ticks
 LEGEND_ROWS = 14  # legend entries per column (a 32-joint robot gets three columns)
@@ -77,6 +75,8 @@ def run_figures(
     """Write the standard figures of a run into ``out``; return their paths. ``scenario``
     (its robot's joints, its constraint terms) and ``summary`` (the verdict) name what is
     drawn; without them the curves are numbered. See :func:`run_figure_objects`."""
+    from vddo.viz.figure_data import figure_data
+
     return write_figures(figure_data(tr, orbits, coords, holds, scenario, summary), out)
 
 
@@ -93,6 +93,8 @@ def run_figure_objects(
 ) -> list[tuple[str, object]]:
     """(name, matplotlib figure) of each standard figure of a run (the caller closes them):
     ``phase_portrait`` where the run has phase orbits, ``time_series`` always."""
+    from vddo.viz.figure_data import figure_data
+
     return figure_objects(figure_data(tr, orbits, coords, holds, scenario, summary))
 
 
