@@ -15,16 +15,19 @@ def main(argv: list[str] | None = None) -> int:
     signals handled: an interrupt while the command's modules still load ends as one during
     the command does."""
     import signal
+    import sys
 
     from vddo.cli.signals import Terminated, install_signals, signals_raised, stopped  # stdlib
 
     old: dict = {}
+    drawer = None
     try:  # a Ctrl-C while the handlers go in (SIGTERM's is, SIGHUP's not yet) is one line too
         old = install_signals()
         with signals_raised():  # a signal an extension's import turned into its own error
+            drawer = _early_drawer(sys.argv[1:] if argv is None else argv)
             from vddo.cli.commands import main as command
 
-            return command(argv)
+            return command(argv, drawer=drawer)
     except KeyboardInterrupt:
         stopped("interrupted (nothing written)")
         return 130  # EXIT_INTERRUPTED of vddo.cli.common, which may not be imported yet
@@ -32,8 +35,23 @@ def main(argv: list[str] | None = None) -> int:
         stopped(f"stopped by {signal.Signals(e.signum).name} (nothing written)")
         return 128 + e.signum  # EXIT_SIGNAL_BASE + the signal's number
     finally:
+        if drawer is not None:
+            drawer.close()
         for sig, h in old.items():
             signal.signal(sig, h)
+
+
+def _early_drawer(args: list[str]):
+    """The figures' drawing process of a ``vddo run`` that will draw them, forked before
+    NumPy is even imported here (:class:`vddo.viz.drawer.Drawer`: it imports NumPy and
+    matplotlib, 0.5 s, while this process imports Pinocchio and runs), else None. From the
+    words alone: a command line argparse reads otherwise only loses the early start."""
+    words = [w for w in args if not w.startswith("-")]
+    if not words or words[0] != "run" or {"--no-figures", "-h", "--help"} & set(args):
+        return None
+    from vddo.viz.drawer import Drawer  # (the standard library only, until it is used)
+
+    return Drawer()
 
 
 __all__ = ["main"]

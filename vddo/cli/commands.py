@@ -217,13 +217,16 @@ def _check_output_paths(a) -> None:
         check_files_dir(a.figures, "--figures")
 
 
-def main(argv=None) -> int:
+def main(argv=None, drawer=None) -> int:
     """The ``vddo`` command. Exit codes: 0 done (whatever the verdict), 2 bad input (one
     ``vddo: error:`` line, nothing written), 3 the run diverged (its folder is written), 4 not
     converged under ``--strict``, 130 interrupted (SIGINT), 129 / 143 hung up / terminated
     (SIGHUP / SIGTERM); after a signal nothing is left behind. A closed stdout (``| head``)
-    ends quietly with 0."""
+    ends quietly with 0. ``drawer``: the drawing process :func:`vddo.cli.main` forked for a
+    ``vddo run`` (:class:`vddo.viz.drawer.Drawer`)."""
     a = build_parser().parse_args(argv)
+    if a.cmd == "run":
+        a.drawer = drawer  # the figures' process vddo.cli.main forked already, if any
     old = install_signals()
     try:
         with signals_raised():  # a signal an extension's import turned into its own error

@@ -105,8 +105,11 @@ def cmd_run(a) -> int:
         check_run_dir(a.out)
     if a.summary:
         check_output_file(a.summary, "--summary")
-    drawer = None
-    if not a.no_figures:  # matplotlib is imported by its process while the scenario runs
+    drawer = getattr(a, "drawer", None)  # forked by vddo.cli.main, before NumPy's import
+    if a.no_figures and drawer is not None:  # (an abbreviated --no-figures)
+        drawer.close()
+        drawer = None
+    elif not a.no_figures and drawer is None:  # it imports matplotlib while the scenario runs
         from vddo.viz.drawer import Drawer
 
         drawer = Drawer()

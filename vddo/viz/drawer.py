@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import importlib
 import multiprocessing as mp
+import pickle
 import signal
+import threading
 from typing import Any
 
 PRELOAD = ("vddo.viz.figures",)  # matplotlib (Agg) and vddo's figures
@@ -67,6 +69,7 @@ class Drawer:
     def __init__(self, preload: tuple[str, ...] = PRELOAD, fork: bool = True):
         self._proc = None
         self._job: tuple[str, tuple] | None = None
+        self._sender: threading.Thread | None = None
         if not fork or "fork" not in mp.get_all_start_methods():  # drawn in-process
             return
         ctx = mp.get_context("fork")
@@ -99,7 +102,19 @@ class Drawer:
             raise RuntimeError("Drawer.submit: the previous job's result was not taken")
         self._job = (fn, args)
         if self._proc is not None:
-            self._jobs.send(self._job)
+            # sent by a thread: the pipe holds 64 KiB, and until the process has imported
+            # what it preloads nobody reads it (a run's figure data is a few MB)
+            data = pickle.dumps(self._job, protocol=pickle.HIGHEST_PROTOCOL)
+            self._sender = threading.Thread(
+                target=self._send, args=(data,), name="vddo-drawer-send", daemon=True
+            )
+            self._sender.start()
+
+    def _send(self, data: bytes) -> None:
+        try:
+            self._jobs.send_bytes(data)
+        except OSError:  # the process is gone: result() says so
+            pass
 
     def result(self) -> Any:
         if self._job is None:
@@ -107,6 +122,9 @@ class Drawer:
         job, self._job = self._job, None
         if self._proc is None:
             return _call(*job)
+        if self._sender is not None:
+            self._sender.join()
+            self._sender = None
         try:
             tag, value = self._results.recv()
         except EOFError:
@@ -122,11 +140,14 @@ class Drawer:
         proc, self._proc = self._proc, None
         if proc is None:
             return
-        self._jobs.close()
-        self._results.close()
         if proc.is_alive():
             proc.terminate()
         proc.join()
+        if self._sender is not None:  # its write fails once the process is gone
+            self._sender.join()
+            self._sender = None
+        self._jobs.close()
+        self._results.close()
 
     def __enter__(self) -> Drawer:
         return self
