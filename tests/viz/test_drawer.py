@@ -78,3 +78,34 @@ def test_a_runs_figures_are_the_ones_view_draws_here(tmp_path):
     assert main(["view", str(out / "trajectory.npz"), "--out", str(view), "--no-record"]) == 0
     for name in ("phase_portrait.png", "time_series.png"):
         assert (out / name).read_bytes() == (view / name).read_bytes(), name
+
+
+def test_a_caller_killed_outright_leaves_no_drawing_process(tmp_path):
+    """SIGKILL runs no cleanup: the process sees its caller's end of the pipe close (it holds
+    no copy of it) and ends by itself."""
+    import subprocess
+    import time
+
+    code = (
+        "import os, sys, time\n"
+        "from vddo.viz.drawer import Drawer\n"
+        "d = Drawer(preload=())\n"
+        "print(d._proc.pid, flush=True)\n"
+        "time.sleep(60)\n"
+    )
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        child = int(p.stdout.readline())
+        p.kill()
+        p.wait()
+        t0 = time.monotonic()
+        while os.path.exists(f"/proc/{child}") and time.monotonic() - t0 < 10:
+            stat = open(f"/proc/{child}/stat").read().rsplit(")", 1)[-1].split()
+            if stat[0] == "Z":  # ended, not yet reaped by init
+                break
+            time.sleep(0.01)
+        alive = os.path.exists(f"/proc/{child}") and stat[0] != "Z"
+        assert not alive, "the drawing process outlived its killed caller"
+    finally:
+        if p.poll() is None:
+            p.kill()

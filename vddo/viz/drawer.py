@@ -27,10 +27,13 @@ def _call(fn: str, args: tuple) -> Any:
     return getattr(importlib.import_module(module), name)(*args)
 
 
-def _serve(jobs, results, preload: tuple[str, ...]) -> None:
+def _serve(jobs, results, preload: tuple[str, ...], theirs: tuple) -> None:
     """The process: import ``preload``, then run each job ``(fn, args)`` received on ``jobs``
     and send ``("ok", value)`` or ``("error", exception)`` on ``results``, until None or the
-    caller's end of ``jobs`` closes."""
+    caller's end of ``jobs`` closes (``theirs``, the caller's ends, inherited by the fork, are
+    closed first: else a caller killed outright would leave this process waiting forever)."""
+    for c in theirs:
+        c.close()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGHUP, signal.SIG_DFL)
@@ -79,7 +82,10 @@ class Drawer:
         old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
         try:
             self._proc = ctx.Process(
-                target=_serve, args=(jobs_r, results_w, preload), daemon=True, name="vddo-drawer"
+                target=_serve,
+                args=(jobs_r, results_w, preload, (self._jobs, self._results)),
+                daemon=True,
+                name="vddo-drawer",
             )
             self._proc.start()
         finally:
