@@ -353,11 +353,5 @@ def _run(client, text, file, points, t_final, todo, done, rows, progress) -> Non
             got = fut.result()
         except Exception as e:  # lost past its retries (KilledWorker), or not unpicklable
             got = [{**dict.fromkeys(FIELDS), "verdict": "error", "error": _why(e)}] * len(ids)
-        for i, res in zip(ids, got, strict=True):
-            if i in done:  # never twice
-                continue
-            row = {"id": i, **points[i], **res}
-            rows.append(row)
-            done[i] = row
-            if progress is not None:
-                progress(len(done), len(points))
+        # a task's rows in one write and one fsync (never twice: _keep skips the done)
+        _keep(rows, points, dict(zip(ids, got, strict=True)), done, progress)
