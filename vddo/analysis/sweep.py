@@ -21,12 +21,20 @@ import math
 import os
 import tomllib
 import uuid
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from vddo.analysis import sweep_store as store
-from vddo.analysis.sweep_points import FIELDS, _why, batches, run_points
+from vddo.analysis.sweep_points import (
+    FIELDS,
+    _shared,
+    _why,
+    batches,
+    group_key,
+    run_points,
+)
 from vddo.analysis.sweep_points import _point_raw as _point_raw
 from vddo.analysis.sweep_points import run_point as run_point
 from vddo.analysis.sweep_points import validate as validate
@@ -202,44 +210,119 @@ def sweep(
     seed: int | None = None,
     command: list[str] | None = None,
     flag: str = "--out",
+    execution: dict | None = None,
+    finished: Callable[[list[dict]], None] | None = None,
 ) -> list[dict]:
-    """Run every point not yet in ``out/results.csv`` on Dask; return all rows by id. ``out``
-    is a new sweep folder or one begun with the same inputs (:func:`check`); ``vary``,
-    ``samples`` and ``seed`` say where the points came from (recorded in sweep.json)."""
+    """Run every point not yet in ``out/results.csv``; return all rows by id. ``out`` is a new
+    sweep folder or one begun with the same inputs (:func:`check`); ``vary``, ``samples`` and
+    ``seed`` say where the points came from (recorded in sweep.json).
+
+    On Dask where ``workers`` or ``scheduler`` is given; otherwise a small sweep (its points,
+    at the pace of the first, would take at most :data:`LOCAL_SECONDS` on this machine's
+    cores) runs in this process, on threads (:func:`local_threads`), with the same rows and
+    files, and a larger one on a LocalCluster of one worker per core. How it ran is put into
+    ``execution`` (and into sweep.json's ``execution`` when it begins the folder).
+    ``finished`` is called with the rows once every point has its row, before results.parquet
+    is written and the cluster closed (about a second on two cores)."""
     from vddo.outputs import record
 
     out, prov, resume = check(out, text, points, t_final, vary, samples, seed, flag)
     cols = columns(points)
     done, cut = store.read_rows(out / store.RESULTS_CSV, cols, len(points), flag)
     todo = [i for i in range(len(points)) if i not in done]
+    how = execution if execution is not None else {}
+    early: dict[int, dict] = {}  # rows run before the folder is written (the first point)
+    threads = None
+    if todo and workers is None and not scheduler:
+        threads, early = local_threads(text, file, points, todo, t_final)
+    how.update(_how(threads, workers, scheduler))
     client = cluster = None
     try:
-        if todo or not resume:
+        if threads is None and (todo or not resume):
             client, cluster = connect(scheduler, workers)
         if not resume:
-            _create(out, command or [], text, prov, cols, flag)
+            _create(out, command or [], text, prov, cols, flag, how)
         rows = store.Rows(out, cols, cut)
         try:
-            if todo:
+            _keep(rows, points, early, done, progress)
+            todo = [i for i in todo if i not in done]
+            if todo and threads is not None:
+                got = run_points(text, file, [points[i] for i in todo], t_final, threads)
+                _keep(rows, points, dict(zip(todo, got, strict=True)), done, progress)
+            elif todo:
                 _run(client, text, file, points, t_final, todo, done, rows, progress)
         finally:
             rows.close()
+        result = [done[i] for i in sorted(done)]
+        if finished is not None:  # (a figure drawn elsewhere while the cluster closes)
+            finished(result)
+        parquet = store.write_parquet(out)
+        if parquet is not None:
+            record(out, parquet)
     finally:
         if client is not None:
             client.close()
         if cluster is not None:
             cluster.close()
-    parquet = store.write_parquet(out)
-    if parquet is not None:
-        record(out, parquet)
-    return [done[i] for i in sorted(done)]
+    return result
 
 
-def _create(out: Path, command, text: str, prov: dict, cols: list[str], flag: str) -> None:
+LOCAL_SECONDS = 3.0  # a sweep at most this long here runs in this process: a LocalCluster's
+# start, its workers' imports and its close cost about that (2–4 s measured on two cores), so
+# below it processes cannot win back what they cost
+
+
+def local_threads(
+    text: str, file: str, points: list[dict], todo: list[int], t_final
+) -> tuple[int | None, dict[int, dict]]:
+    """(threads, {id: row}): the first two points of ``todo`` run here, the second timed
+    (build, run, summary: the first pays what a process does once, the orbit's contour among
+    it), and their rows; threads (one per core where every point shares its build with the
+    others of its key, and so runs in a rollout; else one) where the rest at that pace would
+    take at most :data:`LOCAL_SECONDS` here, else None (the sweep is to go to processes; the
+    rows are kept)."""
+    t: dict[str, float] = {}
+    rows = {i: run_point(text, file, points[i], t_final, times=t) for i in todo[:2]}
+    try:
+        shared = all(_shared(_point_raw(text, points[i]), points[i]) for i in todo)
+    except Exception:  # a point whose TOML does not apply: its own row says so
+        shared = False
+    n = len(todo) - len(rows)
+    if shared:  # a build per key and thread (the rollout's copies), the runs on the threads
+        threads = os.cpu_count() or 1
+        keys = len({group_key(points[i]) for i in todo})
+        seconds = keys * threads * t["build"] + n * (t["run"] / threads + t["summary"])
+    else:
+        threads, seconds = 1, n * sum(t.values())
+    return (threads if seconds <= LOCAL_SECONDS else None), rows
+
+
+def _how(threads: int | None, workers: int | None, scheduler: str | None) -> dict:
+    if threads is not None:
+        return {"where": "this process", "threads": threads}
+    if scheduler:
+        return {"where": "dask", "scheduler": scheduler}
+    return {"where": "dask", "workers": workers or os.cpu_count() or 1}
+
+
+def _keep(rows, points: list[dict], got: dict[int, dict], done: dict, progress) -> None:
+    """Append the rows ``got`` (by id) not yet ``done``, in one write."""
+    new = [{"id": i, **points[i], **res} for i, res in sorted(got.items()) if i not in done]
+    rows.extend(new)
+    for row in new:
+        done[row["id"]] = row
+    if new and progress is not None:
+        progress(len(done), len(points))
+
+
+def _create(
+    out: Path, command, text: str, prov: dict, cols: list[str], flag: str, how: dict
+) -> None:
     from vddo.outputs import RunDir, write_text_atomic
 
     with RunDir(out, flag, "sweep") as rd:
-        write_text_atomic(rd.tmp / store.SWEEP_JSON, store.sweep_json(command, text, prov, cols))
+        js = store.sweep_json(command, text, prov, cols, how)
+        write_text_atomic(rd.tmp / store.SWEEP_JSON, js)
         # the header is in place from the start: a crash never leaves a results.csv unrecorded
         (rd.tmp / store.RESULTS_CSV).write_bytes(store.header(cols))
         rd.commit()
@@ -270,11 +353,5 @@ def _run(client, text, file, points, t_final, todo, done, rows, progress) -> Non
             got = fut.result()
         except Exception as e:  # lost past its retries (KilledWorker), or not unpicklable
             got = [{**dict.fromkeys(FIELDS), "verdict": "error", "error": _why(e)}] * len(ids)
-        for i, res in zip(ids, got, strict=True):
-            if i in done:  # never twice
-                continue
-            row = {"id": i, **points[i], **res}
-            rows.append(row)
-            done[i] = row
-            if progress is not None:
-                progress(len(done), len(points))
+        # a task's rows in one write and one fsync (never twice: _keep skips the done)
+        _keep(rows, points, dict(zip(ids, got, strict=True)), done, progress)

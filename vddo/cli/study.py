@@ -66,16 +66,26 @@ def cmd_analyze(a) -> int:
 
 
 def cmd_sweep(a) -> int:
-    from vddo import scenario
-    from vddo.analysis import sweep as sw
-    from vddo.analysis.sweep_figures import figures as sweep_figures
-    from vddo.outputs import record
+    from vddo.viz.drawer import Drawer
 
     positive_option(a, "t_final", "--t-final")
     if a.workers is not None and a.workers < 1:
         raise ConfigError(f"--workers must be ≥ 1, got {a.workers}")
     if a.samples is not None and a.samples < 1:
         raise ConfigError(f"--samples must be ≥ 1, got {a.samples}")
+    import vddo.analysis.sweep  # noqa: F401  (and with it vddo.analysis, Pinocchio, the core)
+
+    # the figure's process, forked once this one has imported those, imports only matplotlib
+    # while the points are built and run
+    with Drawer(("vddo.analysis.sweep_figures", "vddo.viz.figures")) as drawer:
+        return _sweep(a, drawer)
+
+
+def _sweep(a, drawer) -> int:
+    from vddo import scenario
+    from vddo.analysis import sweep as sw
+    from vddo.outputs import record
+
     varies = sw.parse_vary(a.vary)
     sc = scenario.load(a.scenario)
     out = Path(a.out) if a.out else Path("results") / f"{sc.name}_sweep"
@@ -98,8 +108,25 @@ def cmd_sweep(a) -> int:
             bar.refresh()
 
     t0 = time.perf_counter()
+    how: dict = {}
+
+    def finished(rows) -> None:  # the figure drawn while the cluster closes
+        if bar is not None:
+            bar.close()
+        counts: dict[str, int] = {}
+        for r in rows:
+            counts[r["verdict"]] = counts.get(r["verdict"], 0) + 1
+        print(
+            f"{sc.name}: {len(rows)} points in {time.perf_counter() - t0:.1f} s{_where(how)}: "
+            + ", ".join(f"{n} {v}" for v, n in sorted(counts.items()))
+            + (" (why: the error column of results.csv)" if counts.get("error") else ""),
+            flush=True,
+        )
+        keys = [p for p, _ in varies]
+        drawer.submit("vddo.analysis.sweep_figures:figures", rows, keys, out, sc.name)
+
     try:
-        rows = sw.sweep(
+        sw.sweep(
             sc.text,
             sc.file,
             points,
@@ -109,26 +136,33 @@ def cmd_sweep(a) -> int:
             a.t_final,
             progress,
             command=sys.argv,
+            execution=how,
+            finished=finished,
             **provenance,
         )
+        paths = drawer.result()
+    except BaseException:
+        drawer.close()
+        for p in out.glob("sweep_*.tmp.png"):  # a figure cut short, in the finished folder
+            p.unlink(missing_ok=True)
+        raise
     finally:
         if bar is not None:
             bar.close()
-    wall = time.perf_counter() - t0
-    counts: dict[str, int] = {}
-    for r in rows:
-        counts[r["verdict"]] = counts.get(r["verdict"], 0) + 1
-    print(
-        f"{sc.name}: {len(rows)} points in {wall:.1f} s: "
-        + ", ".join(f"{n} {v}" for v, n in sorted(counts.items()))
-        + (" (why: the error column of results.csv)" if counts.get("error") else "")
-    )
-    paths = sweep_figures(rows, [p for p, _ in varies], out, sc.name)
     record(out, paths)
     for p in paths:
         print(p)
     print(f"  outputs {out}/")
     return EXIT_OK
+
+
+def _where(how: dict) -> str:
+    """How the sweep ran, for its summary line: said where it ran in this process."""
+    if how.get("where") != "this process":
+        return ""
+    n = how.get("threads", 1)
+    threads = f"{n} thread{'s' if n != 1 else ''}"
+    return f" (in this process on {threads}: a small sweep; --workers N for Dask)"
 
 
 def _g(x) -> str:
