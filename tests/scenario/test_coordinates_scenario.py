@@ -95,6 +95,11 @@ def test_without_a_start_each_coordinate_starts_at_rest_in_step():
             'coordinate = { type = "joint", joint = "joint9" }',
             "joint9",
         ),
+        (  # the same joint twice: [J; S] is singular everywhere, said as what it is
+            'coordinate = { type = "joint", joint = "joint2" }',
+            'coordinate = { type = "joint", joint = "joint1" }',
+            "'joint joint1' is given more than once",
+        ),
     ],
 )
 def test_refusals_are_one_line_and_exit_2(tmp_path, monkeypatch, capsys, old, new, needle):

@@ -48,7 +48,8 @@ class PhaseCoordinateMap(ConstraintMap):
         cond_max: largest condition number of J, and of [J; S], accepted.
 
     Raises:
-        ConfigError: no coordinate, a coordinate with more than one row, or m ≠ n − k.
+        ConfigError: no coordinate, a coordinate with more than one row, one given twice, or
+            m ≠ n − k.
     """
 
     def __init__(
@@ -67,6 +68,15 @@ class PhaseCoordinateMap(ConstraintMap):
                 raise ConfigError(
                     f"phase coordinate {c.name!r} has {c.dim} rows; a phase coordinate is one row"
                 )
+        names = [c.name for c in self.coordinates]
+        # a coordinate's target is unused: its name without it
+        twice = sorted({x.removesuffix(" - 0") for x in names if names.count(x) > 1})
+        if twice:  # [J; S] would be singular everywhere: say what is wrong, not where
+            raise ConfigError(
+                f"phase coordinate {twice[0]!r} is given more than once: each of the k "
+                "coordinates must be another quantity",
+                value=twice[0],
+            )
         m = sum(t.dim for t in terms)
         if m != n - k:
             raise ConfigError(

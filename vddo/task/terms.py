@@ -45,6 +45,11 @@ def axis_index(axis: str | int) -> int:
     )
 
 
+def _minus(target: float) -> str:
+    """ "− target" as a term's name writes it: "- 0.5", "+ 1.2" for a target of −1.2."""
+    return f"+ {-target:g}" if target < 0 else f"- {target + 0.0:g}"  # + 0.0: no "-0"
+
+
 class ConstraintTerm(ABC):
     """A block of rows of x(q)."""
 
@@ -80,7 +85,7 @@ class JointOffset(ConstraintTerm):
             "m" if "P" in robot.model.joints[j].shortname().replace("JointModel", "") else "rad"
         )
         self.target = float(target)
-        self.name = f"joint {joint} - {target:g}"
+        self.name = f"joint {joint} {_minus(self.target)}"
         self._c, self._s = np.cos(self.target), np.sin(self.target)
 
     def core_spec(self) -> Any:
@@ -117,7 +122,7 @@ class FramePosition(ConstraintTerm):
         self.fid = robot.frame_id(frame)
         self.k = axis_index(axis)
         self.target = float(target)
-        self.name = f"{frame}.{'xyz'[self.k]} - {target:g}"
+        self.name = f"{frame}.{'xyz'[self.k]} {_minus(self.target)}"
 
     def core_spec(self) -> Any:
         if type(self) is not FramePosition or _core is None:
