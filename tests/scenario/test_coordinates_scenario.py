@@ -2,6 +2,7 @@
 loader builds, the default start, and every refusal (one line, exit 2, nothing written)."""
 
 import copy
+import json
 import tomllib
 
 import numpy as np
@@ -126,3 +127,22 @@ def test_one_coordinate_or_all_of_them_are_refused():
     three["nullspace"]["coordinates"].append(extra)
     with pytest.raises(ScenarioError, match="leave no constraint row"):
         build(three, "three.toml")
+
+
+def test_the_terminal_summary_shows_each_coordinate_and_pair(tmp_path, monkeypatch, capsys):
+    """A k-coordinate run prints each coordinate's orbit distance and each pair's phase error
+    beside the verdict (they were in summary.json only); a one-coordinate run prints neither."""
+    monkeypatch.chdir(tmp_path)
+    flags = ["--no-record", "--no-figures"]
+    assert (
+        main(["run", "planar3_two_joints_antiphase", "--t-final", "2", *flags, "--out", "k"]) == 0
+    )
+    out = capsys.readouterr().out
+    rows = dict(ln.split() for ln in out.splitlines() if ln.startswith("  ") and "[" in ln)
+    assert set(rows) == {"orbit_distance_rms[0]", "orbit_distance_rms[1]", "phase_error_rms[0,1]"}
+    summary = json.loads((tmp_path / "k" / "summary.json").read_text())
+    assert float(rows["phase_error_rms[0,1]"]) == pytest.approx(
+        summary["phase_pairs"][0]["phase_error_rms"], rel=1e-3
+    )
+    assert main(["run", "--t-final", "1", *flags, "--out", "d"]) in (0, 3)
+    assert "[0]" not in capsys.readouterr().out

@@ -76,20 +76,10 @@ def _print_summary(name: str, summ: dict, out: Path) -> None:
     loop = summ.get("loop")
     how = "compiled loop" if loop == "compiled" else f"Python loop: {summ.get('loop_note')}"
     print(f"{name}: {summ['sim_seconds']:.2f} s simulated in {summ['wall_seconds']:.2f} s ({how})")
-    shown = (
-        "orbit_rmse",
-        "orbit_distance_rms",
-        "constraint_error_final",
-        "energy_error_relative",
-        "max_effort_ratio",
-        "saturated_fraction",
-        "joint_limit_excursion_max",
-        "incomputable_ticks",
-    )
-    for k in shown:
-        if k in summ:
-            v = summ[k]
-            print(f"  {k:26s} {v if v is None or isinstance(v, int) else f'{v:.3e}'}")
+    from vddo.sim.display import summary_rows
+
+    for k, v in summary_rows(summ):
+        print(f"  {k:26s} {v if v is None or isinstance(v, int) else f'{v:.3e}'}")
     print(f"  {'verdict':26s} {summ['verdict']}")
     print(f"  {'outputs':26s} {out}/")
 

@@ -38,15 +38,30 @@ EMBED_MAX = 20_000_000
 """Pages up to this many bytes are embedded (``srcdoc``); larger ones are linked (``src``)."""
 PAGE = "recording.html"
 IFRAME_HEIGHT = 480  # [px]; the width follows the output area
-_SHOWN = (  # the summary's numbers shown beside the verdict, as `vddo run` prints them
-    "sim_seconds",
+SHOWN = (  # the summary's numbers printed beside the verdict (vddo run, a notebook's view)
     "orbit_rmse",
     "orbit_distance_rms",
     "constraint_error_final",
     "energy_error_relative",
     "max_effort_ratio",
+    "saturated_fraction",
+    "joint_limit_excursion_max",
     "incomputable_ticks",
 )
+
+
+def summary_rows(summary: dict) -> list[tuple[str, Any]]:
+    """(name, value) of the numbers a summary shows beside its verdict: :data:`SHOWN` where
+    present, then, for k ≥ 2 phase coordinates, ``orbit_distance_rms[i]`` of each one and
+    ``phase_error_rms[i,j]`` of each coupled pair."""
+    rows: list[tuple[str, Any]] = [(k, summary[k]) for k in SHOWN if k in summary]
+    per = summary.get("orbit_distances") or []
+    for i, c in enumerate(per if len(per) > 1 else []):  # one coordinate: the line above
+        rows.append((f"orbit_distance_rms[{i}]", c.get("orbit_distance_rms")))
+    for p in summary.get("phase_pairs") or []:
+        i, j = p.get("pair", ("?", "?"))
+        rows.append((f"phase_error_rms[{i},{j}]", p.get("phase_error_rms")))
+    return rows
 
 
 def run_files(npz: Path) -> tuple[Path | None, list[Path]]:
@@ -119,10 +134,10 @@ def summary_html(summary: dict | None) -> str:
         return ""
     verdict = html.escape(str(summary.get("verdict", "?")))
     reasons = "; ".join(str(r) for r in summary.get("reasons") or [])
+    shown = [("sim_seconds", summary["sim_seconds"])] if "sim_seconds" in summary else []
     rows = "".join(
-        f"<tr><td><code>{k}</code></td><td>{_number(summary[k])}</td></tr>"
-        for k in _SHOWN
-        if k in summary
+        f"<tr><td><code>{html.escape(k)}</code></td><td>{_number(v)}</td></tr>"
+        for k, v in shown + summary_rows(summary)
     )
     why = f" — {html.escape(reasons)}" if reasons else ""
     return f"<p><b>verdict</b>: {verdict}{why}</p><table>{rows}</table>"
