@@ -43,7 +43,10 @@ def test_list_names_every_robot_with_its_sizes(capsys):
     from vddo.model import robot_names
     from vddo.model.resources import erd_names
 
-    assert [r.split()[0] for r in rows] == [*robot_names(), *erd_names()]
+    own = robot_names()  # a name in both (panda, ur5 …) once, as robots/ has it
+    names = [r.split()[0] for r in rows]
+    assert names == [*own, *(n for n in erd_names() if n not in own)]
+    assert len(names) == len(set(names)) and set(own) & set(erd_names())
     sized = [r for r in rows if re.search(r"nq = +\d+, nv = +\d+", r)]
     assert len(sized) >= len(rows) - 5  # the few that cannot load say why
     assert any("ur5 " in r and "nq =   6, nv =   6" in r for r in rows)

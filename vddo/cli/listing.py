@@ -14,7 +14,9 @@ def cmd_list(a) -> int:
         from vddo.model import Robot
         from vddo.model.parsing import captured_fd2
 
-        for name in [*robot_names(), *erd_names()]:
+        own = robot_names()
+        # a name in both is robots/' (Robot.load looks there first): listed once
+        for name in [*own, *(n for n in erd_names() if n not in own)]:
             print(f"{name:28s} {_describe(Robot, captured_fd2, name)}")
         return 0
     print("robots (robots/):", ", ".join(robot_names()))
