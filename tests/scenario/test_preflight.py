@@ -105,7 +105,7 @@ def test_an_orbit_through_postures_too_heavy_to_hold_is_refused(capsys):
 ANTIPHASE = (files("vddo.examples") / "planar3_two_joints_antiphase.toml").read_text()
 
 
-def test_k_phase_coordinates_are_reached_together(tmp_path, capsys):
+def test_k_phase_coordinates_are_reached_together():
     """Issue 26: the reach analysis of k phase coordinates projects every grid point of their
     orbits' ranges with all k coordinates fixed (n equations): on the example all 25 points
     of ±0.5 rad × ±0.5 rad are reached and [J; S] stays well conditioned."""

@@ -32,13 +32,14 @@ def floor_figures(figs: dict, quick: bool) -> None:
     from vddo.core import core
 
     ticks = 2000 if quick else 5000
-    cases = (
-        ("planar", lambda: scenario.load("planar3_joint_spiric")),
-        ("panda", lambda: scenario.load("panda_line_circle")),
-        (f"chain{CHAIN_LINKS}", chain_scenario),
-        ("continuous_planar", continuous_scenario),
+    cases = (  # (key, the ratio's name, the scenario)
+        ("planar", None, lambda: scenario.load("planar3_joint_spiric")),
+        ("panda", None, lambda: scenario.load("panda_line_circle")),
+        (f"chain{CHAIN_LINKS}", None, chain_scenario),
+        # named for what runs (the law at every stage), over the same floor
+        ("continuous_planar", "continuous_tick_over_cpp_floor_planar", continuous_scenario),
     )
-    for key, make in cases:
+    for key, ratio, make in cases:
         sc = make()
         sim = sc.simulator
         analysis = sim.analyse(sc.q0, sc.v0)
@@ -56,7 +57,7 @@ def floor_figures(figs: dict, quick: bool) -> None:
             t_floor = min(t_floor, core.floor_tick(model, Q, V, TAU, frames, k, 3))
         figs[f"loop_tick_{key}_us"] = {"value": 1e6 * t_tick, "unit": "us"}
         figs[f"cpp_floor_{key}_us"] = {"value": 1e6 * t_floor, "unit": "us"}
-        # the continuous case is named for what runs (the law at every stage), over the same floor
-        name = "continuous_tick_over_cpp_floor_planar" if key == "continuous_planar" else None
-        name = name or f"loop_tick_over_cpp_floor_{key}"
-        figs[name] = {"value": t_tick / t_floor, "unit": "ratio"}
+        figs[ratio or f"loop_tick_over_cpp_floor_{key}"] = {
+            "value": t_tick / t_floor,
+            "unit": "ratio",
+        }

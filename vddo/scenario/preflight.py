@@ -230,7 +230,7 @@ def _check_coordinates(sc: Scenario, pf: Preflight, q_star: np.ndarray):
     :func:`_check_submanifold`)."""
     cmap, robot = sc.cmap, sc.robot
     ranges = [_orbit_range(o) for o in sc.orbits]
-    data, zero = robot.model.createData(), np.zeros(robot.nv)
+    data, zero, ts = robot.model.createData(), np.zeros(robot.nv), TaskState(cmap)
     conds, unreachable, load = [], [], (0.0, None, None)
     for point in _grid(ranges):
         try:
@@ -239,7 +239,7 @@ def _check_coordinates(sc: Scenario, pf: Preflight, q_star: np.ndarray):
         except VddoError:
             unreachable.append(point)
             continue
-        s = TaskState(cmap).update(q, zero)
+        s = ts.update(q, zero)
         conds.append(float(np.linalg.cond(np.vstack([s.J, s.S]))))
         r = np.abs(pin.computeGeneralizedGravity(robot.model, data, q)) / robot.effort_limit
         if r.max() > load[0]:
