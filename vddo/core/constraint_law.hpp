@@ -23,7 +23,7 @@ struct ConstraintPD {
   }
 
   // V_x = ½ẋᵀΛ_xẋ + ½xᵀK_x x
-  double V_x(const Snapshot &ts) const {
+  double V_x(Snapshot &ts) const {
     const int m = ts.m();
     auto x = ts.vec(B_X, m);
     return 0.5 * ts.xLx() + 0.5 * x.dot(Kx * x);  // ẋᵀΛ_xẋ from the factors

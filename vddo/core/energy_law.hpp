@@ -8,11 +8,13 @@ namespace vddo_core {
 
 class EnergyLaw : public NullSpaceLaw {
  public:
-  EnergyLaw(const EnergyLawSpec &s, const pin::Model &model, Snapshot &ts, Snapshot &meas)
+  EnergyLaw(const EnergyLawSpec &s, const pin::Model &model, bool vector_space, Snapshot &ts,
+            Snapshot &meas)
       : model_(model),
         d_n_(s.d_n),
         H_d_(s.H_d),
         k_n_(s.potential.k_n),
+        vector_(vector_space),
         coupling_(s.coupling),
         task_(s.potential.kind == PotentialKind::task) {
     const int n = model.nv;
@@ -63,7 +65,10 @@ class EnergyLaw : public NullSpaceLaw {
       U = 0.5 * k_n_ * e * e;
       dU_ = k_n_ * e * row_;
     } else {
-      pin::difference(model_, q_d_, q, dU_);
+      if (vector_)  // q ⊖ q_d is the difference of the vectors, as pin.difference computes it
+        dU_.noalias() = q - q_d_;
+      else
+        pin::difference(model_, q_d_, q, dU_);
       U = 0.5 * k_n_ * dU_.squaredNorm();
       dU_ *= k_n_;
     }
@@ -72,7 +77,7 @@ class EnergyLaw : public NullSpaceLaw {
 
   const pin::Model &model_;
   double d_n_, H_d_, k_n_;
-  bool coupling_, task_;
+  bool vector_, coupling_, task_;
   Term term_{};
   double H_ = 0;
   VectorXd q_d_, dU_, row_, rowd_;

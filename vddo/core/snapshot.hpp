@@ -237,20 +237,23 @@ class Snapshot {
     N = MZ_ / Ln;
     xd.noalias() = J * v;
     nu = N.dot(v);
-    // ---- Żᵀ = Z (Z·y) − y, y = J^{+M} J̇ Zᵀ
-    JdZ_.noalias() = Jd * Z;
-    alg_.jpm(JdZ_, yv_);
-    Zd = Z * Z.dot(yv_) - yv_;
-    // ---- ẋᵀΛ_xẋ = wᵀ M w with w = J^{+M} ẋ (Λ_x = J^{+M,T} M J^{+M})
-    alg_.jpm(xd, tn_);
-    Mw_.noalias() = M * tn_;
-    xLx_ = tn_.dot(Mw_);
+    // ---- Żᵀ = Z (Z·y) − y, y = J^{+M} J̇ Zᵀ; 0 where every row is a joint's (J̇ = 0)
+    if (alg_.general_rows() > 0) {
+      JdZ_.noalias() = Jd * Z;
+      alg_.jpm(JdZ_, yv_);
+      Zd = Z * Z.dot(yv_) - yv_;
+    } else {
+      yv_.setZero();
+      Zd.setZero();
+    }
     // ---- Γ_xn = Λ_x (J M⁻¹ C − J̇) Zᵀ = J^{+M,T}(C Zᵀ − M y) (Λ_x J M⁻¹ = J^{+M,T}), Γ_n =
     // Z(C Zᵀ + M Żᵀ), J^{+M,T} g (Γ_x, which no controller uses, is formed in Python on access)
     CZ_.noalias() = C * Z;
     Gn = Z.dot(CZ_) + Zd.dot(MZ_);  // Z M Żᵀ = (M Zᵀ)·Żᵀ, M symmetric
-    Mw_.noalias() = M * yv_;
-    CZ_ -= Mw_;
+    if (alg_.general_rows() > 0) {
+      Mw_.noalias() = M * yv_;
+      CZ_ -= Mw_;
+    }
     alg_.jpmt(CZ_, Gxn);
     alg_.jpmt(data_.g, JpTg_);
     if (dense_) {  // the Python workspace's views: J^{+M} column by column, Λ_x = J^{+M,T}MJ^{+M}
@@ -291,9 +294,16 @@ class Snapshot {
   int n() const { return n_; }
   int m() const { return m_; }
   const pin::Data &data() const { return data_; }
-  // J^{+M,T} g (m) and ẋᵀΛ_xẋ of the last update
+  // J^{+M,T} g (m) of the last update
   const VectorXd &JpTg() const { return JpTg_; }
-  double xLx() const { return xLx_; }
+  // ẋᵀΛ_xẋ = wᵀ M w with w = J^{+M} ẋ (Λ_x = J^{+M,T} M J^{+M}) at the last update's state, from
+  // its factors: formed when asked (V_x's log, once per tick), not at every RK4 stage of a
+  // continuous law
+  double xLx() {
+    alg_.jpm(vec(B_XD, m_), tn_);
+    Mw_.noalias() = data_.M * tn_;
+    return tn_.dot(Mw_);
+  }
   VecMap vec(Block b, int size) const { return VecMap(ptr_[b], size); }
   RowMap mat(Block b, int rows, int cols) const { return RowMap(ptr_[b], rows, cols); }
 
@@ -316,7 +326,6 @@ class Snapshot {
   MatrixXd MJp_, tmp_m_;
   mutable Eigen::Matrix<double, 3, Eigen::Dynamic> JwL_, JdwL_;  // orientation rows' scratch
   VectorXd tm_, tn_, yv_, MZ_, Mw_, JdZ_, CZ_, JpTg_;
-  double xLx_ = 0;
 };
 
 }  // namespace vddo_core

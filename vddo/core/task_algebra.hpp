@@ -57,9 +57,12 @@ class TaskAlgebra {
     A_.setZero(g_, f_);
     B_.setZero(g_, p_);
     Phi_.setZero(f_, f_);
-    for (VectorXd *w : {&zf_, &rf_, &wf_, &yf_, &t_}) w->setZero(f_);
+    for (VectorXd *w : {&zf_, &rf_, &wf_, &yf_, &t_, &sc_}) w->setZero(f_);
     for (VectorXd *w : {&bp_, &rp_, &mzh_}) w->setZero(p_);
   }
+
+  // the number g of general rows (the others are joints' unit rows, whose J̇ rows are 0)
+  int general_rows() const { return g_; }
 
   // Z (n) from J (m × n); trace ≥ trace((JJᵀ)⁻¹). false: J rank-deficient.
   template <class JM, class ZV>
@@ -96,6 +99,10 @@ class TaskAlgebra {
     Phi_.topRows(g_) = A_;
     for (int j = 0; j < f_; ++j) Phi_(g_, j) = MZ[fc_[j]];
     for (int k = 0; k < p_; ++k) mzh_[k] = MZ[hc_[k]];
+    if (f_ == 1) {  // every row but one a joint's (the held chains): Φ is the scalar (MZ)_F
+      phi_ = Phi_(0, 0);
+      return std::isfinite(phi_) && std::abs(phi_) > 0.0;
+    }
     lu_.compute(Phi_);
     const auto d = lu_.matrixLU().diagonal();
     return d.allFinite() && d.cwiseAbs().minCoeff() > 0.0;
@@ -108,7 +115,7 @@ class TaskAlgebra {
     for (int i = 0; i < g_; ++i) rf_[i] = b[gr_[i]];
     if (g_ > 0) rf_.head(g_).noalias() -= B_ * bp_;
     rf_[g_] = -mzh_.dot(bp_);
-    wf_ = lu_.solve(rf_);
+    solve(rf_, wf_);
     for (int j = 0; j < f_; ++j) w[fc_[j]] = wf_[j];
     for (int k = 0; k < p_; ++k) w[hc_[k]] = bp_[k];
   }
@@ -117,7 +124,7 @@ class TaskAlgebra {
   template <class YV, class RV>
   void jpmt(const YV &y, RV &r) {
     for (int j = 0; j < f_; ++j) yf_[j] = y[fc_[j]];
-    t_ = lu_.transpose().solve(yf_);
+    solve_transposed(yf_, t_);
     for (int k = 0; k < p_; ++k) rp_[k] = y[hc_[k]] - t_[g_] * mzh_[k];
     if (g_ > 0) rp_.noalias() -= B_.transpose() * t_.head(g_);
     for (int i = 0; i < g_; ++i) r[gr_[i]] = t_[i];
@@ -125,6 +132,32 @@ class TaskAlgebra {
   }
 
  private:
+  // x = Φ⁻¹ b and x = Φ⁻ᵀ b (Φ = P⁻¹LU): PartialPivLU's solve and transposed solve step for step
+  // (the same operations, so the same numbers) without the temporary its permutation product
+  // allocates on every call, a third of these solves' time at f = 1 (perf, issue 22)
+  // (f = 1: the 1 × 1 LU's own steps, P = L = 1, U = φ)
+  void solve(const VectorXd &b, VectorXd &x) const {
+    if (f_ == 1) {
+      x[0] = b[0] / phi_;
+      return;
+    }
+    const auto &P = lu_.permutationP().indices();
+    for (int i = 0; i < f_; ++i) x[P[i]] = b[i];
+    lu_.matrixLU().triangularView<Eigen::UnitLower>().solveInPlace(x);
+    lu_.matrixLU().triangularView<Eigen::Upper>().solveInPlace(x);
+  }
+  void solve_transposed(const VectorXd &b, VectorXd &x) {
+    if (f_ == 1) {
+      x[0] = b[0] / phi_;
+      return;
+    }
+    sc_ = b;
+    lu_.matrixLU().triangularView<Eigen::Upper>().transpose().solveInPlace(sc_);
+    lu_.matrixLU().triangularView<Eigen::UnitLower>().transpose().solveInPlace(sc_);
+    const auto &P = lu_.permutationP().indices();
+    for (int i = 0; i < f_; ++i) x[i] = sc_[P[i]];
+  }
+
   // the sign of the permutation that sorts `order`
   static double parity(std::vector<int> order) {
     double s = 1.0;
@@ -170,12 +203,12 @@ class TaskAlgebra {
 
   int n_ = 0, g_ = 0, p_ = 0, f_ = 0;
   bool dup_ = false;
-  double sign_ = 1.0;
+  double sign_ = 1.0, phi_ = 0.0;
   std::vector<int> gr_, pr_, hc_, fc_;
   MatrixXd A_, B_, Phi_;
   Eigen::HouseholderQR<MatrixXd> qa_;
   Eigen::PartialPivLU<MatrixXd> lu_;
-  VectorXd zf_, rf_, wf_, yf_, t_, bp_, rp_, mzh_, ex_, ey_;
+  VectorXd zf_, rf_, wf_, yf_, t_, sc_, bp_, rp_, mzh_, ex_, ey_;
 };
 
 }  // namespace vddo_core

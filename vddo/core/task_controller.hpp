@@ -32,7 +32,7 @@ class TaskController : public Controller {
     if (s.phase)
       law_ = std::make_unique<PhaseNullSpaceLaw>(*s.phase, *snap_, *meas_, cm_.nframes);
     else
-      law_ = std::make_unique<EnergyLaw>(*s.energy, cm_, *snap_, *meas_);
+      law_ = std::make_unique<EnergyLaw>(*s.energy, cm_, vector_space, *snap_, *meas_);
     for (const auto &f : s.additive) additive_.emplace_back(f, n);
     if (predict_dt_ < 0 || (predict_dt_ > 0 && !sampled_))
       throw std::invalid_argument("TaskController: predict_dt is >= 0 and for a sampled one only");
