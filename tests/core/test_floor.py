@@ -30,6 +30,9 @@ def test_floor_tick_is_seconds_per_tick_and_checks_its_inputs(robots, rng):
     t = core.floor_tick(r.model, Q, V, TAU, frames, reps, rounds)
     wall = time.perf_counter() - t0
     assert 0 < t and t * reps * (rounds // 2 + 1) <= wall
+    t0 = time.perf_counter()
+    t = core.floor_tick(r.model, Q, V, TAU, frames, reps, rounds, True)  # the loop's own calls
+    assert 0 < t and t * reps * (rounds // 2 + 1) <= time.perf_counter() - t0
     assert core.floor_tick(r.model, Q, V, TAU, [], 10, 1) > 0  # no frame: no Jacobians
     with pytest.raises(ValueError, match="K × nq"):
         core.floor_tick(r.model, Q[:, :-1], V, TAU, frames, 10)
@@ -70,7 +73,8 @@ def test_hanging_chain_compiled_equals_python(links):
 @pytest.mark.slow
 def test_bench_floor_group_reports_the_three_ratios(capsys):
     """`vddo bench --only floor` prints the loop tick over the C++ floor for the two examples and
-    the 60-link chain, each with its budget (≤ 1, ≤ 1, ≤ 1.5)."""
+    the 60-link chain, each with its budget (≤ 1, ≤ 1, ≤ 1.5), and over the floor of the loop's
+    own Pinocchio calls."""
     from vddo.cli.commands import main
 
     assert main(["bench", "--quick", "--only", "floor"]) == 0
@@ -78,3 +82,7 @@ def test_bench_floor_group_reports_the_three_ratios(capsys):
     for key, bound in (("planar", 1), ("panda", 1), ("chain60", 1.5)):
         line = next(s for s in out.splitlines() if s.startswith(f"loop_tick_over_cpp_floor_{key}"))
         assert f"budget ≤ {bound:g}" in line
+        # the loop makes every call of its calls' floor and more: it cannot take much less
+        own = next(s for s in out.splitlines() if s.startswith(f"loop_tick_over_loop_calls_{key}"))
+        assert float(own.split()[1]) > 0.9, own
+        assert any(s.startswith(f"loop_calls_over_cpp_floor_{key}") for s in out.splitlines())

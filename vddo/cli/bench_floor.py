@@ -27,7 +27,14 @@ def floor_figures(figs: dict, quick: bool) -> None:
     same floor of one tick's Pinocchio work): the best of 3 (quick) or
     5 alternations of one whole compiled run (1 ms ticks, 1 substep, logging and step doubling
     on) per tick and of the floor's median per tick over 3 rounds of as many ticks, on the
-    run's states and torques."""
+    run's states and torques.
+
+    Beside each sampled loop's ratio, ``loop_calls_over_cpp_floor_{key}``: the Pinocchio calls
+    the loop's tick itself makes (``floor_tick(..., loop_calls=True)``: computeCoriolisMatrix and
+    computeGeneralizedGravity where the floor has nonLinearEffects, since the laws need C Zᵀ;
+    an LLᵀ solve where it has the first stage's aba) over the floor, the least the loop's ratio
+    can be with its own algebra free; and ``loop_tick_over_loop_calls_{key}``, what that algebra,
+    the laws, the logs and the integration add on top."""
     from vddo import scenario
     from vddo.core import core
 
@@ -51,13 +58,18 @@ def floor_figures(figs: dict, quick: bool) -> None:
         Q, V, TAU = (np.ascontiguousarray(a[:k]) for a in (tr.q, tr.v, tr.tau))
         frames = sorted({t.fid for t in sc.cmap.terms if hasattr(t, "fid")})
         model = sim.plant.model
-        t_tick, t_floor = np.inf, np.inf
+        t_tick, t_floor, t_calls = np.inf, np.inf, np.inf
         for _ in range(3 if quick else 5):  # in alternation
             t_tick = min(t_tick, _time(run) / ticks)
             t_floor = min(t_floor, core.floor_tick(model, Q, V, TAU, frames, k, 3))
+            if ratio is None:
+                t_calls = min(t_calls, core.floor_tick(model, Q, V, TAU, frames, k, 3, True))
         figs[f"loop_tick_{key}_us"] = {"value": 1e6 * t_tick, "unit": "us"}
         figs[f"cpp_floor_{key}_us"] = {"value": 1e6 * t_floor, "unit": "us"}
         figs[ratio or f"loop_tick_over_cpp_floor_{key}"] = {
             "value": t_tick / t_floor,
             "unit": "ratio",
         }
+        if ratio is None:  # the sampled loops: the floor of the calls the loop itself makes
+            figs[f"loop_calls_over_cpp_floor_{key}"] = {"value": t_calls / t_floor, "unit": "ratio"}
+            figs[f"loop_tick_over_loop_calls_{key}"] = {"value": t_tick / t_calls, "unit": "ratio"}

@@ -71,7 +71,7 @@ PYBIND11_MODULE(_core, mod) {
           py::arg("K"), py::arg("dt"), py::arg("c2"), py::arg("I"), py::arg("I_hat"),
           "the letter's exact-step batch; see the source");
   mod.def("floor_tick", &floor_tick, py::arg("model"), py::arg("Q"), py::arg("V"), py::arg("TAU"),
-          py::arg("frames"), py::arg("reps"), py::arg("rounds") = 5,
+          py::arg("frames"), py::arg("reps"), py::arg("rounds") = 5, py::arg("loop_calls") = false,
           "seconds per tick of the bare Pinocchio work of a tick (floor.hpp)");
   py::class_<Rk4>(mod, "Rk4")
       .def(py::init([](const py::object &m) { return std::make_unique<Rk4>(model_ptr(m)); }),
