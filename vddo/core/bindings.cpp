@@ -18,6 +18,7 @@
 
 #include "compiled_controller.hpp"
 #include "floor.hpp"
+#include "joint_loop.hpp"
 #include "loop.hpp"
 #include "phase_batch.hpp"
 #include "plant_dynamics.hpp"

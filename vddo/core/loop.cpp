@@ -1,9 +1,10 @@
 // ClosedLoop: the tick loop (Simulator.run) on the controller interface and the plant. One of
-// the two translation units (the other is bindings.cpp): with the controllers and the task
-// kernels' bindings (bind_kernels), which share the snapshots' code compiled here once.
+// the two translation units (the other is bindings.cpp): with the task controllers and the task
+// kernels' bindings (bind_kernels), which share the snapshots' code compiled here once. The
+// per-joint controller, which shares nothing with them, is compiled in bindings.cpp
+// (joint_loop.hpp), which balances the two compilers.
 #include "loop.hpp"
 #include "coordinates_controller.hpp"
-#include "joint_controller.hpp"
 #include "kernels.hpp"
 
 namespace vddo_core {
@@ -12,17 +13,6 @@ ClosedLoop::ClosedLoop(const TaskControllerSpec &c, const PlantSpec &p, double d
                        int check_every, bool stop, bool vector_space)
     : plant_(p.model, vector_space, &p),
       ctrl_(make_task_controller(c, plant_.model(), vector_space)),
-      dt_(dt),
-      substeps_(substeps),
-      check_every_(check_every),
-      stop_(stop) {
-  check(dt, substeps, check_every);
-}
-
-ClosedLoop::ClosedLoop(const JointControllerSpec &c, const PlantSpec &p, double dt, int substeps,
-                       int check_every, bool stop, bool vector_space)
-    : plant_(p.model, vector_space, &p),
-      ctrl_(std::make_unique<JointPhaseController>(c)),
       dt_(dt),
       substeps_(substeps),
       check_every_(check_every),
@@ -185,10 +175,6 @@ RunResult ClosedLoop::run(int k0, int k1, py::array_t<double, py::array::c_style
 
 std::unique_ptr<Controller> make_controller(const TaskControllerSpec &s, bool vector_space) {
   return make_task_controller(s, *need_model(s.model), vector_space);
-}
-
-std::unique_ptr<Controller> make_controller(const JointControllerSpec &s) {
-  return std::make_unique<JointPhaseController>(s);
 }
 
 VectorXd ClosedLoop::control(const Eigen::Ref<const VectorXd> &q,
