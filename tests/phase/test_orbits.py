@@ -170,3 +170,31 @@ def test_the_contour_is_kept_per_shape_and_grid_not_per_normalisation():
     o.a = 2.0  # a new shape: its own curve (θ̄ reaches 2)
     assert max(np.abs(p[:, 0]).max() for p in _contour_polylines(o, 201)) > 1.9
     assert max(np.abs(p[:, 0]).max() for p in _contour_polylines(o, 101)) > 1.9
+
+
+def test_orbit_checks_are_kept_per_process_by_value(monkeypatch):
+    """closed_orbit_problem and the contour are computed once per process for equal parameters
+    (a sweep's every build of one scenario), again for other parameters or another
+    normalisation, and never shared for an orbit with an attribute that is not plain data."""
+    from vddo.phase import orbit_memo
+    from vddo.phase.orbits import closed_orbit_problem
+
+    calls = []
+    xi = SpiricSection.xi_bar
+    monkeypatch.setattr(SpiricSection, "xi_bar", lambda s, t, w: calls.append(1) or xi(s, t, w))
+    monkeypatch.setattr(orbit_memo, "_SHARED", {})
+    assert closed_orbit_problem(SpiricSection(1.21, 1.0, 1.0)) is None
+    n = len(calls)
+    assert n > 0
+    assert closed_orbit_problem(SpiricSection(1.21, 1.0, 1.0)) is None  # a new, equal orbit
+    assert len(calls) == n
+    assert closed_orbit_problem(SpiricSection(1.3, 1.0, 1.0)) is None  # another shape: computed
+    assert len(calls) > n
+    # the same shape, another normalisation: its own verdict (ω_c = 20: never at rest)
+    assert closed_orbit_problem(Ellipse(1.0, 1.0)) is None
+    off = Ellipse(1.0, 1.0, Normalisation(omega_c=20.0))
+    assert "does not cross ω = 0" in closed_orbit_problem(off)
+    o = SpiricSection(1.21, 1.0, 1.0)
+    o.extra = object()  # its repr names an address: nothing kept for the process
+    assert orbit_memo.shared_key(o, "closed") is None
+    assert orbit_memo.shared_key(SpiricSection(1.21, 1.0, 1.0), "closed") is not None

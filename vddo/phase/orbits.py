@@ -10,6 +10,7 @@ Orbits whose ξ depends on ω̄ only through ω̄² (``even_in_omega``) also giv
 
 from __future__ import annotations
 
+import dataclasses
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any
@@ -19,6 +20,7 @@ import numpy as np
 from vddo.core import core as _core
 from vddo.exceptions import ConfigError
 from vddo.phase.formula import derivative, evaluate, parse_formula, simplify, tape
+from vddo.phase.orbit_memo import remember, shape_key, shared_key
 
 Phase = float | np.ndarray
 """A phase coordinate (θ, ω, θ̄ or ω̄, or ξ and its partials): one float or an array (a batch)."""
@@ -286,6 +288,14 @@ ORBITS = {
 
 
 def closed_orbit_problem(orbit: Orbit, samples: int = 241, rays: int = 64) -> str | None:
+    """:func:`_closed_orbit_problem`, once per process for the same orbit and normalisation
+    (a sweep builds its scenario once per point, each time asking this of the same orbit;
+    it is three quarters of that build)."""
+    key = shared_key(orbit, "closed", samples, rays, dataclasses.astuple(orbit.norm))
+    return remember(key, lambda: _closed_orbit_problem(orbit, samples, rays))
+
+
+def _closed_orbit_problem(orbit: Orbit, samples: int, rays: int) -> str | None:
     """Why ξ̄ = 0 is not a usable orbit (None if it is), checked on samples of the square
     |θ̄|, |ω̄| ≤ L = 1.3·extent: ξ̄ is finite there; it keeps one sign on the square's edge (the
     zero set is bounded); every ray from the normalised origin meets the zero set before the
@@ -363,29 +373,25 @@ def vertical_tangent_problem(orbit: Orbit, samples: int = 801) -> str | None:
 def _contour_polylines(orbit: Orbit, samples: int) -> list[np.ndarray]:
     """ξ = 0 traced with matplotlib's contour generator on a grid (handles several loops).
 
-    Kept on the orbit per grid size and shape (its attributes but the normalisation, which the
-    normalised curve does not depend on): building a scenario asks for the same curve up to
-    six times (checks, effort, plots), each a grid of up to 801² evaluations of ξ̄."""
+    Kept per grid size and shape (the orbit's attributes but the normalisation, which the
+    normalised curve does not depend on), for the process (:mod:`vddo.phase.orbit_memo`) or,
+    where an attribute is not plain data, on the orbit: building a scenario asks for the same
+    curve up to six times (checks, effort, plots), each a grid of up to 801² evaluations of ξ̄,
+    and a sweep builds it once per point."""
     import contourpy
 
-    cache = orbit.__dict__.setdefault("_contours", {})
-    key = (samples, _shape_key(orbit))
-    if key not in cache:
+    def trace() -> list[np.ndarray]:
         L = orbit.extent_bar() * 1.3
         g = np.linspace(-L, L, samples)
         T, W = np.meshgrid(g, g)
-        Z = orbit.xi_bar(T, W)
-        gen = contourpy.contour_generator(T, W, Z)
-        cache[key] = [np.asarray(p) for p in gen.lines(0.0) if len(p) > 2]
+        gen = contourpy.contour_generator(T, W, orbit.xi_bar(T, W))
+        return [np.asarray(p) for p in gen.lines(0.0) if len(p) > 2]
+
+    key = shared_key(orbit, "contour", samples)
+    if key is not None:
+        return [p.copy() for p in remember(key, trace)]
+    cache = orbit.__dict__.setdefault("_contours", {})
+    key = (samples, shape_key(orbit))
+    if key not in cache:
+        cache[key] = trace()
     return [p.copy() for p in cache[key]]
-
-
-def _shape_key(orbit: Orbit) -> tuple:
-    """What ξ̄ depends on: the orbit's class and attributes but ``norm`` (arrays by value)."""
-    items = []
-    for k, v in sorted(vars(orbit).items()):
-        if k in ("norm", "_contours", "fit"):
-            continue
-        a = v if isinstance(v, np.ndarray) else None
-        items.append((k, (a.dtype.str, a.shape, a.tobytes()) if a is not None else repr(v)))
-    return (type(orbit).__qualname__, tuple(items))

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import functools
 import inspect
 import math
 
@@ -250,4 +251,12 @@ def _generic(path: str) -> str:
 def default_of(obj, name: str):
     """The default of parameter ``name`` of a constructor or function: the scenario schema
     takes its defaults from the objects it builds, so each is defined once."""
-    return inspect.signature(obj).parameters[name].default
+    return _parameters(obj)[name].default
+
+
+@functools.cache
+def _parameters(obj):
+    """``inspect.signature(obj).parameters``, once per object: a scenario's build asks for
+    about 200 defaults, and a class's signature costs about 0.1 ms each time (a third of a
+    sweep point's build, issue 24)."""
+    return inspect.signature(obj).parameters
