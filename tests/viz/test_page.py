@@ -368,3 +368,46 @@ def test_each_mesh_is_embedded_once_and_the_page_is_the_servers_otherwise(
     files = {o.meshPath for o in sc.robot.visual_model().geometryObjects if o.meshPath}
     assert len(table) == len(set(table)) >= len(files) - 2  # (a primitive has no file)
     assert len(ours) < 0.8 * len(ref), (len(ours), len(ref))
+
+
+def _msgpack_values():
+    """What meshcat's commands hold: None, bools, ints of every width, doubles (NaN and ±∞
+    included), text, bytes, numpy arrays as extension types, in lists and string-keyed maps."""
+    import umsgpack
+    from hypothesis import strategies as st
+
+    leaf = st.one_of(
+        st.none(),
+        st.booleans(),
+        st.integers(min_value=-(2**63), max_value=2**64 - 1),
+        st.floats(allow_nan=True, allow_infinity=True),
+        st.text(max_size=300),
+        st.binary(max_size=300),
+        st.builds(umsgpack.Ext, st.integers(0, 127), st.binary(max_size=3000)),
+    )
+    return st.recursive(
+        leaf,
+        lambda kids: st.lists(kids, max_size=20) | st.dictionaries(st.text(max_size=40), kids),
+        max_leaves=60,
+    )
+
+
+def test_the_packer_is_umsgpacks_byte_for_byte():
+    """The page's commands are packed (and read back for the blob table) by the C packer where
+    it is installed: the bytes meshcat's own umsgpack gives, and the values it reads back."""
+    import umsgpack
+    from hypothesis import given, settings
+
+    from vddo.viz import static_page
+
+    assert static_page.msgpack is not None  # (installed with distributed): else nothing is tested
+
+    @settings(max_examples=200, deadline=None)
+    @given(_msgpack_values())
+    def check(x):
+        data = umsgpack.packb(x)
+        assert static_page.packb(x) == data
+        back = static_page.unpackb(data)
+        assert static_page.packb(back) == data and umsgpack.packb(back) == data
+
+    check()

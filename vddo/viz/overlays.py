@@ -90,13 +90,14 @@ def tube_rings(points: np.ndarray, radius: float, sides: int = 6) -> np.ndarray:
     a /= np.linalg.norm(a)
     ang = 2 * np.pi * np.arange(sides) / sides
     c, sn = np.cos(ang)[:, None], np.sin(ang)[:, None]
-    verts = np.empty((len(p), sides, 3))
+    A = np.empty((len(p), 3))  # the transported normal at each point (sequential: a loop)
     for k in range(len(p)):
         a = a - (a @ t[k]) * t[k]
         na = np.linalg.norm(a)
         a = a / na if na > 1e-9 else np.cross(t[k], [0.0, 1.0, 0.0])
-        verts[k] = p[k] + radius * (c * a + sn * np.cross(t[k], a))
-    return verts
+        A[k] = a
+    # the rings from the normals at once: the same arithmetic per point as one at a time
+    return p[:, None, :] + radius * (c * A[:, None, :] + sn * np.cross(t, A)[:, None, :])
 
 
 def tube_faces(rings: int, sides: int = 6) -> np.ndarray:

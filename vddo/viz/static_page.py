@@ -18,7 +18,35 @@ from pathlib import Path
 
 import umsgpack
 
+try:  # the C packer (a dependency of dask's distributed): the same bytes, 15 times faster
+    import msgpack
+except ImportError:  # pragma: no cover - meshcat's own pure-Python packer
+    msgpack = None
+
 VIEWER_JS = "main.min.js"
+
+
+def _ext(obj):
+    if isinstance(obj, umsgpack.Ext):  # meshcat packs numpy arrays as umsgpack's extension type
+        return msgpack.ExtType(obj.type, obj.data)
+    raise TypeError(f"cannot pack {type(obj).__name__}")
+
+
+def packb(obj) -> bytes:
+    """``umsgpack.packb(obj)``, byte for byte (what meshcat's client sends its server), by the
+    C packer where it is installed: pure-Python packing was a third of a default page's cost."""
+    if msgpack is None:
+        return umsgpack.packb(obj)
+    return msgpack.packb(obj, use_bin_type=True, default=_ext)
+
+
+def unpackb(data: bytes):
+    """``umsgpack.unpackb(data)`` (extension types as ``umsgpack.Ext``), by the C unpacker
+    where it is installed."""
+    if msgpack is None:
+        return umsgpack.unpackb(data)
+    return msgpack.unpackb(data, raw=False, ext_hook=umsgpack.Ext, strict_map_key=False)
+
 
 # meshcat 0.3's zmqserver.ZMQWebSocketBridge.handle_zmq("get_scene") template, whitespace included
 _PAGE = """
@@ -142,9 +170,9 @@ class Blobs:
         for byte, where it has none)."""
         if len(data) < BLOB_MIN:
             return data
-        cmd = umsgpack.unpackb(data)
+        cmd = unpackb(data)
         out = self._ref(cmd)
-        return data if out == cmd else umsgpack.packb(out)
+        return data if out == cmd else packb(out)
 
     def script(self) -> str:
         if not self.items:
@@ -173,10 +201,8 @@ class RecordingWindow:
         self.commands = 0
 
     def send(self, command) -> None:
-        import umsgpack
-
         data = command.lower()
-        self.receive(data["type"], data["path"], umsgpack.packb(data))
+        self.receive(data["type"], data["path"], packb(data))
 
     def receive(self, kind: str, path: str, data: bytes) -> None:
         """One command as the server receives it: its type, its path and its packed bytes."""
