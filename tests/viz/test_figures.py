@@ -130,3 +130,42 @@ def test_log_tick_labels_are_plain_text(spiric):
     finally:
         for f in figs.values():
             plt.close(f)
+
+
+def test_the_crop_cuts_only_background_and_keeps_the_padding(spiric, tmp_path):
+    """A run's figures saved cropped are their canvas' own pixels: what is cut away is all
+    background, and what is kept is the ink with 0.1 in (11 px at 110 dpi) of it on every side
+    (the canvas drawn in full by matplotlib, uncropped, is the reference)."""
+    import numpy as np
+    from PIL import Image
+
+    from vddo.viz.figures import ink_box, save_figure
+
+    sc, tr, summ = spiric
+    for name, fig in run_figure_objects(tr, sc.orbits, sc.orbit_coordinates, (), sc, summ):
+        fig.savefig(tmp_path / "full.png", dpi=110)  # the whole canvas
+        full = np.asarray(Image.open(tmp_path / "full.png").convert("RGBA"))
+        ours = np.asarray(Image.open(save_figure(fig, tmp_path / f"{name}.png", tight=True)))
+        r0, r1, c0, c1 = ink_box(full)
+        assert ours.shape == (r1 - r0 + 1 + 22, c1 - c0 + 1 + 22, 4), name
+        assert np.array_equal(ours, full[r0 - 11 : r1 + 12, c0 - 11 : c1 + 12]), name
+        rest = full.copy()
+        rest[r0 : r1 + 1, c0 : c1 + 1] = full[0, 0]
+        assert (rest == full[0, 0]).all()  # nothing drawn outside the ink's box
+
+
+def test_ink_box_is_the_box_of_what_differs_from_the_corner():
+    import numpy as np
+
+    from vddo.viz.figures import ink_box
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        img = np.full((int(rng.integers(5, 40)), int(rng.integers(5, 40)), 4), 255, np.uint8)
+        assert ink_box(img) is None
+        pts = [(int(rng.integers(1, img.shape[0])), int(rng.integers(1, img.shape[1])))]
+        pts += [(int(rng.integers(1, img.shape[0])), int(rng.integers(1, img.shape[1])))]
+        for (r, c), ch in zip(pts, rng.integers(0, 4, 2), strict=True):
+            img[r, c, ch] = 254  # one channel of one pixel off by one is ink
+        rows, cols = [r for r, _ in pts], [c for _, c in pts]
+        assert ink_box(img) == (min(rows), max(rows), min(cols), max(cols))

@@ -2,11 +2,14 @@
 
 The figures are drawn by a :class:`vddo.viz.drawer.Drawer` process, started before the scenario
 is loaded: it imports matplotlib while this process builds and runs the scenario, and draws
-while this one writes the page."""
+while this one writes the page. The page's modules (meshcat, a quarter of a second) are imported
+by a thread of this process while the scenario runs (:func:`import_behind`)."""
 
 from __future__ import annotations
 
+import importlib
 import sys
+import threading
 from pathlib import Path
 
 from vddo.cli.common import EXIT_DIVERGED, EXIT_NOT_CONVERGED, EXIT_OK, positive_option
@@ -72,6 +75,23 @@ def write_run(
     return path
 
 
+def import_behind(module: str) -> threading.Thread:
+    """Import ``module`` on a thread while this one goes on: the compiled loop releases the GIL,
+    so the import runs beside it where a core is free (nothing else is imported between the
+    scenario's load and its summary: no two imports wait on each other). What fails is left to
+    the caller's own import of it, which then raises it."""
+
+    def run() -> None:
+        try:
+            importlib.import_module(module)
+        except BaseException:  # said again by the caller's own import
+            pass
+
+    t = threading.Thread(target=run, name=f"vddo-import-{module}", daemon=True)
+    t.start()
+    return t
+
+
 def _print_summary(name: str, summ: dict, out: Path) -> None:
     loop = summ.get("loop")
     how = "compiled loop" if loop == "compiled" else f"Python loop: {summ.get('loop_note')}"
@@ -115,6 +135,8 @@ def _run(a, drawer) -> int:
     from vddo.outputs import check_run_dir
 
     sc = scenario.load(a.scenario)
+    if not a.no_record and not a.live:  # (--live imports it at once)
+        import_behind("vddo.viz.meshcat_viz")
     shown = Path(a.out) if a.out else Path("results") / sc.name  # as the user would type it
     out = check_run_dir(shown)
     if a.summary and Path(a.summary).resolve().is_relative_to(out):

@@ -9,15 +9,17 @@ the constraint row, the joint) with its unit, and the desired orbit is labelled 
 from __future__ import annotations
 
 import re
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
+matplotlib.use("Agg")  # for the callers' own pyplot figures (save_figure takes them too)
 import numpy as np
 from matplotlib import ticker
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 if TYPE_CHECKING:  # (not imported: a drawing process needs neither Pinocchio nor the core)
     from vddo.phase.orbits import Orbit
@@ -107,7 +109,8 @@ def figure_objects(data: dict) -> list[tuple[str, object]]:
         k = len(data["portraits"])
         wide = 5.0 * k
         extra = max(0.0, 1.05 * _text_width(head, 10) + 0.3 - wide)  # a title wider than that
-        fig, axes = plt.subplots(1, k, figsize=(wide + extra, 4.9), squeeze=False)
+        fig = _figure((wide + extra, 4.9))
+        axes = fig.subplots(1, k, squeeze=False)
         for p, ax in zip(data["portraits"], axes[0], strict=True):
             tb, wb = p["tb"], p["wb"]
             ax.plot(tb, wb, color="tab:red", lw=0.8, zorder=2, label="closed loop")
@@ -132,16 +135,12 @@ def figure_objects(data: dict) -> list[tuple[str, object]]:
         paths.append(("phase_portrait", fig))
     rows = data["rows"]
     cols = max(-(-len(r[2]) // LEGEND_ROWS) for r in rows)  # legend columns beside the axes
-    fig, axes = plt.subplots(
-        len(rows),
-        1,
-        figsize=(7.5 + 2.4 * cols, 2.4 * len(rows) + 0.4),
-        sharex=True,
-        squeeze=False,
-    )
+    fig = _figure((7.5 + 2.4 * cols, 2.4 * len(rows) + 0.4))
+    axes = fig.subplots(len(rows), 1, sharex=True, squeeze=False)
     for (label, logy, names, y), ax in zip(rows, axes[:, 0], strict=True):
         if y.shape[1] > 10:  # many curves: a colour cycle that does not repeat after 10
-            ax.set_prop_cycle(color=plt.cm.turbo(np.linspace(0.05, 0.95, y.shape[1])))
+            turbo = matplotlib.colormaps["turbo"]
+            ax.set_prop_cycle(color=turbo(np.linspace(0.05, 0.95, y.shape[1])))
         labels = _named(names)
         for j in range(y.shape[1]):
             yj = np.maximum(np.abs(y[:, j]), 1e-16) if logy else y[:, j]
@@ -169,6 +168,23 @@ def figure_objects(data: dict) -> list[tuple[str, object]]:
     return paths
 
 
+def _figure(size: tuple[float, float]) -> Figure:
+    """A figure of ``size`` inches on an Agg canvas, outside pyplot: this module does not
+    import pyplot (a sixth of matplotlib's import, paid by every drawing process), and the
+    caller has nothing to close (it goes with its last reference)."""
+    fig = Figure(figsize=size)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _close(fig) -> None:
+    """``plt.close(fig)`` where pyplot is imported (a caller's pyplot figure), else nothing:
+    a figure is only pyplot's if pyplot made it."""
+    plt = sys.modules.get("matplotlib.pyplot")
+    if plt is not None:
+        plt.close(fig)
+
+
 def _text_width(text: str, size: float) -> float:
     """Width of ``text`` at ``size`` points, in inches, from the font's outlines (no renderer:
     its measurements are kept per canvas size, so one made for this would be wasted)."""
@@ -193,19 +209,35 @@ def save_figure(fig, path: Path, dpi: int = 110, tight: bool = False) -> Path:
     """Save atomically (a temporary file renamed in place) and close the figure; ``tight``
     crops the canvas to what is drawn, as ``bbox_inches="tight"`` does, but from one drawing:
     matplotlib's own lays everything out twice (once to measure, once at the cropped size),
-    half the cost of a figure. Where something is drawn beyond the canvas, matplotlib's own."""
+    half the cost of a figure. Where something may be drawn beyond the canvas, matplotlib's
+    own."""
     tmp = path.with_name(path.stem + ".tmp.png")
     if not (tight and _save_cropped(fig, tmp, dpi)):
         fig.savefig(tmp, dpi=dpi, bbox_inches="tight" if tight else None)
-    plt.close(fig)
+    _close(fig)
     tmp.replace(path)
     return path
 
 
+def ink_box(rgba: np.ndarray) -> tuple[int, int, int, int] | None:
+    """(first row, last row, first column, last column) of the pixels of ``rgba`` (H×W×4
+    uint8) that differ from its corner pixel (the background), or None where there are none."""
+    px = np.ascontiguousarray(rgba).view(np.uint32)[..., 0]  # one word per pixel
+    ink = px != px[0, 0]
+    rows, cols = np.flatnonzero(ink.any(axis=1)), np.flatnonzero(ink.any(axis=0))
+    if not len(rows):
+        return None
+    return int(rows[0]), int(rows[-1]), int(cols[0]), int(cols[-1])
+
+
 def _save_cropped(fig, path: Path, dpi: int, pad: float = 0.1) -> bool:
-    """Draw ``fig`` once at ``dpi`` and write the part inside its tight box (padded by ``pad``
-    inches, matplotlib's default, within the canvas) as a PNG; False (nothing written) where
-    that box leaves the canvas or the canvas is not Agg's."""
+    """Draw ``fig`` once at ``dpi`` and write what is drawn, padded by ``pad`` inches
+    (matplotlib's default) within the canvas, as a PNG; False (nothing written) where the
+    drawing reaches the canvas' edge (it may go on beyond it), is empty, or the canvas is not
+    Agg's. What is drawn is read from the pixels (:func:`ink_box`), not from the artists'
+    boxes: ``get_tightbbox`` lays the ticks out again, a seventh of a run's figures. The box
+    is then the ink's, a few pixels inside matplotlib's (which counts a text's whole line
+    height and a frameless legend's padding)."""
     from PIL import Image
 
     canvas = fig.canvas
@@ -213,16 +245,14 @@ def _save_cropped(fig, path: Path, dpi: int, pad: float = 0.1) -> bool:
         return False
     fig.set_dpi(dpi)
     canvas.draw()
-    box = fig.get_tightbbox(canvas.get_renderer())
-    w, h = fig.get_size_inches()
-    if box.x0 < 0 or box.y0 < 0 or box.x1 > w or box.y1 > h:
-        return False
-    box = box.padded(pad)  # the padding only as far as the canvas goes
     rgba = np.asarray(canvas.buffer_rgba())
-    H = rgba.shape[0]
-    x0, x1 = int(np.floor(box.x0 * dpi)), int(np.ceil(box.x1 * dpi))
-    y0, y1 = H - int(np.ceil(box.y1 * dpi)), H - int(np.floor(box.y0 * dpi))
+    H, W = rgba.shape[:2]
+    box = ink_box(rgba)
+    if box is None or box[0] == 0 or box[2] == 0 or box[1] == H - 1 or box[3] == W - 1:
+        return False
+    p = int(round(pad * dpi))
+    r0, r1, c0, c1 = box
     # zlib level 3, not PIL's 6: the same pixels, files 4 % larger, a third less time
-    cut = Image.fromarray(rgba[max(y0, 0) : y1, max(x0, 0) : x1])
+    cut = Image.fromarray(rgba[max(r0 - p, 0) : r1 + p + 1, max(c0 - p, 0) : c1 + p + 1])
     cut.save(path, format="png", dpi=(dpi, dpi), compress_level=3)
     return True
