@@ -27,7 +27,8 @@ def run_data():
 def test_the_process_draws_what_this_process_draws(run_data, tmp_path):
     with Drawer() as d:
         assert not d.in_process
-        d.submit("vddo.viz.figures:write_figures", run_data, tmp_path / "there")
+        # as vddo run asks: the figures side by side, each but the last in a forked process
+        d.submit("vddo.viz.figures:write_figures", run_data, tmp_path / "there", True)
         there = d.result()
     here = write_figures(run_data, tmp_path / "here")
     assert (
@@ -106,6 +107,91 @@ def test_a_caller_killed_outright_leaves_no_drawing_process(tmp_path):
             time.sleep(0.01)
         alive = os.path.exists(f"/proc/{child}") and stat[0] != "Z"
         assert not alive, "the drawing process outlived its killed caller"
+    finally:
+        if p.poll() is None:
+            p.kill()
+
+
+# ---------------------------------------------------------------------------- Forked
+
+
+def _sleep_then_write(path, seconds):
+    import time
+
+    time.sleep(seconds)
+    path.write_text("late")
+    return str(path)
+
+
+def test_a_forked_call_returns_its_value_or_raises_its_error(tmp_path):
+    from vddo.viz.drawer import Forked
+
+    before = signal.getsignal(signal.SIGTERM)
+    f = Forked(os.getpid)
+    assert f.result() not in (os.getpid(), None)
+    f = Forked(int, "not a number")
+    with pytest.raises(ValueError, match="not a number"):
+        f.result()
+    assert Forked(_sleep_then_write, tmp_path / "a", 0.0).result() == str(tmp_path / "a")
+    f = Forked(_sleep_then_write, tmp_path / "b", 30.0)
+    f.kill()  # at once, and waited for
+    assert not (tmp_path / "b").exists()
+    assert signal.getsignal(signal.SIGTERM) is before  # put back once none is left
+
+
+def _ps_children(pid: int) -> list[int]:
+    from pathlib import Path
+
+    out = []
+    for f in Path(f"/proc/{pid}/task").glob("*/children"):
+        out += [int(x) for x in f.read_text().split()]
+    return out
+
+
+def _gone(pid: int) -> bool:
+    from pathlib import Path
+
+    stat = Path(f"/proc/{pid}/stat")
+    try:
+        return stat.read_text().rsplit(")", 1)[-1].split()[0] == "Z"
+    except FileNotFoundError:
+        return True
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_a_forked_process_goes_with_the_one_that_forked_it(tmp_path, sig):
+    """SIGTERM: the forked process is ended and waited for, then its parent ends as SIGTERM
+    ends it; SIGKILL: the forked process gets SIGKILL too (Linux's parent-death signal).
+    Either way the late file is never written."""
+    import subprocess
+    import time
+
+    code = (
+        "import sys, time\n"
+        "from pathlib import Path\n"
+        "sys.path.insert(0, sys.argv[2])\n"
+        "from test_drawer import _sleep_then_write\n"
+        "from vddo.viz.drawer import Forked\n"
+        "f = Forked(_sleep_then_write, Path(sys.argv[1]), 3.0)\n"
+        "print(f.pid, flush=True)\n"
+        "f.result()\n"
+    )
+    late = tmp_path / "late.txt"
+    here = os.path.dirname(__file__)
+    p = subprocess.Popen([sys.executable, "-c", code, str(late), here], stdout=subprocess.PIPE)
+    try:
+        child = int(p.stdout.readline())
+        assert _ps_children(p.pid) == [child]
+        p.send_signal(sig)
+        assert p.wait(timeout=20) == -sig
+        if sig == signal.SIGTERM:  # ended and waited for before its parent went
+            assert not os.path.exists(f"/proc/{child}")
+        t0 = time.monotonic()
+        while not _gone(child) and time.monotonic() - t0 < 10:
+            time.sleep(0.01)
+        assert _gone(child), "the forked process outlived its parent"
+        time.sleep(3.5)  # past the time it would have written
+        assert not late.exists()
     finally:
         if p.poll() is None:
             p.kill()

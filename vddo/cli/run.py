@@ -45,7 +45,9 @@ def write_run(
                 holds = [(h.t_start, h.t_end) for h in sc.simulator.plant.holds]
                 data = figure_data(tr, sc.orbits, sc.orbit_coordinates, holds, sc, summary)
                 drawer = drawer or Drawer.in_this_process()
-                drawer.submit("vddo.viz.figures:write_figures", data, rd.tmp)
+                # a drawing process draws the figures side by side (forked from it)
+                split = not drawer.in_process
+                drawer.submit("vddo.viz.figures:write_figures", data, rd.tmp, split)
             tr.save(rd.tmp / "trajectory.npz")
             write_text_atomic(rd.tmp / "summary.json", dumps({"generator": GENERATOR, **summary}))
             if record and len(tr.q) > 1:

@@ -13,13 +13,132 @@ from __future__ import annotations
 
 import importlib
 import multiprocessing as mp
+import os
 import pickle
 import signal
+import sys
 import threading
 from typing import Any
 
 PRELOAD = ("vddo.viz.figures",)  # matplotlib (Agg) and vddo's figures
 _SIGNALS = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+
+
+def _pickled(reply: tuple[str, Any]) -> bytes:
+    try:
+        return pickle.dumps(reply, protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception as e:  # an exception that does not pickle: its type and text
+        err = RuntimeError(f"{type(reply[1]).__name__}: {reply[1]} ({e})")
+        return pickle.dumps(("error", err), protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def _die_with(parent: int) -> None:
+    """This process gets SIGKILL when its parent ``parent`` ends, however it ends (Linux's
+    PR_SET_PDEATHSIG); and ends at once where that parent is already gone."""
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(1, int(signal.SIGKILL), 0, 0, 0) != 0:  # PR_SET_PDEATHSIG
+        os._exit(1)
+    if os.getppid() != parent:  # it went before the death signal was set
+        os._exit(1)
+
+
+class Forked:
+    """``fn(*args)`` run in a process forked from this one while this one goes on;
+    :meth:`result` waits for its value (or raises what it raised). Used by a drawing process,
+    which has matplotlib imported, to draw its figures side by side (a fork costs milliseconds).
+
+    The forked process dies with this one however this one ends (:func:`_die_with`); while one
+    is under way a SIGTERM here ends it first and waits for it, then ends this process as
+    SIGTERM does: nothing more is written once this process is gone. Linux only
+    (:meth:`available`), from the main thread."""
+
+    @staticmethod
+    def available() -> bool:
+        return sys.platform.startswith("linux") and threading.current_thread() is (
+            threading.main_thread()
+        )
+
+    def __init__(self, fn, *args):
+        if not self.available():
+            raise RuntimeError("Forked: Linux and the main thread only")
+        r, w = os.pipe()
+        parent = os.getpid()
+        # no SIGTERM handler of this process may run in the forked one before it sets its own
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+        self.pid = os.fork()
+        if self.pid == 0:  # the forked process: its reply, then out, never back to the caller
+            code = 1
+            try:
+                os.close(r)
+                signal.signal(signal.SIGTERM, signal.SIG_DFL)
+                signal.pthread_sigmask(signal.SIG_SETMASK, old)
+                _die_with(parent)
+                try:
+                    reply: tuple[str, Any] = ("ok", fn(*args))
+                except Exception as e:
+                    reply = ("error", e)
+                with os.fdopen(w, "wb") as f:
+                    f.write(_pickled(reply))
+                code = 0
+            finally:
+                os._exit(code)
+        try:
+            os.close(w)
+            self._r: int | None = r
+            if not _LIVE:
+                _LIVE_OLD[:] = [signal.signal(signal.SIGTERM, _on_term)]
+            _LIVE.append(self)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+    def _reap(self) -> int:
+        if self._r is None:
+            return 0
+        os.close(self._r)
+        self._r = None
+        status = os.waitpid(self.pid, 0)[1]
+        _LIVE.remove(self)
+        if not _LIVE:
+            signal.signal(signal.SIGTERM, _LIVE_OLD.pop())
+        return status
+
+    def kill(self) -> None:
+        """End the forked process at once and wait for it."""
+        if self._r is not None:
+            try:
+                os.kill(self.pid, signal.SIGKILL)
+            except ProcessLookupError:  # (already reaped by nobody else: cannot happen)
+                pass
+            self._reap()
+
+    def result(self) -> Any:
+        if self._r is None:
+            raise RuntimeError("Forked.result: the process was ended or its result taken")
+        chunks = []
+        while chunk := os.read(self._r, 1 << 20):
+            chunks.append(chunk)
+        status = self._reap()
+        if not chunks:
+            raise RuntimeError(f"the forked drawing process ended (wait status {status})")
+        tag, value = pickle.loads(b"".join(chunks))
+        if tag == "error":
+            raise value
+        return value
+
+
+_LIVE: list[Forked] = []  # the forked processes under way, and SIGTERM's handler before them
+_LIVE_OLD: list = []
+
+
+def _on_term(signum, frame) -> None:
+    """SIGTERM while forked processes are under way: they end first, then this process, as
+    SIGTERM ends it."""
+    for f in list(_LIVE):
+        f.kill()
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    os.kill(os.getpid(), signal.SIGTERM)
 
 
 def _call(fn: str, args: tuple) -> Any:
@@ -57,10 +176,7 @@ def _serve(jobs, results, preload: tuple[str, ...], theirs: tuple) -> None:
             reply: tuple[str, Any] = ("ok", _call(*job))
         except Exception as e:
             reply = ("error", e)
-        try:
-            results.send(reply)
-        except Exception as e:  # an exception that does not pickle: its type and text
-            results.send(("error", RuntimeError(f"{type(reply[1]).__name__}: {reply[1]} ({e})")))
+        results.send_bytes(_pickled(reply))
 
 
 class Drawer:

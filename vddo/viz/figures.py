@@ -82,12 +82,30 @@ def run_figures(
     return write_figures(figure_data(tr, orbits, coords, holds, scenario, summary), out)
 
 
-def write_figures(data: dict, out: Path) -> list[Path]:
+def write_figures(data: dict, out: Path, split: bool = False) -> list[Path]:
     """Write the figures of :func:`figure_data`'s ``data`` into ``out``; return their paths
-    (what a :class:`vddo.viz.drawer.Drawer` process runs: ``data`` is arrays and strings)."""
+    (what a :class:`vddo.viz.drawer.Drawer` process runs: ``data`` is arrays and strings).
+    ``split``: each figure but the last drawn by a process forked from this one meanwhile
+    (:class:`vddo.viz.drawer.Forked`, where it can be: else one after the other, the same
+    files), which a drawing process asks for: matplotlib is imported by then."""
+    from vddo.viz.drawer import Forked
+
     out.mkdir(parents=True, exist_ok=True)
-    figs = figure_objects(data)
-    return [save_figure(fig, out / f"{name}.png", tight=True) for name, fig in figs]
+    makers = _makers(data)
+    if not (split and len(makers) > 1 and Forked.available()):
+        return [_write(data, out, name, make) for name, make in makers]
+    others = [Forked(_write, data, out, name, make) for name, make in makers[:-1]]
+    try:
+        last = _write(data, out, *makers[-1])
+    except BaseException:
+        for o in others:
+            o.kill()
+        raise
+    return [o.result() for o in others] + [last]
+
+
+def _write(data: dict, out: Path, name: str, make) -> Path:
+    return save_figure(make(data), out / f"{name}.png", tight=True)
 
 
 def run_figure_objects(
@@ -102,37 +120,49 @@ def run_figure_objects(
 
 def figure_objects(data: dict) -> list[tuple[str, object]]:
     """(name, matplotlib figure) of each figure of :func:`figure_data`'s ``data`` (the caller
-    closes them)."""
+    closes them): ``phase_portrait`` where the run has phase orbits, ``time_series`` always."""
+    return [(name, make(data)) for name, make in _makers(data)]
+
+
+def _makers(data: dict) -> list:
+    return [(n, make) for n, make in FIGURES if n != "phase_portrait" or data.get("portraits")]
+
+
+def phase_portrait(data: dict) -> Figure:
+    """The closed loop over the desired orbit in each orbit's normalised plane (θ̄, ω̄)."""
+    head = data["head"]
+    k = len(data["portraits"])
+    wide = 5.0 * k
+    extra = max(0.0, 1.05 * _text_width(head, 10) + 0.3 - wide)  # a title wider than that
+    fig = _figure((wide + extra, 4.9))
+    axes = fig.subplots(1, k, squeeze=False)
+    for p, ax in zip(data["portraits"], axes[0], strict=True):
+        tb, wb = p["tb"], p["wb"]
+        ax.plot(tb, wb, color="tab:red", lw=0.8, zorder=2, label="closed loop")
+        ax.plot(tb[0], wb[0], "o", color="tab:red", ms=4, zorder=3, label="start")
+        for j, c in enumerate(p["curves"]):
+            ax.plot(
+                c[:, 0],
+                c[:, 1],
+                color="0.75",  # under the closed loop, which it would hide once converged
+                lw=3.0,
+                zorder=1,
+                label=f"desired orbit ({p['orbit']})" if j == 0 else None,
+            )
+        ax.set_xlabel(p["xlabel"])
+        ax.set_ylabel(p["ylabel"])
+        ax.set_title(f"phase portrait of θ = {p['coord']}", fontsize=9)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right")
+    fig.suptitle(head, fontsize=10)
+    _margins(fig, left=0.8 + extra / 2, right=0.2 + extra / 2, bottom=0.6, wspace=0.35)
+    return fig
+
+
+def time_series(data: dict) -> Figure:
+    """One panel per row of ``data["rows"]`` over t [s], shared time axis, legends beside."""
     head, t, holds = data["head"], data["t"], data["holds"]
-    paths = []
-    if data["portraits"]:
-        k = len(data["portraits"])
-        wide = 5.0 * k
-        extra = max(0.0, 1.05 * _text_width(head, 10) + 0.3 - wide)  # a title wider than that
-        fig = _figure((wide + extra, 4.9))
-        axes = fig.subplots(1, k, squeeze=False)
-        for p, ax in zip(data["portraits"], axes[0], strict=True):
-            tb, wb = p["tb"], p["wb"]
-            ax.plot(tb, wb, color="tab:red", lw=0.8, zorder=2, label="closed loop")
-            ax.plot(tb[0], wb[0], "o", color="tab:red", ms=4, zorder=3, label="start")
-            for j, c in enumerate(p["curves"]):
-                ax.plot(
-                    c[:, 0],
-                    c[:, 1],
-                    color="0.75",  # under the closed loop, which it would hide once converged
-                    lw=3.0,
-                    zorder=1,
-                    label=f"desired orbit ({p['orbit']})" if j == 0 else None,
-                )
-            ax.set_xlabel(p["xlabel"])
-            ax.set_ylabel(p["ylabel"])
-            ax.set_title(f"phase portrait of θ = {p['coord']}", fontsize=9)
-            ax.set_aspect("equal", adjustable="datalim")
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=8, loc="upper right")
-        fig.suptitle(head, fontsize=10)
-        _margins(fig, left=0.8 + extra / 2, right=0.2 + extra / 2, bottom=0.6, wspace=0.35)
-        paths.append(("phase_portrait", fig))
     rows = data["rows"]
     cols = max(-(-len(r[2]) // LEGEND_ROWS) for r in rows)  # legend columns beside the axes
     fig = _figure((7.5 + 2.4 * cols, 2.4 * len(rows) + 0.4))
@@ -164,8 +194,11 @@ def figure_objects(data: dict) -> list[tuple[str, object]]:
     fig.suptitle(head, fontsize=10)
     # legends beside the axes: 2.4 in a column
     _margins(fig, left=0.9, right=0.2 + 2.4 * cols, bottom=0.6, hspace=0.12)
-    paths.append(("time_series", fig))
-    return paths
+    return fig
+
+
+FIGURES = (("phase_portrait", phase_portrait), ("time_series", time_series))
+"""(name, builder) of a run's figures, in the order they are drawn and returned."""
 
 
 def _figure(size: tuple[float, float]) -> Figure:
