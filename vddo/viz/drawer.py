@@ -25,6 +25,8 @@ _SIGNALS = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
 
 
 def _pickled(reply: tuple[str, Any]) -> bytes:
+    """A job's reply ``("ok", value)`` or ``("error", exception)`` as bytes; an exception that
+    does not pickle as a RuntimeError with its type and text."""
     try:
         return pickle.dumps(reply, protocol=pickle.HIGHEST_PROTOCOL)
     except Exception as e:  # an exception that does not pickle: its type and text
@@ -51,7 +53,8 @@ class Forked:
 
     The forked process dies with this one however this one ends (:func:`_die_with`); while one
     is under way a SIGTERM here ends it first and waits for it, then ends this process as
-    SIGTERM does: nothing more is written once this process is gone. Linux only
+    SIGTERM does: nothing more is written once this process is gone (it holds this process'
+    copies of a drawer's pipes only as long as this process lives). Linux only
     (:meth:`available`), from the main thread."""
 
     @staticmethod
@@ -109,7 +112,7 @@ class Forked:
         if self._r is not None:
             try:
                 os.kill(self.pid, signal.SIGKILL)
-            except ProcessLookupError:  # (already reaped by nobody else: cannot happen)
+            except ProcessLookupError:  # it has exited: only the wait is left
                 pass
             self._reap()
 

@@ -94,7 +94,14 @@ def write_figures(data: dict, out: Path, split: bool = False) -> list[Path]:
     makers = _makers(data)
     if not (split and len(makers) > 1 and Forked.available()):
         return [_write(data, out, name, make) for name, make in makers]
-    others = [Forked(_write, data, out, name, make) for name, make in makers[:-1]]
+    others: list[Forked] = []
+    try:
+        for name, make in makers[:-1]:
+            others.append(Forked(_write, data, out, name, make))
+    except OSError:  # no process to be had (a limit reached): one after the other
+        for o in others:
+            o.kill()
+        return [_write(data, out, name, make) for name, make in makers]
     try:
         last = _write(data, out, *makers[-1])
     except BaseException:
