@@ -54,18 +54,22 @@ class Forked:
     The forked process dies with this one however this one ends (:func:`_die_with`); while one
     is under way a SIGTERM here ends it first and waits for it, then ends this process as
     SIGTERM does: nothing more is written once this process is gone (it holds this process'
-    copies of a drawer's pipes only as long as this process lives). Linux only
-    (:meth:`available`), from the main thread."""
+    copies of a drawer's pipes only as long as this process lives). Where it is
+    :meth:`available`."""
 
     @staticmethod
     def available() -> bool:
-        return sys.platform.startswith("linux") and threading.current_thread() is (
-            threading.main_thread()
-        )
+        """Linux, the main thread, and more than one core for this process (on one, a forked
+        process would only take turns with this one, and cost its fork)."""
+        if not sys.platform.startswith("linux") or len(os.sched_getaffinity(0)) < 2:
+            return False
+        return threading.current_thread() is threading.main_thread()
 
     def __init__(self, fn, *args):
-        if not self.available():
-            raise RuntimeError("Forked: Linux and the main thread only")
+        if not sys.platform.startswith("linux"):  # (the parent-death signal)
+            raise RuntimeError("Forked: Linux only")
+        if threading.current_thread() is not threading.main_thread():  # (signal handlers)
+            raise RuntimeError("Forked: from the main thread only")
         r, w = os.pipe()
         parent = os.getpid()
         # no SIGTERM handler of this process may run in the forked one before it sets its own
