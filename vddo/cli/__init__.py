@@ -49,8 +49,15 @@ def _early_drawer(args: list[str]):
     words = [w for w in args if not w.startswith("-")]
     if not words or words[0] != "run" or {"--no-figures", "-h", "--help"} & set(args):
         return None
+    import os
+
     from vddo.viz.drawer import Drawer  # (the standard library only, until it is used)
 
+    # NumPy's OpenBLAS threads spin for their work, 2^28 cycles, once started: 0.12 s of CPU
+    # of this process' import of NumPy and Pinocchio, on the core the drawing process imports
+    # matplotlib on. Here they wait asleep instead (unless the user chose): the same threads
+    # and the same numbers, a wake-up of microseconds on a large product.
+    os.environ.setdefault("OPENBLAS_THREAD_TIMEOUT", "4")
     return Drawer()
 
 

@@ -2,8 +2,9 @@
 
 The figures are drawn by a :class:`vddo.viz.drawer.Drawer` process, started before the scenario
 is loaded: it imports matplotlib while this process builds and runs the scenario, and draws
-while this one writes the page. The page's modules (meshcat, a quarter of a second) are imported
-by a thread of this process while the scenario runs (:func:`import_behind`)."""
+while this one writes the page. Without that process (``--no-figures``), the page's modules
+(meshcat, a quarter of a second) are imported by a thread of this process while the scenario
+runs (:func:`import_behind`)."""
 
 from __future__ import annotations
 
@@ -137,8 +138,10 @@ def _run(a, drawer) -> int:
     from vddo.outputs import check_run_dir
 
     sc = scenario.load(a.scenario)
-    if not a.no_record and not a.live:  # (--live imports it at once)
-        import_behind("vddo.viz.meshcat_viz")
+    # the page's modules beside the run, where no drawing process is importing matplotlib on
+    # the other core: there the figures end last, and the thread would only slow them
+    if not a.no_record and not a.live and (drawer is None or drawer.in_process):
+        import_behind("vddo.viz.meshcat_viz")  # (--live imports it at once)
     shown = Path(a.out) if a.out else Path("results") / sc.name  # as the user would type it
     out = check_run_dir(shown)
     if a.summary and Path(a.summary).resolve().is_relative_to(out):

@@ -164,6 +164,11 @@ def _serve(jobs, results, preload: tuple[str, ...], theirs: tuple) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGHUP, signal.SIG_DFL)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)  # blocked by the caller over the fork
+    # NumPy's OpenBLAS on one thread here (unless the user chose): its worker threads' start
+    # was 0.15 s of CPU of this process' import, taken from the caller on the other core, and
+    # figures do no linear algebra worth a thread
+    if "numpy" not in sys.modules:
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     failed: BaseException | None = None
     try:
         for m in preload:
