@@ -78,3 +78,38 @@ def test_a_signal_while_the_figures_process_works_is_one_line(tmp_path, sig, cod
     assert not out.exists()
     for k in kids:  # the drawing process went with it
         assert not Path(f"/proc/{k}").exists() or "Z" in Path(f"/proc/{k}/stat").read_text()
+
+
+def test_a_module_imported_behind_is_there_after_and_its_failure_is_said_by_the_caller(
+    tmp_path, monkeypatch
+):
+    """``import_behind``: the module imported on a thread; one that fails leaves nothing
+    behind, and the caller's own import raises its error."""
+    import importlib
+
+    from vddo.cli.run import import_behind
+
+    (tmp_path / "vddo_behind_ok.py").write_text("VALUE = 41 + 1\n")
+    (tmp_path / "vddo_behind_bad.py").write_text("raise ValueError('broken module')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import_behind("vddo_behind_ok").join(10)
+    assert sys.modules["vddo_behind_ok"].VALUE == 42
+    import_behind("vddo_behind_bad").join(10)  # (the thread says nothing)
+    assert "vddo_behind_bad" not in sys.modules
+    with pytest.raises(ValueError, match="broken module"):
+        importlib.import_module("vddo_behind_bad")
+    for m in ("vddo_behind_ok", "vddo_behind_bad"):
+        sys.modules.pop(m, None)
+
+
+@pytest.mark.parametrize("chosen", [None, "20"])
+def test_a_run_that_draws_lets_openblas_threads_sleep_unless_the_user_chose(monkeypatch, chosen):
+    if chosen is None:
+        monkeypatch.delenv("OPENBLAS_THREAD_TIMEOUT", raising=False)
+    else:
+        monkeypatch.setenv("OPENBLAS_THREAD_TIMEOUT", chosen)
+    d = _early_drawer(["run", "--quiet"])
+    try:
+        assert os.environ["OPENBLAS_THREAD_TIMEOUT"] == (chosen or "4")
+    finally:
+        d.close()

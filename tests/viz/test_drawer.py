@@ -195,3 +195,23 @@ def test_a_forked_process_goes_with_the_one_that_forked_it(tmp_path, sig):
     finally:
         if p.poll() is None:
             p.kill()
+
+
+@pytest.mark.parametrize("chosen", [None, "2"])
+def test_the_drawing_process_runs_openblas_on_one_thread_unless_the_user_chose(chosen):
+    """Forked before NumPy's import, it imports NumPy with OpenBLAS on one thread: its own
+    threads (main thread only, after the preload) unless OPENBLAS_NUM_THREADS says otherwise."""
+    import subprocess
+
+    code = (
+        "from vddo.viz.drawer import Drawer\n"
+        "with Drawer() as d:\n"
+        "    d.submit('os:listdir', '/proc/self/task')\n"
+        "    print(len(d.result()))\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if chosen is not None:
+        env["OPENBLAS_NUM_THREADS"] = chosen
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert int(out.stdout) == (1 if chosen is None else int(chosen))
