@@ -2,11 +2,15 @@
 
 The figures are drawn by a :class:`vddo.viz.drawer.Drawer` process, started before the scenario
 is loaded: it imports matplotlib while this process builds and runs the scenario, and draws
-while this one writes the page."""
+while this one writes the page. Without that process (``--no-figures``), the page's modules
+(meshcat, a quarter of a second) are imported by a thread of this process while the scenario
+runs (:func:`import_behind`)."""
 
 from __future__ import annotations
 
+import importlib
 import sys
+import threading
 from pathlib import Path
 
 from vddo.cli.common import EXIT_DIVERGED, EXIT_NOT_CONVERGED, EXIT_OK, positive_option
@@ -42,7 +46,9 @@ def write_run(
                 holds = [(h.t_start, h.t_end) for h in sc.simulator.plant.holds]
                 data = figure_data(tr, sc.orbits, sc.orbit_coordinates, holds, sc, summary)
                 drawer = drawer or Drawer.in_this_process()
-                drawer.submit("vddo.viz.figures:write_figures", data, rd.tmp)
+                # a drawing process draws the figures side by side (forked from it)
+                split = not drawer.in_process
+                drawer.submit("vddo.viz.figures:write_figures", data, rd.tmp, split)
             tr.save(rd.tmp / "trajectory.npz")
             write_text_atomic(rd.tmp / "summary.json", dumps({"generator": GENERATOR, **summary}))
             if record and len(tr.q) > 1:
@@ -70,6 +76,23 @@ def write_run(
             remove_run_dir(path)
             raise
     return path
+
+
+def import_behind(module: str) -> threading.Thread:
+    """Import ``module`` on a thread while this one goes on: the compiled loop releases the GIL,
+    so the import runs beside it where a core is free (nothing else is imported between the
+    scenario's load and its summary: no two imports wait on each other). What fails is left to
+    the caller's own import of it, which then raises it."""
+
+    def run() -> None:
+        try:
+            importlib.import_module(module)
+        except BaseException:  # said again by the caller's own import
+            pass
+
+    t = threading.Thread(target=run, name=f"vddo-import-{module}", daemon=True)
+    t.start()
+    return t
 
 
 def _print_summary(name: str, summ: dict, out: Path) -> None:
@@ -115,6 +138,10 @@ def _run(a, drawer) -> int:
     from vddo.outputs import check_run_dir
 
     sc = scenario.load(a.scenario)
+    # the page's modules beside the run, where no drawing process is importing matplotlib on
+    # the other core: there the figures end last, and the thread would only slow them
+    if not a.no_record and not a.live and (drawer is None or drawer.in_process):
+        import_behind("vddo.viz.meshcat_viz")  # (--live imports it at once)
     shown = Path(a.out) if a.out else Path("results") / sc.name  # as the user would type it
     out = check_run_dir(shown)
     if a.summary and Path(a.summary).resolve().is_relative_to(out):

@@ -9,15 +9,17 @@ the constraint row, the joint) with its unit, and the desired orbit is labelled 
 from __future__ import annotations
 
 import re
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
+matplotlib.use("Agg")  # for the callers' own pyplot figures (save_figure takes them too)
 import numpy as np
 from matplotlib import ticker
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 if TYPE_CHECKING:  # (not imported: a drawing process needs neither Pinocchio nor the core)
     from vddo.phase.orbits import Orbit
@@ -80,12 +82,37 @@ def run_figures(
     return write_figures(figure_data(tr, orbits, coords, holds, scenario, summary), out)
 
 
-def write_figures(data: dict, out: Path) -> list[Path]:
+def write_figures(data: dict, out: Path, split: bool = False) -> list[Path]:
     """Write the figures of :func:`figure_data`'s ``data`` into ``out``; return their paths
-    (what a :class:`vddo.viz.drawer.Drawer` process runs: ``data`` is arrays and strings)."""
+    (what a :class:`vddo.viz.drawer.Drawer` process runs: ``data`` is arrays and strings).
+    ``split``: each figure but the last drawn by a process forked from this one meanwhile
+    (:class:`vddo.viz.drawer.Forked`, where it can be: else one after the other, the same
+    files), which a drawing process asks for: matplotlib is imported by then."""
+    from vddo.viz.drawer import Forked
+
     out.mkdir(parents=True, exist_ok=True)
-    figs = figure_objects(data)
-    return [save_figure(fig, out / f"{name}.png", tight=True) for name, fig in figs]
+    makers = _makers(data)
+    if not (split and len(makers) > 1 and Forked.available()):
+        return [_write(data, out, name, make) for name, make in makers]
+    others: list[Forked] = []
+    try:
+        for name, make in makers[:-1]:
+            others.append(Forked(_write, data, out, name, make))
+    except OSError:  # no process to be had (a limit reached): one after the other
+        for o in others:
+            o.kill()
+        return [_write(data, out, name, make) for name, make in makers]
+    try:
+        last = _write(data, out, *makers[-1])
+    except BaseException:
+        for o in others:
+            o.kill()
+        raise
+    return [o.result() for o in others] + [last]
+
+
+def _write(data: dict, out: Path, name: str, make) -> Path:
+    return save_figure(make(data), out / f"{name}.png", tight=True)
 
 
 def run_figure_objects(
@@ -100,48 +127,57 @@ def run_figure_objects(
 
 def figure_objects(data: dict) -> list[tuple[str, object]]:
     """(name, matplotlib figure) of each figure of :func:`figure_data`'s ``data`` (the caller
-    closes them)."""
+    closes them): ``phase_portrait`` where the run has phase orbits, ``time_series`` always."""
+    return [(name, make(data)) for name, make in _makers(data)]
+
+
+def _makers(data: dict) -> list:
+    return [(n, make) for n, make in FIGURES if n != "phase_portrait" or data.get("portraits")]
+
+
+def phase_portrait(data: dict) -> Figure:
+    """The closed loop over the desired orbit in each orbit's normalised plane (θ̄, ω̄)."""
+    head = data["head"]
+    k = len(data["portraits"])
+    wide = 5.0 * k
+    extra = max(0.0, 1.05 * _text_width(head, 10) + 0.3 - wide)  # a title wider than that
+    fig = _figure((wide + extra, 4.9))
+    axes = fig.subplots(1, k, squeeze=False)
+    for p, ax in zip(data["portraits"], axes[0], strict=True):
+        tb, wb = p["tb"], p["wb"]
+        ax.plot(tb, wb, color="tab:red", lw=0.8, zorder=2, label="closed loop")
+        ax.plot(tb[0], wb[0], "o", color="tab:red", ms=4, zorder=3, label="start")
+        for j, c in enumerate(p["curves"]):
+            ax.plot(
+                c[:, 0],
+                c[:, 1],
+                color="0.75",  # under the closed loop, which it would hide once converged
+                lw=3.0,
+                zorder=1,
+                label=f"desired orbit ({p['orbit']})" if j == 0 else None,
+            )
+        ax.set_xlabel(p["xlabel"])
+        ax.set_ylabel(p["ylabel"])
+        ax.set_title(f"phase portrait of θ = {p['coord']}", fontsize=9)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right")
+    fig.suptitle(head, fontsize=10)
+    _margins(fig, left=0.8 + extra / 2, right=0.2 + extra / 2, bottom=0.6, wspace=0.35)
+    return fig
+
+
+def time_series(data: dict) -> Figure:
+    """One panel per row of ``data["rows"]`` over t [s], shared time axis, legends beside."""
     head, t, holds = data["head"], data["t"], data["holds"]
-    paths = []
-    if data["portraits"]:
-        k = len(data["portraits"])
-        wide = 5.0 * k
-        extra = max(0.0, 1.05 * _text_width(head, 10) + 0.3 - wide)  # a title wider than that
-        fig, axes = plt.subplots(1, k, figsize=(wide + extra, 4.9), squeeze=False)
-        for p, ax in zip(data["portraits"], axes[0], strict=True):
-            tb, wb = p["tb"], p["wb"]
-            ax.plot(tb, wb, color="tab:red", lw=0.8, zorder=2, label="closed loop")
-            ax.plot(tb[0], wb[0], "o", color="tab:red", ms=4, zorder=3, label="start")
-            for j, c in enumerate(p["curves"]):
-                ax.plot(
-                    c[:, 0],
-                    c[:, 1],
-                    color="0.75",  # under the closed loop, which it would hide once converged
-                    lw=3.0,
-                    zorder=1,
-                    label=f"desired orbit ({p['orbit']})" if j == 0 else None,
-                )
-            ax.set_xlabel(p["xlabel"])
-            ax.set_ylabel(p["ylabel"])
-            ax.set_title(f"phase portrait of θ = {p['coord']}", fontsize=9)
-            ax.set_aspect("equal", adjustable="datalim")
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=8, loc="upper right")
-        fig.suptitle(head, fontsize=10)
-        _margins(fig, left=0.8 + extra / 2, right=0.2 + extra / 2, bottom=0.6, wspace=0.35)
-        paths.append(("phase_portrait", fig))
     rows = data["rows"]
     cols = max(-(-len(r[2]) // LEGEND_ROWS) for r in rows)  # legend columns beside the axes
-    fig, axes = plt.subplots(
-        len(rows),
-        1,
-        figsize=(7.5 + 2.4 * cols, 2.4 * len(rows) + 0.4),
-        sharex=True,
-        squeeze=False,
-    )
+    fig = _figure((7.5 + 2.4 * cols, 2.4 * len(rows) + 0.4))
+    axes = fig.subplots(len(rows), 1, sharex=True, squeeze=False)
     for (label, logy, names, y), ax in zip(rows, axes[:, 0], strict=True):
         if y.shape[1] > 10:  # many curves: a colour cycle that does not repeat after 10
-            ax.set_prop_cycle(color=plt.cm.turbo(np.linspace(0.05, 0.95, y.shape[1])))
+            turbo = matplotlib.colormaps["turbo"]
+            ax.set_prop_cycle(color=turbo(np.linspace(0.05, 0.95, y.shape[1])))
         labels = _named(names)
         for j in range(y.shape[1]):
             yj = np.maximum(np.abs(y[:, j]), 1e-16) if logy else y[:, j]
@@ -165,8 +201,28 @@ def figure_objects(data: dict) -> list[tuple[str, object]]:
     fig.suptitle(head, fontsize=10)
     # legends beside the axes: 2.4 in a column
     _margins(fig, left=0.9, right=0.2 + 2.4 * cols, bottom=0.6, hspace=0.12)
-    paths.append(("time_series", fig))
-    return paths
+    return fig
+
+
+FIGURES = (("phase_portrait", phase_portrait), ("time_series", time_series))
+"""(name, builder) of a run's figures, in the order they are drawn and returned."""
+
+
+def _figure(size: tuple[float, float]) -> Figure:
+    """A figure of ``size`` inches on an Agg canvas, outside pyplot: this module does not
+    import pyplot (a sixth of matplotlib's import, paid by every drawing process), and the
+    caller has nothing to close (it goes with its last reference)."""
+    fig = Figure(figsize=size)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _close(fig) -> None:
+    """``plt.close(fig)`` where pyplot is imported (a caller's pyplot figure), else nothing:
+    a figure is only pyplot's if pyplot made it."""
+    plt = sys.modules.get("matplotlib.pyplot")
+    if plt is not None:
+        plt.close(fig)
 
 
 def _text_width(text: str, size: float) -> float:
@@ -193,19 +249,35 @@ def save_figure(fig, path: Path, dpi: int = 110, tight: bool = False) -> Path:
     """Save atomically (a temporary file renamed in place) and close the figure; ``tight``
     crops the canvas to what is drawn, as ``bbox_inches="tight"`` does, but from one drawing:
     matplotlib's own lays everything out twice (once to measure, once at the cropped size),
-    half the cost of a figure. Where something is drawn beyond the canvas, matplotlib's own."""
+    half the cost of a figure. Where something may be drawn beyond the canvas, matplotlib's
+    own."""
     tmp = path.with_name(path.stem + ".tmp.png")
     if not (tight and _save_cropped(fig, tmp, dpi)):
         fig.savefig(tmp, dpi=dpi, bbox_inches="tight" if tight else None)
-    plt.close(fig)
+    _close(fig)
     tmp.replace(path)
     return path
 
 
+def ink_box(rgba: np.ndarray) -> tuple[int, int, int, int] | None:
+    """(first row, last row, first column, last column) of the pixels of ``rgba`` (H×W×4
+    uint8) that differ from its corner pixel (the background), or None where there are none."""
+    px = np.ascontiguousarray(rgba).view(np.uint32)[..., 0]  # one word per pixel
+    ink = px != px[0, 0]
+    rows, cols = np.flatnonzero(ink.any(axis=1)), np.flatnonzero(ink.any(axis=0))
+    if not len(rows):
+        return None
+    return int(rows[0]), int(rows[-1]), int(cols[0]), int(cols[-1])
+
+
 def _save_cropped(fig, path: Path, dpi: int, pad: float = 0.1) -> bool:
-    """Draw ``fig`` once at ``dpi`` and write the part inside its tight box (padded by ``pad``
-    inches, matplotlib's default, within the canvas) as a PNG; False (nothing written) where
-    that box leaves the canvas or the canvas is not Agg's."""
+    """Draw ``fig`` once at ``dpi`` and write what is drawn, padded by ``pad`` inches
+    (matplotlib's default) within the canvas, as a PNG; False (nothing written) where the
+    drawing reaches the canvas' edge (it may go on beyond it), is empty, or the canvas is not
+    Agg's. What is drawn is read from the pixels (:func:`ink_box`), not from the artists'
+    boxes: ``get_tightbbox`` lays the ticks out again, a seventh of a run's figures. The box
+    is then the ink's, a few pixels inside matplotlib's (which counts a text's whole line
+    height and a frameless legend's padding)."""
     from PIL import Image
 
     canvas = fig.canvas
@@ -213,16 +285,14 @@ def _save_cropped(fig, path: Path, dpi: int, pad: float = 0.1) -> bool:
         return False
     fig.set_dpi(dpi)
     canvas.draw()
-    box = fig.get_tightbbox(canvas.get_renderer())
-    w, h = fig.get_size_inches()
-    if box.x0 < 0 or box.y0 < 0 or box.x1 > w or box.y1 > h:
-        return False
-    box = box.padded(pad)  # the padding only as far as the canvas goes
     rgba = np.asarray(canvas.buffer_rgba())
-    H = rgba.shape[0]
-    x0, x1 = int(np.floor(box.x0 * dpi)), int(np.ceil(box.x1 * dpi))
-    y0, y1 = H - int(np.ceil(box.y1 * dpi)), H - int(np.floor(box.y0 * dpi))
+    H, W = rgba.shape[:2]
+    box = ink_box(rgba)
+    if box is None or box[0] == 0 or box[2] == 0 or box[1] == H - 1 or box[3] == W - 1:
+        return False
+    p = int(round(pad * dpi))
+    r0, r1, c0, c1 = box
     # zlib level 3, not PIL's 6: the same pixels, files 4 % larger, a third less time
-    cut = Image.fromarray(rgba[max(y0, 0) : y1, max(x0, 0) : x1])
+    cut = Image.fromarray(rgba[max(r0 - p, 0) : r1 + p + 1, max(c0 - p, 0) : c1 + p + 1])
     cut.save(path, format="png", dpi=(dpi, dpi), compress_level=3)
     return True
