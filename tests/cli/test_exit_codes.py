@@ -131,6 +131,37 @@ def test_ctrl_c_is_exit_130_and_writes_nothing(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("when", ["loading", "running"])
+def test_a_signal_a_library_dropped_still_stops_the_run(user_folder, monkeypatch, capsys, when):
+    """A library that imports an optional module inside ``try/except ImportError`` drops the
+    KeyboardInterrupt an extension's C initialisation turned into an ImportError: the handler
+    ran, its exception is gone. The run still stops before anything is put in place (exit
+    130, one line, the user's folder as it was): dropped while the command's modules load
+    (the nested install_signals must not forget it) or while the run goes on."""
+    import vddo.cli as cli
+    from vddo import scenario
+    from vddo.cli import signals
+
+    def dropped():
+        try:
+            signals._on_signal(signal.SIGINT, None)
+        except KeyboardInterrupt:
+            pass  # as `except ImportError` does with the ImportError it became
+
+    if when == "loading":
+        monkeypatch.setattr(cli, "_early_drawer", lambda args: dropped())
+    else:
+        load = scenario.load
+        monkeypatch.setattr(scenario, "load", lambda *a, **k: (dropped(), load(*a, **k))[1])
+    before = snapshot(user_folder)
+    argv = ["run", "my.toml", "--t-final", "0.3", "--quiet", "--no-figures", "--no-record"]
+    assert cli.main([*argv, "--out", "run"]) == 130
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "interrupted" in err, err
+    assert snapshot(user_folder) == before
+    assert signals.received == []  # forgotten once the command is over
+
+
 def test_view_works_from_any_folder(tmp_path, monkeypatch):
     """The trajectory carries its scenario: re-rendering needs neither the scenario file nor
     the folder the run was made in."""

@@ -17,7 +17,13 @@ def main(argv: list[str] | None = None) -> int:
     import signal
     import sys
 
-    from vddo.cli.signals import Terminated, install_signals, signals_raised, stopped  # stdlib
+    from vddo.cli.signals import (  # the standard library only
+        Terminated,
+        install_signals,
+        restore_signals,
+        signals_raised,
+        stopped,
+    )
 
     old: dict = {}
     drawer = None
@@ -37,8 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if drawer is not None:
             drawer.close()
-        for sig, h in old.items():
-            signal.signal(sig, h)
+        restore_signals(old)
 
 
 def _early_drawer(args: list[str]):

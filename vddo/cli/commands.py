@@ -24,7 +24,14 @@ from vddo.cli.common import (
 from vddo.cli.listing import VersionAction, cmd_list
 from vddo.cli.orbit import add_orbit_parser
 from vddo.cli.run import cmd_run
-from vddo.cli.signals import Terminated, install_signals, quiet_stdout, signals_raised
+from vddo.cli.signals import (
+    Terminated,
+    install_signals,
+    quiet_stdout,
+    raise_received,
+    restore_signals,
+    signals_raised,
+)
 from vddo.cli.study import cmd_analyze, cmd_check, cmd_inspect, cmd_sweep, letter_sweep
 from vddo.cli.video import add_video_parser
 from vddo.cli.view import cmd_view
@@ -230,6 +237,7 @@ def main(argv=None, drawer=None) -> int:
     old = install_signals()
     try:
         with signals_raised():  # a signal an extension's import turned into its own error
+            raise_received()  # one a library's optional import dropped while this loaded
             _check_output_paths(a)
             return a.fn(a)
     except VddoError as e:
@@ -265,8 +273,7 @@ def main(argv=None, drawer=None) -> int:
         _error(f"stopped by {name} (nothing written)", "")
         return EXIT_SIGNAL_BASE + e.signum
     finally:
-        for sig, h in old.items():
-            signal.signal(sig, h)
+        restore_signals(old)
 
 
 def _error(msg: str, kind: str = "error: ") -> None:

@@ -14,6 +14,7 @@ import threading
 from pathlib import Path
 
 from vddo.cli.common import EXIT_DIVERGED, EXIT_NOT_CONVERGED, EXIT_OK, positive_option
+from vddo.cli.signals import raise_received
 from vddo.exceptions import ConfigError, DivergenceError
 from vddo.outputs import GENERATOR, dumps
 
@@ -61,6 +62,7 @@ def write_run(
             if drawer is not None:
                 drawer.close()  # nothing more is written into the folder that goes now
             raise
+        raise_received()  # a signal something dropped during the run: nothing put in place
         staged = stage_json(summary_path, summary, "--summary") if summary_path else None
         try:
             path = rd.commit()

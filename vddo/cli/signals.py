@@ -36,11 +36,32 @@ def install_signals() -> dict:
     restore)."""
     if threading.current_thread() is not threading.main_thread():
         return {}
-    received.clear()
+    if signal.getsignal(signal.SIGINT) is not _on_signal:  # not nested in vddo.cli.main's
+        received.clear()
     old = {}
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         old[sig] = signal.signal(sig, _on_signal)
     return old
+
+
+def restore_signals(old: dict) -> None:
+    """Put back the handlers :func:`install_signals` replaced; leaving the outermost, forget
+    the signals noted (a later command in this process starts without them)."""
+    for sig, h in old.items():
+        signal.signal(sig, h)
+    if old and signal.getsignal(signal.SIGINT) is not _on_signal:
+        received.clear()
+
+
+def raise_received() -> None:
+    """Raise the first signal noted since :func:`install_signals` again, where its exception
+    did not end the command: a library that imports an optional module inside ``try: ...
+    except ImportError`` drops it (an extension's C initialisation turns it into an
+    ImportError), as Python does for one raised inside a finaliser, and the command would go
+    on to write its outputs. Called before anything is put in place; a no-op without one."""
+    if received:
+        s = received[0]
+        raise KeyboardInterrupt if s == signal.SIGINT else Terminated(s)
 
 
 def as_signal(e: BaseException) -> BaseException:
