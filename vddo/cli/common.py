@@ -18,12 +18,14 @@ def write_files(path, flag: str, make) -> list[Path]:
     their paths, which are added to the manifest and printed. If ``make`` fails, the files it
     added are removed (a folder it created too) and the ones it replaced are recorded as vddo's,
     so the folder stays one vddo may write again."""
+    from vddo.cli.signals import raise_received
     from vddo.outputs import MARKER, files_under, prepare_files_dir, record, remove_made
 
     folder, made = prepare_files_dir(path, flag, report=True)
     before = files_under(folder)
     try:
         paths = [Path(p) for p in make(folder)]
+        raise_received()  # a signal something dropped meanwhile: the files go as on one raised
         record(folder, paths)
     except BaseException:
         for p in files_under(folder) - before:
