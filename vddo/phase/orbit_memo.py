@@ -10,6 +10,8 @@ _SHARED: dict = {}
 """Results that depend on an orbit's parameters alone, for the process (at most
 ``_SHARED_MAX``, the oldest dropped first)."""
 _SHARED_MAX = 256
+_NOT_SHAPE = ("norm", "_contours", "fit")
+"""An orbit's attributes ξ̄ does not depend on (the normalisation, caches, a fit's report)."""
 
 
 def _plain(v) -> bool:
@@ -26,8 +28,7 @@ def _plain(v) -> bool:
 def shared_key(orbit, *what) -> tuple | None:
     """The process-wide key of ``what`` for this orbit, or None where an attribute is not plain
     data (a repr that names an address could match a later object's at the same address)."""
-    skip = ("norm", "_contours", "fit")
-    if not all(_plain(v) for k, v in vars(orbit).items() if k not in skip):
+    if not all(_plain(v) for k, v in vars(orbit).items() if k not in _NOT_SHAPE):
         return None
     return (*what, shape_key(orbit))
 
@@ -47,7 +48,7 @@ def shape_key(orbit) -> tuple:
     """What ξ̄ depends on: the orbit's class and attributes but ``norm`` (arrays by value)."""
     items = []
     for k, v in sorted(vars(orbit).items()):
-        if k in ("norm", "_contours", "fit"):
+        if k in _NOT_SHAPE:
             continue
         a = v if isinstance(v, np.ndarray) else None
         items.append((k, (a.dtype.str, a.shape, a.tobytes()) if a is not None else repr(v)))
